@@ -1,0 +1,358 @@
+//! The pattern document, `foldmold.pattern/1` (see `shared/docs/pattern-format.md`).
+//!
+//! These types serialise to exactly the JSON the format describes. They are the exchange type between the
+//! unfolder, the exporters, the tool-path planner, the drivers and the daemon. All lengths are millimetres on
+//! the sheet; the origin is the sheet's top-left corner, x to the right, y down.
+
+use serde::{Deserialize, Serialize};
+
+/// The schema tag written into every pattern document.
+pub const SCHEMA: &str = "foldmold.pattern/1";
+
+/// A point on a page, in mm: `[x, y]` with y down.
+pub type Point2 = [f64; 2];
+/// A point in model space after scaling, in mm.
+pub type Point3 = [f64; 3];
+
+/// A whole pattern: pieces placed on sheets, and the paths a cutter follows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Pattern {
+    /// Always [`SCHEMA`].
+    pub schema: String,
+    /// Always `"mm"`.
+    pub units: String,
+    /// What mesh the pattern was made from.
+    pub mesh: MeshInfo,
+    /// The sheet every page is cut from.
+    pub sheet: SheetInfo,
+    /// The material of the sheets.
+    pub material: MaterialInfo,
+    /// Number of pages (sheets) used.
+    pub pages: usize,
+    /// Every cuttable piece.
+    pub pieces: Vec<Piece>,
+    /// Exactly what the cutter does, in order.
+    pub paths: Vec<Path>,
+    /// Conditions the maker should know of before cutting.
+    #[serde(default)]
+    pub warnings: Vec<Warning>,
+}
+
+/// The source mesh of a pattern.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MeshInfo {
+    /// The mesh's file name (no directories).
+    pub file: String,
+    /// Vertex count after welding.
+    pub vertices: usize,
+    /// Face count of the unfolded mesh.
+    pub faces: usize,
+    /// Factor applied to the file's coordinates: `xyz = file × scale`.
+    pub scale: f64,
+    /// Outward offset of the surface in mm (cavity compensation), 0 when none.
+    #[serde(default)]
+    pub offset: f64,
+    /// The input's face count when the mesh was simplified or refined.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub simplified_from: Option<usize>,
+    /// The largest distance of the simplified surface from the input's, in mm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deviation: Option<f64>,
+}
+
+/// The sheet (page) size.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SheetInfo {
+    /// Preset name, or `"custom"`.
+    pub name: String,
+    /// Width in mm.
+    pub width: f64,
+    /// Height in mm.
+    pub height: f64,
+    /// Nothing is placed closer than this to a sheet edge, in mm.
+    pub margin: f64,
+}
+
+/// The sheet material.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MaterialInfo {
+    /// Preset name.
+    pub name: String,
+    /// Thickness in mm.
+    pub thickness: f64,
+}
+
+/// What a piece is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PieceKind {
+    /// Fold-connected faces of the mesh, with their joinery.
+    Island,
+    /// A support rib.
+    Rib,
+}
+
+/// One cuttable piece on a page.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Piece {
+    /// Unique name (`A`, `B`, ... for islands).
+    pub id: String,
+    /// Island or rib.
+    pub kind: PieceKind,
+    /// The page (0-based) the piece is on.
+    pub page: usize,
+    /// The closed outer cut outline with joinery, no repeated last point; a simple polygon.
+    pub outline: Vec<Point2>,
+    /// Closed polygons cut inside the outline (slots, holes).
+    #[serde(default)]
+    pub holes: Vec<Vec<Point2>>,
+    /// The mesh faces on this piece (islands only).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faces: Vec<Face>,
+    /// Mesh edges inside and on the border of this piece (islands only).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub edges: Vec<Edge>,
+    /// Rib plane axis (ribs only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<Axis>,
+    /// Rib plane offset in model space, mm (ribs only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub offset: Option<f64>,
+    /// The name printed on the piece.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
+}
+
+/// A model axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    /// The X axis.
+    X,
+    /// The Y axis.
+    Y,
+    /// The Z axis.
+    Z,
+}
+
+/// A mesh face placed on a page.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Face {
+    /// Index of the face in the input file (0-based, file order).
+    pub source: usize,
+    /// Corners in model space after scaling.
+    pub xyz: Vec<Point3>,
+    /// The same corners, in the same order, on the page.
+    pub uv: Vec<Point2>,
+}
+
+/// What a mesh edge of an island is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EdgeKind {
+    /// Stays connected; scored when it bends.
+    Fold,
+    /// A seam between pieces (or a free border of the mesh).
+    Joint,
+}
+
+/// The joinery on a seam.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JointKind {
+    /// Two outward tabs glued together.
+    GlueTab,
+    /// Interlocking teeth and gaps.
+    Sawtooth,
+    /// Pins on one edge, slots on the other.
+    Pin,
+    /// No feature.
+    Plain,
+}
+
+impl JointKind {
+    /// The name used in settings and in the pattern file.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JointKind::GlueTab => "glue_tab",
+            JointKind::Sawtooth => "sawtooth",
+            JointKind::Pin => "pin",
+            JointKind::Plain => "plain",
+        }
+    }
+}
+
+/// A mesh edge of an island, by mesh vertex index.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Edge {
+    /// First vertex (mesh index after welding).
+    pub a: usize,
+    /// Second vertex.
+    pub b: usize,
+    /// Fold or joint.
+    pub kind: EdgeKind,
+    /// Dihedral fold angle in degrees, positive = mountain as seen from the printed side (folds only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle: Option<f64>,
+    /// The joinery (joints only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint: Option<JointKind>,
+    /// The piece on the other side of the seam (joints only; absent on a free border).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mate: Option<String>,
+    /// The number printed on both mating edges.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
+}
+
+/// The kind of a path, which is also its colour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PathKind {
+    /// Blue `#0000ff`: labels and marks drawn as single-stroke lines.
+    Draw,
+    /// Green `#00ff00`: cut partway, for folds and bend lines.
+    Score,
+    /// Red `#ff0000`: cut through.
+    Cut,
+}
+
+impl PathKind {
+    /// The colour of the kind as `#rrggbb`.
+    pub fn colour(self) -> &'static str {
+        match self {
+            PathKind::Cut => "#ff0000",
+            PathKind::Score => "#00ff00",
+            PathKind::Draw => "#0000ff",
+        }
+    }
+    /// The colour as RGB bytes.
+    pub fn rgb(self) -> [u8; 3] {
+        match self {
+            PathKind::Cut => [255, 0, 0],
+            PathKind::Score => [0, 255, 0],
+            PathKind::Draw => [0, 0, 255],
+        }
+    }
+    /// The name used in the pattern file and in settings (`cut`, `score`, `draw`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PathKind::Cut => "cut",
+            PathKind::Score => "score",
+            PathKind::Draw => "draw",
+        }
+    }
+}
+
+/// One path the cutter follows.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Path {
+    /// The page it is on.
+    pub page: usize,
+    /// Cut, score or draw.
+    pub kind: PathKind,
+    /// The piece it belongs to.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub piece: Option<String>,
+    /// Whether the last point joins the first.
+    pub closed: bool,
+    /// The points, in mm on the page.
+    pub points: Vec<Point2>,
+}
+
+/// A condition the maker should know of before cutting.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Warning {
+    /// A stable kebab-case word (`several-components`, `tab-shortened`, ...).
+    pub code: String,
+    /// The piece it concerns, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub piece: Option<String>,
+    /// What is wrong and what to do, in plain words.
+    pub message: String,
+}
+
+impl Warning {
+    /// A warning not tied to a piece.
+    pub fn new(code: &str, message: impl Into<String>) -> Self {
+        Warning { code: code.to_string(), piece: None, message: message.into() }
+    }
+    /// A warning about one piece.
+    pub fn for_piece(code: &str, piece: &str, message: impl Into<String>) -> Self {
+        Warning { code: code.to_string(), piece: Some(piece.to_string()), message: message.into() }
+    }
+}
+
+/// Why a pattern document could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum PatternError {
+    /// Not JSON, or not the shape of a pattern.
+    #[error("not a FoldMold pattern: {0}")]
+    Json(#[from] serde_json::Error),
+    /// A pattern of another schema.
+    #[error("unsupported pattern schema {found:?}: this FoldMold reads {SCHEMA:?}")]
+    Schema {
+        /// The schema the document declares.
+        found: String,
+    },
+    /// A path or piece that refers to a page the pattern does not have, or a non-finite number.
+    #[error("invalid pattern: {0}")]
+    Invalid(String),
+}
+
+impl Pattern {
+    /// Reads a pattern document from JSON, checking its schema and that its paths are usable.
+    pub fn from_json(text: &str) -> Result<Pattern, PatternError> {
+        let pattern: Pattern = serde_json::from_str(text)?;
+        if pattern.schema != SCHEMA {
+            return Err(PatternError::Schema { found: pattern.schema });
+        }
+        for (i, path) in pattern.paths.iter().enumerate() {
+            if path.page >= pattern.pages {
+                return Err(PatternError::Invalid(format!(
+                    "path {i} is on page {} but the pattern has {} pages",
+                    path.page, pattern.pages
+                )));
+            }
+            if path.points.iter().flatten().any(|c| !c.is_finite()) {
+                return Err(PatternError::Invalid(format!("path {i} has a coordinate that is not a finite number")));
+            }
+        }
+        if !(pattern.sheet.width.is_finite() && pattern.sheet.height.is_finite())
+            || pattern.sheet.width <= 0.0
+            || pattern.sheet.height <= 0.0
+        {
+            return Err(PatternError::Invalid("the sheet size must be positive".into()));
+        }
+        Ok(pattern)
+    }
+
+    /// Writes the pattern as pretty JSON.
+    pub fn to_json(&self) -> String {
+        // Serialising plain data with string keys cannot fail.
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Paths on one page, in cutting order.
+    pub fn paths_on(&self, page: usize) -> impl Iterator<Item = &Path> {
+        self.paths.iter().filter(move |p| p.page == page)
+    }
+
+    /// Total length of the paths of one kind, in mm.
+    pub fn length_of(&self, kind: PathKind) -> f64 {
+        self.paths.iter().filter(|p| p.kind == kind).map(path_length).sum()
+    }
+}
+
+/// The length of a path in mm, closing it when it is closed.
+pub fn path_length(path: &Path) -> f64 {
+    let mut len: f64 = path.points.windows(2).map(|w| dist(w[0], w[1])).sum();
+    if path.closed && path.points.len() > 2 {
+        len += dist(path.points[path.points.len() - 1], path.points[0]);
+    }
+    len
+}
+
+fn dist(a: Point2, b: Point2) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+}

@@ -1,0 +1,241 @@
+//! Everything a pattern job asks for, validated once at the edge.
+//!
+//! Field names are the long options of `foldmold unfold` in snake_case, so the daemon's JSON `settings` and the
+//! command line share one definition. Unknown fields are rejected.
+
+use serde::{Deserialize, Serialize};
+
+/// Length units of the input mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Units {
+    /// Millimetres (the default).
+    #[default]
+    Mm,
+    /// Centimetres.
+    Cm,
+    /// Metres.
+    M,
+    /// Inches.
+    In,
+}
+
+impl Units {
+    /// Millimetres per unit.
+    pub fn mm(self) -> f64 {
+        match self {
+            Units::Mm => 1.0,
+            Units::Cm => 10.0,
+            Units::M => 1000.0,
+            Units::In => 25.4,
+        }
+    }
+}
+
+/// Which faces are left out as the pour opening.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OpenFaces {
+    /// Keep every face.
+    #[default]
+    None,
+    /// Leave out the largest flat region facing +Z.
+    Top,
+}
+
+/// How pieces are ordered on the sheets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Grouping {
+    /// Largest pieces first, for the fewest sheets.
+    #[default]
+    Size,
+    /// Islands that join each other are placed near each other.
+    Assembly,
+}
+
+/// The settings of one pattern job.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Settings {
+    /// Units of the mesh file.
+    pub units: Units,
+    /// Extra scale factor applied after the units.
+    pub scale: f64,
+    /// Scale so the Z extent is this many mm.
+    pub fit_height: Option<f64>,
+    /// Scale so the largest dimension is this many mm.
+    pub fit_size: Option<f64>,
+    /// Sheet preset (`cameo-12x12`, `cameo-12x24`, `a4`, `a3`, `letter`) or `WxH` in mm.
+    pub sheet: String,
+    /// Nothing is placed closer than this to a sheet edge, mm.
+    pub margin: f64,
+    /// Gap between pieces, mm.
+    pub spacing: f64,
+    /// Glue tab height, mm.
+    pub tab_height: f64,
+    /// Every edge whose faces meet at more than this angle (degrees) becomes a seam.
+    pub seam_angle: Option<f64>,
+    /// Every boundary between OBJ groups or materials becomes a seam.
+    pub seams_from_groups: bool,
+    /// Edges that must be cut, as pairs of vertex indices of the input file (0-based).
+    pub cut_edges: Vec<[usize; 2]>,
+    /// Edges that must stay folded, as pairs of vertex indices of the input file (0-based).
+    pub keep_edges: Vec<[usize; 2]>,
+    /// The pour opening.
+    pub open_faces: OpenFaces,
+    /// How pieces are grouped on the sheets.
+    pub group: Grouping,
+    /// Material name (recorded in the pattern).
+    pub material: String,
+    /// Material thickness in mm.
+    pub thickness: f64,
+    /// Print seam numbers (`true`) or not.
+    pub labels: bool,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            units: Units::Mm,
+            scale: 1.0,
+            fit_height: None,
+            fit_size: None,
+            sheet: "cameo-12x12".into(),
+            margin: 5.0,
+            spacing: 2.0,
+            tab_height: 6.0,
+            seam_angle: None,
+            seams_from_groups: false,
+            cut_edges: Vec::new(),
+            keep_edges: Vec::new(),
+            open_faces: OpenFaces::None,
+            group: Grouping::Size,
+            material: "chipboard".into(),
+            thickness: 0.6,
+            labels: true,
+        }
+    }
+}
+
+/// A setting with a bad value.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("setting `{field}`: {message}")]
+pub struct SettingsError {
+    /// The field's name (snake_case, as in the JSON and the long option).
+    pub field: String,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+fn bad(field: &str, message: impl Into<String>) -> SettingsError {
+    SettingsError { field: field.into(), message: message.into() }
+}
+
+/// A sheet size in mm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SheetSize {
+    /// Preset name or `custom`.
+    pub name: String,
+    /// Width, mm.
+    pub width: f64,
+    /// Height, mm.
+    pub height: f64,
+}
+
+/// The sheet presets: name, width, height (mm).
+pub const SHEET_PRESETS: [(&str, f64, f64); 5] = [
+    ("cameo-12x12", 304.8, 304.8),
+    ("cameo-12x24", 304.8, 609.6),
+    ("a4", 210.0, 297.0),
+    ("a3", 297.0, 420.0),
+    ("letter", 215.9, 279.4),
+];
+
+/// Parses a sheet preset name or `WxH` (mm).
+pub fn parse_sheet(text: &str) -> Result<SheetSize, SettingsError> {
+    let t = text.trim().to_ascii_lowercase();
+    if let Some((name, w, h)) = SHEET_PRESETS.iter().find(|(n, _, _)| *n == t) {
+        return Ok(SheetSize { name: (*name).into(), width: *w, height: *h });
+    }
+    let names: Vec<&str> = SHEET_PRESETS.iter().map(|p| p.0).collect();
+    let err = || bad("sheet", format!("{text:?} is not a sheet: use one of {} or WxH in mm, e.g. 300x200", names.join(", ")));
+    let (w, h) = t.split_once('x').ok_or_else(err)?;
+    let w: f64 = w.trim().parse().map_err(|_| err())?;
+    let h: f64 = h.trim().parse().map_err(|_| err())?;
+    if !(w.is_finite() && h.is_finite()) || w < 20.0 || h < 20.0 || w > 10_000.0 || h > 10_000.0 {
+        return Err(bad("sheet", format!("{text:?}: width and height must be between 20 and 10000 mm")));
+    }
+    Ok(SheetSize { name: "custom".into(), width: w, height: h })
+}
+
+fn positive(field: &str, v: f64, max: f64) -> Result<(), SettingsError> {
+    if !v.is_finite() || v <= 0.0 || v > max {
+        return Err(bad(field, format!("{v} must be a number above 0 and at most {max}")));
+    }
+    Ok(())
+}
+
+fn non_negative(field: &str, v: f64, max: f64) -> Result<(), SettingsError> {
+    if !v.is_finite() || v < 0.0 || v > max {
+        return Err(bad(field, format!("{v} must be a number from 0 to {max}")));
+    }
+    Ok(())
+}
+
+impl Settings {
+    /// Checks every value; the error names the first bad field.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        positive("scale", self.scale, 1e6)?;
+        if let Some(h) = self.fit_height {
+            positive("fit_height", h, 10_000.0)?;
+        }
+        if let Some(s) = self.fit_size {
+            positive("fit_size", s, 10_000.0)?;
+        }
+        if self.fit_height.is_some() && self.fit_size.is_some() {
+            return Err(bad("fit_size", "give fit_height or fit_size, not both"));
+        }
+        let sheet = parse_sheet(&self.sheet)?;
+        non_negative("margin", self.margin, 100.0)?;
+        if 2.0 * self.margin >= sheet.width.min(sheet.height) - 10.0 {
+            return Err(bad("margin", format!("{} mm leaves no room on a {} × {} mm sheet", self.margin, sheet.width, sheet.height)));
+        }
+        non_negative("spacing", self.spacing, 50.0)?;
+        non_negative("tab_height", self.tab_height, 50.0)?;
+        if let Some(a) = self.seam_angle {
+            if !a.is_finite() || !(0.0..=180.0).contains(&a) {
+                return Err(bad("seam_angle", format!("{a} must be an angle from 0 to 180 degrees")));
+            }
+        }
+        positive("thickness", self.thickness, 20.0)?;
+        if self.material.trim().is_empty() || self.material.len() > 64 {
+            return Err(bad("material", "give a material name of 1 to 64 characters"));
+        }
+        Ok(())
+    }
+
+    /// The sheet size (validated).
+    pub fn sheet_size(&self) -> Result<SheetSize, SettingsError> {
+        parse_sheet(&self.sheet)
+    }
+
+    /// Reads settings from JSON, rejecting unknown fields and bad values with the field's name.
+    pub fn from_json(text: &str) -> Result<Settings, SettingsError> {
+        let de = &mut serde_json::Deserializer::from_str(text);
+        let s: Settings = serde_path_to_error::deserialize(de).map_err(|e| {
+            let inner = e.inner().to_string();
+            let path = e.path().to_string();
+            let field = if inner.starts_with("unknown field") {
+                inner.split('`').nth(1).unwrap_or("settings").to_string()
+            } else if path == "." || path.is_empty() {
+                "settings".to_string()
+            } else {
+                path
+            };
+            bad(&field, inner)
+        })?;
+        s.validate()?;
+        Ok(s)
+    }
+}

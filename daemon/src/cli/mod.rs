@@ -1,0 +1,6 @@
+//! One module per subcommand.
+pub mod cut;
+pub mod devices;
+pub mod serve;
+pub mod token;
+pub mod unfold;

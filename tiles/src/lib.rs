@@ -1,0 +1,1 @@
+//! Joinery tile designs (SVG files in this folder), read by `foldmold-core`.
