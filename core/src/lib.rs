@@ -1,6 +1,23 @@
 //! FoldMold's geometry, pure and synchronous: a mesh goes in, a [`pattern::Pattern`] comes out.
+//!
+//! The flow: [`mesh`] imports and cleans a mesh file's bytes; [`unfold`] splits the surface into islands that
+//! lie flat without overlap; [`shape`] turns islands into cuttable shapes with glue tabs ([`tabs`]) and fold
+//! scores; [`layout`] packs them onto sheets; [`generate`] does all of it and assembles the
+//! [`pattern::Pattern`]. [`plan`] orders a pattern's paths for a cutter.
 #![deny(missing_docs)]
 
+pub mod geom;
+pub mod layout;
+pub mod mesh;
 pub mod pattern;
 pub mod plan;
+pub mod primitives;
 pub mod settings;
+pub mod shape;
+pub mod tabs;
+pub mod unfold;
+pub mod validate;
+
+mod assemble;
+
+pub use assemble::{generate, generate_from_mesh, Error, Generated, Report};

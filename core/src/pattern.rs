@@ -275,11 +275,19 @@ pub struct Warning {
 impl Warning {
     /// A warning not tied to a piece.
     pub fn new(code: &str, message: impl Into<String>) -> Self {
-        Warning { code: code.to_string(), piece: None, message: message.into() }
+        Warning {
+            code: code.to_string(),
+            piece: None,
+            message: message.into(),
+        }
     }
     /// A warning about one piece.
     pub fn for_piece(code: &str, piece: &str, message: impl Into<String>) -> Self {
-        Warning { code: code.to_string(), piece: Some(piece.to_string()), message: message.into() }
+        Warning {
+            code: code.to_string(),
+            piece: Some(piece.to_string()),
+            message: message.into(),
+        }
     }
 }
 
@@ -305,7 +313,9 @@ impl Pattern {
     pub fn from_json(text: &str) -> Result<Pattern, PatternError> {
         let pattern: Pattern = serde_json::from_str(text)?;
         if pattern.schema != SCHEMA {
-            return Err(PatternError::Schema { found: pattern.schema });
+            return Err(PatternError::Schema {
+                found: pattern.schema,
+            });
         }
         for (i, path) in pattern.paths.iter().enumerate() {
             if path.page >= pattern.pages {
@@ -315,14 +325,18 @@ impl Pattern {
                 )));
             }
             if path.points.iter().flatten().any(|c| !c.is_finite()) {
-                return Err(PatternError::Invalid(format!("path {i} has a coordinate that is not a finite number")));
+                return Err(PatternError::Invalid(format!(
+                    "path {i} has a coordinate that is not a finite number"
+                )));
             }
         }
         if !(pattern.sheet.width.is_finite() && pattern.sheet.height.is_finite())
             || pattern.sheet.width <= 0.0
             || pattern.sheet.height <= 0.0
         {
-            return Err(PatternError::Invalid("the sheet size must be positive".into()));
+            return Err(PatternError::Invalid(
+                "the sheet size must be positive".into(),
+            ));
         }
         Ok(pattern)
     }
@@ -340,7 +354,11 @@ impl Pattern {
 
     /// Total length of the paths of one kind, in mm.
     pub fn length_of(&self, kind: PathKind) -> f64 {
-        self.paths.iter().filter(|p| p.kind == kind).map(path_length).sum()
+        self.paths
+            .iter()
+            .filter(|p| p.kind == kind)
+            .map(path_length)
+            .sum()
     }
 }
 

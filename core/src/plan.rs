@@ -32,9 +32,18 @@ pub struct PlanOptions {
 impl Default for PlanOptions {
     fn default() -> Self {
         PlanOptions {
-            draw: KindPlan { passes: 1, overcut_mm: 0.0 },
-            score: KindPlan { passes: 1, overcut_mm: 0.0 },
-            cut: KindPlan { passes: 1, overcut_mm: 0.5 },
+            draw: KindPlan {
+                passes: 1,
+                overcut_mm: 0.0,
+            },
+            score: KindPlan {
+                passes: 1,
+                overcut_mm: 0.0,
+            },
+            cut: KindPlan {
+                passes: 1,
+                overcut_mm: 0.5,
+            },
             optimize: true,
         }
     }
@@ -96,7 +105,10 @@ impl Plan {
     pub fn build(pattern: &Pattern, page: usize, options: &PlanOptions) -> Plan {
         let mut passes = Vec::new();
         for kind in [PathKind::Draw, PathKind::Score, PathKind::Cut] {
-            let paths: Vec<&Path> = pattern.paths_on(page).filter(|p| p.kind == kind && p.points.len() >= 2).collect();
+            let paths: Vec<&Path> = pattern
+                .paths_on(page)
+                .filter(|p| p.kind == kind && p.points.len() >= 2)
+                .collect();
             if paths.is_empty() {
                 continue;
             }
@@ -105,12 +117,18 @@ impl Plan {
             let strokes = ordered.into_iter().map(|p| expand(p, settings)).collect();
             passes.push(Pass { kind, strokes });
         }
-        Plan { page, sheet_mm: [pattern.sheet.width, pattern.sheet.height], passes }
+        Plan {
+            page,
+            sheet_mm: [pattern.sheet.width, pattern.sheet.height],
+            passes,
+        }
     }
 
     /// Every stroke with its kind, in order.
     pub fn strokes(&self) -> impl Iterator<Item = (PathKind, &Stroke)> {
-        self.passes.iter().flat_map(|p| p.strokes.iter().map(move |s| (p.kind, s)))
+        self.passes
+            .iter()
+            .flat_map(|p| p.strokes.iter().map(move |s| (p.kind, s)))
     }
 
     /// Pen-down length per kind (draw, score, cut), in mm.
@@ -201,7 +219,10 @@ fn expand(path: &Path, settings: &KindPlan) -> Stroke {
             }
         }
     }
-    Stroke { points, piece: path.piece.clone() }
+    Stroke {
+        points,
+        piece: path.piece.clone(),
+    }
 }
 
 /// Points along a closed ring from its first point for `len` mm (not including the start point).

@@ -129,7 +129,10 @@ pub struct SettingsError {
 }
 
 fn bad(field: &str, message: impl Into<String>) -> SettingsError {
-    SettingsError { field: field.into(), message: message.into() }
+    SettingsError {
+        field: field.into(),
+        message: message.into(),
+    }
 }
 
 /// A sheet size in mm.
@@ -156,22 +159,44 @@ pub const SHEET_PRESETS: [(&str, f64, f64); 5] = [
 pub fn parse_sheet(text: &str) -> Result<SheetSize, SettingsError> {
     let t = text.trim().to_ascii_lowercase();
     if let Some((name, w, h)) = SHEET_PRESETS.iter().find(|(n, _, _)| *n == t) {
-        return Ok(SheetSize { name: (*name).into(), width: *w, height: *h });
+        return Ok(SheetSize {
+            name: (*name).into(),
+            width: *w,
+            height: *h,
+        });
     }
     let names: Vec<&str> = SHEET_PRESETS.iter().map(|p| p.0).collect();
-    let err = || bad("sheet", format!("{text:?} is not a sheet: use one of {} or WxH in mm, e.g. 300x200", names.join(", ")));
+    let err = || {
+        bad(
+            "sheet",
+            format!(
+                "{text:?} is not a sheet: use one of {} or WxH in mm, e.g. 300x200",
+                names.join(", ")
+            ),
+        )
+    };
     let (w, h) = t.split_once('x').ok_or_else(err)?;
     let w: f64 = w.trim().parse().map_err(|_| err())?;
     let h: f64 = h.trim().parse().map_err(|_| err())?;
     if !(w.is_finite() && h.is_finite()) || w < 20.0 || h < 20.0 || w > 10_000.0 || h > 10_000.0 {
-        return Err(bad("sheet", format!("{text:?}: width and height must be between 20 and 10000 mm")));
+        return Err(bad(
+            "sheet",
+            format!("{text:?}: width and height must be between 20 and 10000 mm"),
+        ));
     }
-    Ok(SheetSize { name: "custom".into(), width: w, height: h })
+    Ok(SheetSize {
+        name: "custom".into(),
+        width: w,
+        height: h,
+    })
 }
 
 fn positive(field: &str, v: f64, max: f64) -> Result<(), SettingsError> {
     if !v.is_finite() || v <= 0.0 || v > max {
-        return Err(bad(field, format!("{v} must be a number above 0 and at most {max}")));
+        return Err(bad(
+            field,
+            format!("{v} must be a number above 0 and at most {max}"),
+        ));
     }
     Ok(())
 }
@@ -199,18 +224,30 @@ impl Settings {
         let sheet = parse_sheet(&self.sheet)?;
         non_negative("margin", self.margin, 100.0)?;
         if 2.0 * self.margin >= sheet.width.min(sheet.height) - 10.0 {
-            return Err(bad("margin", format!("{} mm leaves no room on a {} × {} mm sheet", self.margin, sheet.width, sheet.height)));
+            return Err(bad(
+                "margin",
+                format!(
+                    "{} mm leaves no room on a {} × {} mm sheet",
+                    self.margin, sheet.width, sheet.height
+                ),
+            ));
         }
         non_negative("spacing", self.spacing, 50.0)?;
         non_negative("tab_height", self.tab_height, 50.0)?;
         if let Some(a) = self.seam_angle {
             if !a.is_finite() || !(0.0..=180.0).contains(&a) {
-                return Err(bad("seam_angle", format!("{a} must be an angle from 0 to 180 degrees")));
+                return Err(bad(
+                    "seam_angle",
+                    format!("{a} must be an angle from 0 to 180 degrees"),
+                ));
             }
         }
         positive("thickness", self.thickness, 20.0)?;
         if self.material.trim().is_empty() || self.material.len() > 64 {
-            return Err(bad("material", "give a material name of 1 to 64 characters"));
+            return Err(bad(
+                "material",
+                "give a material name of 1 to 64 characters",
+            ));
         }
         Ok(())
     }

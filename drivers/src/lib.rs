@@ -8,5 +8,8 @@
 pub mod cutter;
 pub mod link;
 
-pub use cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress, ToolSettings};
+pub use cutter::{
+    CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress,
+    ToolSettings,
+};
 pub use link::{Link, LinkError};

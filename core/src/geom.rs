@@ -1,0 +1,284 @@
+//! Small 2D geometry: rigid motions, convex overlap with exact predicates, hulls, fitting in a rectangle.
+
+use glam::DVec2;
+
+/// A rigid motion of the plane (rotation then translation); never a reflection.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rigid {
+    /// cos and sin of the rotation.
+    pub rot: DVec2,
+    /// Translation.
+    pub shift: DVec2,
+}
+
+impl Rigid {
+    /// The identity.
+    pub const IDENTITY: Rigid = Rigid {
+        rot: DVec2::X,
+        shift: DVec2::ZERO,
+    };
+
+    /// A rotation by `angle` radians about the origin.
+    pub fn rotation(angle: f64) -> Rigid {
+        Rigid {
+            rot: DVec2::from_angle(angle),
+            shift: DVec2::ZERO,
+        }
+    }
+
+    /// The motion taking segment `a0 b0` onto the line of `a1 b1`, `a0` onto `a1`.
+    pub fn align(a0: DVec2, b0: DVec2, a1: DVec2, b1: DVec2) -> Rigid {
+        let d0 = (b0 - a0).normalize_or_zero();
+        let d1 = (b1 - a1).normalize_or_zero();
+        // Rotation taking d0 to d1: (cos, sin) = (d0·d1, d0×d1).
+        let rot = DVec2::new(d0.dot(d1), d0.perp_dot(d1)).normalize_or(DVec2::X);
+        let shift = a1 - rot.rotate(a0);
+        Rigid { rot, shift }
+    }
+
+    /// Applies the motion to a point.
+    #[inline]
+    pub fn apply(&self, p: DVec2) -> DVec2 {
+        self.rot.rotate(p) + self.shift
+    }
+
+    /// The motion doing `self` after `first`.
+    pub fn after(&self, first: &Rigid) -> Rigid {
+        Rigid {
+            rot: self.rot.rotate(first.rot),
+            shift: self.apply(first.shift),
+        }
+    }
+
+    /// The inverse motion.
+    pub fn inverse(&self) -> Rigid {
+        let rot = DVec2::new(self.rot.x, -self.rot.y);
+        Rigid {
+            rot,
+            shift: -rot.rotate(self.shift),
+        }
+    }
+}
+
+/// Twice the signed area (positive = counter-clockwise with y up).
+pub fn signed_area2(poly: &[DVec2]) -> f64 {
+    let n = poly.len();
+    (0..n).map(|i| poly[i].perp_dot(poly[(i + 1) % n])).sum()
+}
+
+/// Exact orientation of `c` relative to the directed line `a b`: > 0 left, < 0 right, 0 on it.
+#[inline]
+pub fn orient(a: DVec2, b: DVec2, c: DVec2) -> f64 {
+    robust::orient2d(
+        robust::Coord { x: a.x, y: a.y },
+        robust::Coord { x: b.x, y: b.y },
+        robust::Coord { x: c.x, y: c.y },
+    )
+}
+
+/// How much a polygon is shrunk toward its centroid before overlap tests, relative to its size: touching along
+/// an edge (with rounding noise of ~1e-13) becomes a clear gap, while any real crossing stays a crossing.
+pub const SHRINK: f64 = 1e-7;
+
+/// The polygon shrunk toward its vertex centroid by [`SHRINK`].
+pub fn shrunk(poly: &[DVec2]) -> Vec<DVec2> {
+    let c = poly.iter().copied().sum::<DVec2>() / poly.len() as f64;
+    poly.iter().map(|p| c + (*p - c) * (1.0 - SHRINK)).collect()
+}
+
+/// Whether the interiors of two convex counter-clockwise polygons overlap (separating axis, exact signs).
+/// Polygons that only touch do not overlap.
+pub fn convex_overlap(a: &[DVec2], b: &[DVec2]) -> bool {
+    !(separates(a, b) || separates(b, a))
+}
+
+/// Whether an edge of `a` has all of `b` on or right of it.
+fn separates(a: &[DVec2], b: &[DVec2]) -> bool {
+    let n = a.len();
+    (0..n).any(|i| {
+        let (p, q) = (a[i], a[(i + 1) % n]);
+        b.iter().all(|&c| orient(p, q, c) <= 0.0)
+    })
+}
+
+/// Axis-aligned box `[min, max]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    /// Lower corner.
+    pub min: DVec2,
+    /// Upper corner.
+    pub max: DVec2,
+}
+
+impl Aabb {
+    /// The empty box.
+    pub const EMPTY: Aabb = Aabb {
+        min: DVec2::splat(f64::INFINITY),
+        max: DVec2::splat(f64::NEG_INFINITY),
+    };
+    /// The box of some points.
+    pub fn of(points: impl IntoIterator<Item = DVec2>) -> Aabb {
+        let mut b = Aabb::EMPTY;
+        for p in points {
+            b.add(p);
+        }
+        b
+    }
+    /// Grows the box to hold `p`.
+    pub fn add(&mut self, p: DVec2) {
+        self.min = self.min.min(p);
+        self.max = self.max.max(p);
+    }
+    /// Width and height.
+    pub fn size(&self) -> DVec2 {
+        (self.max - self.min).max(DVec2::ZERO)
+    }
+}
+
+/// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
+pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
+    let mut pts: Vec<DVec2> = points.to_vec();
+    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let mut hull: Vec<DVec2> = Vec::with_capacity(pts.len() * 2);
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &DVec2>> = if pass == 0 {
+            Box::new(pts.iter())
+        } else {
+            Box::new(pts.iter().rev())
+        };
+        for &p in iter {
+            while hull.len() >= start + 2
+                && (hull[hull.len() - 1] - hull[hull.len() - 2]).perp_dot(p - hull[hull.len() - 2])
+                    <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// The extent (width, height) of points rotated by `angle`.
+pub fn extent_at(hull: &[DVec2], angle: f64) -> DVec2 {
+    let r = Rigid::rotation(angle);
+    Aabb::of(hull.iter().map(|p| r.apply(*p))).size()
+}
+
+/// Candidate orientations for a hull: every hull edge laid along the x axis (the minimum-area box has a side on
+/// a hull edge), plus a fine fan of angles.
+pub fn candidate_angles(hull: &[DVec2]) -> Vec<f64> {
+    let n = hull.len();
+    let mut out: Vec<f64> = (0..n)
+        .map(|i| {
+            let d = hull[(i + 1) % n] - hull[i];
+            (-d.y.atan2(d.x)).rem_euclid(std::f64::consts::FRAC_PI_2)
+        })
+        .collect();
+    out.extend((0..45).map(|k| k as f64 * std::f64::consts::FRAC_PI_2 / 45.0));
+    out.sort_by(f64::total_cmp);
+    out.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    out
+}
+
+/// How far the hull is from fitting in `w × h` in its best orientation: `<= 0` when it fits. Returns the excess
+/// and the best angle.
+pub fn fit_excess(hull: &[DVec2], w: f64, h: f64) -> (f64, f64) {
+    let excess_at = |a: f64| {
+        let e = extent_at(hull, a);
+        (e.x - w).max(e.y - h).min((e.y - w).max(e.x - h))
+    };
+    let mut best = (f64::INFINITY, 0.0);
+    for a in candidate_angles(hull) {
+        let excess = excess_at(a);
+        if excess < best.0 {
+            best = (excess, a);
+        }
+    }
+    if best.0 <= 0.0 {
+        return best;
+    }
+    // Refine between the fan's neighbours (golden-section search).
+    let step = std::f64::consts::FRAC_PI_2 / 45.0;
+    let (mut lo, mut hi) = (best.1 - step, best.1 + step);
+    let g = 0.618_033_988_749_895;
+    for _ in 0..40 {
+        let (a, b) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        if excess_at(a) < excess_at(b) {
+            hi = b;
+        } else {
+            lo = a;
+        }
+    }
+    let mid = 0.5 * (lo + hi);
+    let e = excess_at(mid);
+    if e < best.0 {
+        best = (e, mid);
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sq(x: f64, y: f64, s: f64) -> Vec<DVec2> {
+        vec![
+            DVec2::new(x, y),
+            DVec2::new(x + s, y),
+            DVec2::new(x + s, y + s),
+            DVec2::new(x, y + s),
+        ]
+    }
+
+    #[test]
+    fn squares_sharing_an_edge_do_not_overlap_but_crossing_ones_do() {
+        let a = shrunk(&sq(0.0, 0.0, 1.0));
+        assert!(!convex_overlap(&a, &shrunk(&sq(1.0, 0.0, 1.0))));
+        assert!(!convex_overlap(&a, &shrunk(&sq(1.0, 1.0, 1.0))));
+        assert!(convex_overlap(&a, &shrunk(&sq(0.999, 0.0, 1.0))));
+        assert!(convex_overlap(&a, &shrunk(&sq(0.25, 0.25, 0.5))));
+    }
+
+    #[test]
+    fn rigid_align_maps_segment_onto_segment_without_mirroring() {
+        let r = Rigid::align(
+            DVec2::new(0.0, 0.0),
+            DVec2::new(1.0, 0.0),
+            DVec2::new(5.0, 5.0),
+            DVec2::new(5.0, 6.0),
+        );
+        assert!((r.apply(DVec2::new(1.0, 0.0)) - DVec2::new(5.0, 6.0)).length() < 1e-12);
+        // A point left of the first segment stays left of the second.
+        assert!((r.apply(DVec2::new(0.0, 1.0)) - DVec2::new(4.0, 5.0)).length() < 1e-12);
+        let back = r.inverse().after(&r);
+        assert!((back.apply(DVec2::new(3.0, 7.0)) - DVec2::new(3.0, 7.0)).length() < 1e-12);
+    }
+
+    #[test]
+    fn a_long_thin_rectangle_fits_diagonally_only_when_turned() {
+        let hull = convex_hull(&[
+            DVec2::new(0.0, 0.0),
+            DVec2::new(100.0, 0.0),
+            DVec2::new(100.0, 10.0),
+            DVec2::new(0.0, 10.0),
+        ]);
+        assert_eq!(hull.len(), 4);
+        let (excess, _) = fit_excess(&hull, 20.0, 120.0);
+        assert!(excess <= 0.0);
+        // 100 x 10 does not fit 90 x 90 axis-aligned, but does turned by about 45° (extent 77.8 mm).
+        let (excess, angle) = fit_excess(&hull, 90.0, 90.0);
+        assert!(
+            excess <= 0.0 && (angle - std::f64::consts::FRAC_PI_4).abs() < 0.3,
+            "{excess} at {angle}"
+        );
+        let (excess, _) = fit_excess(&hull, 70.0, 70.0);
+        assert!(excess > 7.0 && excess < 8.5, "{excess}");
+    }
+}

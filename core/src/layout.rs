@@ -1,0 +1,391 @@
+//! Packing pieces onto as few sheets as possible.
+//!
+//! Each piece is tried in four orientations (its minimum-area box laid along the sheet, and turned by 90°,
+//! 180° and 270°) and placed at the first free spot, scanning from the top-left, of the first sheet where it
+//! fits. Occupancy is a bitmap of cells; a piece covers every cell its true outline touches (conservative), and
+//! placed pieces are grown by the spacing, so true shapes nest while never coming closer than `spacing`.
+
+use crate::geom::{candidate_angles, convex_hull, extent_at, fit_excess, Aabb, Rigid};
+use crate::shape::Shape;
+use glam::DVec2;
+
+/// Where pieces go.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LayoutOptions {
+    /// Sheet width and height, mm.
+    pub sheet: DVec2,
+    /// Free border on every sheet edge, mm.
+    pub margin: f64,
+    /// Smallest gap between pieces, mm.
+    pub spacing: f64,
+}
+
+/// A piece's place: page and the motion from its own frame onto the page.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Placement {
+    /// The page (0-based).
+    pub page: usize,
+    /// The motion onto the page.
+    pub motion: Rigid,
+}
+
+/// Why packing failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LayoutError {
+    /// A piece is larger than the usable sheet in every rotation.
+    #[error("piece {piece} is {excess:.1} mm too large for the usable sheet ({w:.1} × {h:.1} mm) in every rotation: scale the model down (--scale, --fit-size), use a larger sheet, or add seams (--seam-angle)")]
+    TooLarge {
+        /// The piece.
+        piece: String,
+        /// By how much, mm.
+        excess: f64,
+        /// Usable width, mm.
+        w: f64,
+        /// Usable height, mm.
+        h: f64,
+    },
+}
+
+/// A bitmap of cells, row by row.
+#[derive(Clone)]
+struct Bitmap {
+    w: usize,
+    h: usize,
+    words: usize,
+    bits: Vec<u64>,
+}
+
+impl Bitmap {
+    fn new(w: usize, h: usize) -> Bitmap {
+        let words = w.div_ceil(64).max(1);
+        Bitmap {
+            w,
+            h,
+            words,
+            bits: vec![0; words * h],
+        }
+    }
+    fn set(&mut self, x: usize, y: usize) {
+        if x < self.w && y < self.h {
+            self.bits[y * self.words + x / 64] |= 1 << (x % 64);
+        }
+    }
+    fn get(&self, x: usize, y: usize) -> bool {
+        x < self.w && y < self.h && self.bits[y * self.words + x / 64] & (1 << (x % 64)) != 0
+    }
+    /// 64 bits of row `y` starting at column `x` (bits past the end are 0).
+    fn window(&self, x: usize, y: usize) -> u64 {
+        let row = &self.bits[y * self.words..(y + 1) * self.words];
+        let (i, s) = (x / 64, x % 64);
+        let lo = row.get(i).copied().unwrap_or(0) >> s;
+        let hi = if s == 0 {
+            0
+        } else {
+            row.get(i + 1).copied().unwrap_or(0) << (64 - s)
+        };
+        lo | hi
+    }
+    /// Whether `piece` placed with its cell (0, 0) at (`ox`, `oy`) hits anything set.
+    fn collides(&self, piece: &Bitmap, ox: usize, oy: usize) -> bool {
+        for y in 0..piece.h {
+            let prow = &piece.bits[y * piece.words..(y + 1) * piece.words];
+            for (k, &pw) in prow.iter().enumerate() {
+                if pw != 0 && self.window(ox + k * 64, oy + y) & pw != 0 {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+    /// ORs `piece` in at (`ox`, `oy`), grown by `grow` cells in every direction.
+    fn stamp(&mut self, piece: &Bitmap, ox: usize, oy: usize, grow: usize) {
+        for y in 0..piece.h {
+            for x in 0..piece.w {
+                if piece.get(x, y) {
+                    let (x0, y0) = ((ox + x).saturating_sub(grow), (oy + y).saturating_sub(grow));
+                    for yy in y0..=(oy + y + grow).min(self.h.saturating_sub(1)) {
+                        for xx in x0..=(ox + x + grow).min(self.w.saturating_sub(1)) {
+                            self.set(xx, yy);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The cells a polygon touches, with the polygon's box corner at cell (0, 0).
+fn rasterize(poly: &[DVec2], cell: f64) -> Bitmap {
+    let b = Aabb::of(poly.iter().copied());
+    let size = b.size();
+    let w = (size.x / cell).floor() as usize + 1;
+    let h = (size.y / cell).floor() as usize + 1;
+    let mut bm = Bitmap::new(w, h);
+    let to = |p: DVec2| (p - b.min) / cell;
+    // Boundary: every cell a segment passes through (sampled finer than a cell, plus both ends).
+    let n = poly.len();
+    for i in 0..n {
+        let (a, c) = (to(poly[i]), to(poly[(i + 1) % n]));
+        let steps = ((c - a).abs().max_element() * 4.0).ceil() as usize + 1;
+        for s in 0..=steps {
+            let p = a + (c - a) * (s as f64 / steps as f64);
+            bm.set(p.x.max(0.0) as usize, p.y.max(0.0) as usize);
+            // A point on a cell border touches both cells.
+            if p.x.fract() == 0.0 && p.x >= 1.0 {
+                bm.set(p.x as usize - 1, p.y.max(0.0) as usize);
+            }
+            if p.y.fract() == 0.0 && p.y >= 1.0 {
+                bm.set(p.x.max(0.0) as usize, p.y as usize - 1);
+            }
+        }
+    }
+    // Interior: cells whose centre is inside (scanlines).
+    let pts: Vec<DVec2> = poly.iter().map(|p| to(*p)).collect();
+    for y in 0..h {
+        let yc = y as f64 + 0.5;
+        let mut xs: Vec<f64> = Vec::new();
+        for i in 0..n {
+            let (a, c) = (pts[i], pts[(i + 1) % n]);
+            if (a.y > yc) != (c.y > yc) {
+                xs.push(a.x + (yc - a.y) / (c.y - a.y) * (c.x - a.x));
+            }
+        }
+        xs.sort_by(f64::total_cmp);
+        for pair in xs.chunks(2) {
+            if let [x0, x1] = pair {
+                let from = (x0 - 0.5).ceil().max(0.0) as usize;
+                let to = ((x1 - 0.5).floor().max(-1.0) + 1.0) as usize;
+                for x in from..to.min(w) {
+                    bm.set(x, y);
+                }
+            }
+        }
+    }
+    bm
+}
+
+/// One orientation of a piece ready for packing.
+struct Oriented {
+    rot: Rigid,
+    min: DVec2,
+    size: DVec2,
+    mask: Bitmap,
+}
+
+/// Packs shapes onto sheets in the given order; returns each shape's placement and the number of pages.
+pub fn pack(
+    shapes: &[Shape],
+    order: &[usize],
+    options: &LayoutOptions,
+) -> Result<(Vec<Placement>, usize), LayoutError> {
+    let usable = options.sheet - DVec2::splat(2.0 * options.margin);
+    let cell = (options.sheet.max_element() / 400.0).max(0.25);
+    let (gw, gh) = (
+        (usable.x / cell).floor() as usize,
+        (usable.y / cell).floor() as usize,
+    );
+    let grow = (options.spacing / cell).ceil() as usize;
+    let mut sheets: Vec<Bitmap> = Vec::new();
+    let mut placements = vec![
+        Placement {
+            page: 0,
+            motion: Rigid::IDENTITY
+        };
+        shapes.len()
+    ];
+    for &i in order {
+        let shape = &shapes[i];
+        let orientations = orientations(&shape.outline, usable, cell);
+        if orientations.is_empty() {
+            let hull = convex_hull(&shape.outline);
+            let (excess, _) = fit_excess(&hull, usable.x, usable.y);
+            return Err(LayoutError::TooLarge {
+                piece: shape.id.clone(),
+                excess,
+                w: usable.x,
+                h: usable.y,
+            });
+        }
+        let mut placed = None;
+        for (page, sheet) in sheets.iter().enumerate() {
+            if let Some(spot) = best_spot(sheet, &orientations, gw, gh) {
+                placed = Some((page, spot));
+                break;
+            }
+        }
+        let (page, (o, ox, oy)) = match placed {
+            Some(p) => p,
+            None => {
+                sheets.push(Bitmap::new(gw, gh));
+                let page = sheets.len() - 1;
+                match best_spot(&sheets[page], &orientations, gw, gh) {
+                    Some(spot) => (page, spot),
+                    None => {
+                        let hull = convex_hull(&shape.outline);
+                        let (excess, _) = fit_excess(&hull, usable.x, usable.y);
+                        return Err(LayoutError::TooLarge {
+                            piece: shape.id.clone(),
+                            excess: excess.max(0.0),
+                            w: usable.x,
+                            h: usable.y,
+                        });
+                    }
+                }
+            }
+        };
+        let or = &orientations[o];
+        sheets[page].stamp(&or.mask, ox, oy, grow);
+        let target = DVec2::new(
+            options.margin + ox as f64 * cell,
+            options.margin + oy as f64 * cell,
+        );
+        let motion = Rigid {
+            rot: or.rot.rot,
+            shift: target - or.min,
+        };
+        placements[i] = Placement { page, motion };
+    }
+    Ok((placements, sheets.len().max(1)))
+}
+
+/// The first free spot for each orientation; the one whose bottom is highest (then leftmost) wins.
+fn best_spot(
+    sheet: &Bitmap,
+    orientations: &[Oriented],
+    gw: usize,
+    gh: usize,
+) -> Option<(usize, usize, usize)> {
+    let mut best: Option<(usize, usize, usize, usize)> = None; // (bottom, x, orientation, y)
+    for (k, o) in orientations.iter().enumerate() {
+        if o.mask.w > gw || o.mask.h > gh {
+            continue;
+        }
+        let max_y = gh - o.mask.h;
+        let limit = best.map_or(max_y, |b| b.0.saturating_sub(o.mask.h).min(max_y));
+        'rows: for oy in 0..=limit {
+            for ox in 0..=(gw - o.mask.w) {
+                if !sheet.collides(&o.mask, ox, oy) {
+                    let cand = (oy + o.mask.h, ox, k, oy);
+                    if best.is_none_or(|b| (cand.0, cand.1) < (b.0, b.1)) {
+                        best = Some(cand);
+                    }
+                    break 'rows;
+                }
+            }
+        }
+    }
+    best.map(|b| (b.2, b.1, b.3))
+}
+
+/// The orientations of an outline that fit the usable sheet.
+fn orientations(outline: &[DVec2], usable: DVec2, cell: f64) -> Vec<Oriented> {
+    let hull = convex_hull(outline);
+    let base = candidate_angles(&hull)
+        .into_iter()
+        .min_by(|&a, &b| {
+            let (ea, eb) = (extent_at(&hull, a), extent_at(&hull, b));
+            (ea.x * ea.y).total_cmp(&(eb.x * eb.y))
+        })
+        .unwrap_or(0.0);
+    let mut angles: Vec<f64> = (0..4)
+        .map(|k| base + k as f64 * std::f64::consts::FRAC_PI_2)
+        .collect();
+    let (excess, fit_angle) = fit_excess(&hull, usable.x, usable.y);
+    if excess <= 0.0 {
+        angles.push(fit_angle);
+        angles.push(fit_angle + std::f64::consts::FRAC_PI_2);
+    }
+    let mut out = Vec::new();
+    for a in angles {
+        let rot = Rigid::rotation(a);
+        let pts: Vec<DVec2> = outline.iter().map(|p| rot.apply(*p)).collect();
+        let b = Aabb::of(pts.iter().copied());
+        let size = b.size();
+        if size.x > usable.x + 1e-9 || size.y > usable.y + 1e-9 {
+            continue;
+        }
+        let mask = rasterize(&pts, cell);
+        out.push(Oriented {
+            rot,
+            min: b.min,
+            size,
+            mask,
+        });
+    }
+    out.retain(|o| o.size.x <= usable.x && o.size.y <= usable.y);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(id: &str, s: f64) -> Shape {
+        Shape {
+            id: id.into(),
+            outline: vec![
+                DVec2::new(0.0, 0.0),
+                DVec2::new(s, 0.0),
+                DVec2::new(s, s),
+                DVec2::new(0.0, s),
+            ],
+            holes: vec![],
+            scores: vec![],
+            draws: vec![],
+            faces: vec![],
+            edges: vec![],
+            neighbours: vec![],
+        }
+    }
+
+    #[test]
+    fn four_squares_share_one_sheet_and_keep_the_spacing() {
+        let shapes: Vec<Shape> = (0..4).map(|i| square(&i.to_string(), 90.0)).collect();
+        let opts = LayoutOptions {
+            sheet: DVec2::new(200.0, 200.0),
+            margin: 5.0,
+            spacing: 2.0,
+        };
+        let (places, pages) = pack(&shapes, &[0, 1, 2, 3], &opts).unwrap();
+        assert_eq!(pages, 1);
+        let boxes: Vec<Aabb> = shapes
+            .iter()
+            .zip(&places)
+            .map(|(s, p)| Aabb::of(s.outline.iter().map(|q| p.motion.apply(*q))))
+            .collect();
+        for b in &boxes {
+            assert!(
+                b.min.x >= 5.0 - 1e-9
+                    && b.min.y >= 5.0 - 1e-9
+                    && b.max.x <= 195.0 + 1e-9
+                    && b.max.y <= 195.0 + 1e-9,
+                "{b:?}"
+            );
+        }
+        for i in 0..4 {
+            for j in i + 1..4 {
+                let (a, b) = (boxes[i], boxes[j]);
+                let gap = (b.min.x - a.max.x)
+                    .max(a.min.x - b.max.x)
+                    .max(b.min.y - a.max.y)
+                    .max(a.min.y - b.max.y);
+                assert!(gap >= 2.0 - 1e-9, "pieces {i} and {j} are {gap} mm apart");
+            }
+        }
+    }
+
+    #[test]
+    fn a_fifth_square_opens_a_second_sheet_and_a_huge_one_is_an_error() {
+        let shapes: Vec<Shape> = (0..5).map(|i| square(&i.to_string(), 90.0)).collect();
+        let opts = LayoutOptions {
+            sheet: DVec2::new(200.0, 200.0),
+            margin: 5.0,
+            spacing: 2.0,
+        };
+        let (places, pages) = pack(&shapes, &[0, 1, 2, 3, 4], &opts).unwrap();
+        assert_eq!(pages, 2);
+        assert_eq!(places[4].page, 1);
+        let err = pack(&[square("Z", 300.0)], &[0], &opts).unwrap_err();
+        assert!(err.to_string().contains("piece Z"), "{err}");
+    }
+}

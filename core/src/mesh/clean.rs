@@ -1,0 +1,533 @@
+//! From a parsed file to a clean [`Mesh`]: scale, weld, drop bad faces, split, orient, report.
+
+use super::{newell, ImportOptions, Mesh, MeshError, MeshFace, RawMesh};
+use crate::pattern::Warning;
+use crate::settings::OpenFaces;
+use glam::{DVec2, DVec3};
+use std::collections::{BTreeMap, HashMap, HashSet};
+
+pub(super) fn clean(
+    file: &str,
+    raw: RawMesh,
+    options: &ImportOptions,
+) -> Result<(Mesh, Vec<Warning>), MeshError> {
+    let invalid = |message: String| MeshError::Invalid {
+        file: file.into(),
+        message,
+    };
+    if raw.faces.is_empty() {
+        return Err(invalid(
+            "the file has no faces: a mold needs a surface (is it a point cloud?)".into(),
+        ));
+    }
+    let mut warnings = Vec::new();
+    let mut used = vec![false; raw.positions.len()];
+    for f in &raw.faces {
+        for &v in &f.verts {
+            used[v] = true;
+        }
+    }
+    for (i, p) in raw.positions.iter().enumerate() {
+        if used[i] && !p.iter().all(|c| c.is_finite()) {
+            return Err(invalid(format!(
+                "vertex {} has a coordinate that is not a finite number ({:?}); fix or re-export the model",
+                i + 1,
+                p
+            )));
+        }
+    }
+    // Scale.
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for (i, p) in raw.positions.iter().enumerate() {
+        if used[i] {
+            lo = lo.min(DVec3::from(*p));
+            hi = hi.max(DVec3::from(*p));
+        }
+    }
+    let extent = hi - lo;
+    let mut scale = options.unit_scale;
+    if let Some(h) = options.fit_height {
+        if extent.z <= 0.0 {
+            return Err(invalid(
+                "the model is flat in Z, so it cannot be fitted to a height; use --fit-size".into(),
+            ));
+        }
+        scale = h / extent.z;
+    } else if let Some(s) = options.fit_size {
+        scale = s / extent.max_element().max(f64::MIN_POSITIVE);
+    }
+    let diag = extent.length() * scale;
+    if !(diag.is_finite() && diag > 0.0) {
+        return Err(invalid(
+            "all vertices are at one point: there is no surface to unfold".into(),
+        ));
+    }
+    if diag > 1e6 {
+        return Err(invalid(format!(
+            "the model is {:.0} mm across after scaling; that is more than a kilometre: check --units and --scale",
+            diag
+        )));
+    }
+    let scaled: Vec<DVec3> = raw
+        .positions
+        .iter()
+        .map(|p| DVec3::from(*p) * scale)
+        .collect();
+
+    // Weld.
+    let tol = diag * 1e-6;
+    let (positions, input_vertex) = weld(&scaled, &used, tol);
+
+    // Faces: drop repeated corners, degenerate and duplicate faces; split what is not a planar convex polygon.
+    let min_area = diag * diag * 1e-12;
+    let plane_tol = diag * 1e-5;
+    let mut faces = Vec::with_capacity(raw.faces.len());
+    let mut seen = HashSet::new();
+    let (mut degenerate, mut duplicate, mut split) = (Vec::new(), 0usize, 0usize);
+    for (source, f) in raw.faces.iter().enumerate() {
+        let mut verts: Vec<u32> = f.verts.iter().map(|&v| input_vertex[v]).collect();
+        verts.dedup();
+        while verts.len() > 1 && verts.first() == verts.last() {
+            verts.pop();
+        }
+        let pts: Vec<DVec3> = verts.iter().map(|&v| positions[v as usize]).collect();
+        let distinct: HashSet<u32> = verts.iter().copied().collect();
+        if verts.len() < 3
+            || distinct.len() != verts.len()
+            || newell(&pts).length() * 0.5 <= min_area
+        {
+            degenerate.push(source);
+            continue;
+        }
+        let mut key = verts.clone();
+        key.sort_unstable();
+        if !seen.insert(key) {
+            duplicate += 1;
+            continue;
+        }
+        let face = MeshFace {
+            verts,
+            source,
+            group: f.group,
+            material: f.material,
+        };
+        if face.verts.len() == 3 || is_planar_convex(&pts, plane_tol) {
+            faces.push(face);
+        } else {
+            split += 1;
+            for tri in triangulate(&pts) {
+                let verts: Vec<u32> = tri.iter().map(|&i| face.verts[i]).collect();
+                let tp: Vec<DVec3> = verts.iter().map(|&v| positions[v as usize]).collect();
+                if newell(&tp).length() * 0.5 > min_area {
+                    faces.push(MeshFace {
+                        verts,
+                        ..face.clone()
+                    });
+                }
+            }
+        }
+    }
+    if faces.is_empty() {
+        return Err(invalid(format!(
+            "all {} faces have no area (their corners are collinear or coincide): there is no surface to unfold",
+            raw.faces.len()
+        )));
+    }
+    if !degenerate.is_empty() {
+        let list: Vec<String> = degenerate.iter().take(5).map(|s| s.to_string()).collect();
+        warnings.push(Warning::new(
+            "degenerate-faces",
+            format!(
+                "left out {} face(s) with no area (file face index {}{})",
+                degenerate.len(),
+                list.join(", "),
+                if degenerate.len() > 5 { ", ..." } else { "" }
+            ),
+        ));
+    }
+    if duplicate > 0 {
+        warnings.push(Warning::new(
+            "duplicate-faces",
+            format!("left out {duplicate} duplicate face(s)"),
+        ));
+    }
+    if split > 0 {
+        warnings.push(Warning::new(
+            "split-faces",
+            format!("split {split} non-planar or concave polygon(s) into triangles; each part keeps its source index"),
+        ));
+    }
+
+    let mut mesh = Mesh {
+        file: file.into(),
+        positions,
+        faces,
+        groups: raw.groups,
+        materials: raw.materials,
+        input_vertex,
+        input_faces: raw.faces.len(),
+        scale,
+        conflict_edges: Vec::new(),
+    };
+    orient(&mut mesh, &mut warnings);
+    if options.open_faces == OpenFaces::Top {
+        open_top(&mut mesh, &mut warnings, plane_tol)?;
+    }
+    Ok((mesh, warnings))
+}
+
+/// Welds vertices closer than `tol`; returns the welded positions and the map from input to welded index.
+fn weld(points: &[DVec3], used: &[bool], tol: f64) -> (Vec<DVec3>, Vec<u32>) {
+    let cell = |p: DVec3| {
+        (
+            (p.x / tol).floor() as i64,
+            (p.y / tol).floor() as i64,
+            (p.z / tol).floor() as i64,
+        )
+    };
+    let mut grid: HashMap<(i64, i64, i64), Vec<u32>> = HashMap::new();
+    let mut out: Vec<DVec3> = Vec::new();
+    let mut map = vec![0u32; points.len()];
+    for (i, p) in points.iter().enumerate() {
+        if !used[i] {
+            continue;
+        }
+        let c = cell(*p);
+        let mut found = None;
+        'search: for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(list) = grid.get(&(c.0 + dx, c.1 + dy, c.2 + dz)) {
+                        for &j in list {
+                            if out[j as usize].distance(*p) <= tol {
+                                found = Some(j);
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        map[i] = match found {
+            Some(j) => j,
+            None => {
+                out.push(*p);
+                let j = (out.len() - 1) as u32;
+                grid.entry(c).or_default().push(j);
+                j
+            }
+        };
+    }
+    (out, map)
+}
+
+/// A frame of the polygon's plane: origin, two unit axes, normal.
+fn plane_frame(pts: &[DVec3]) -> (DVec3, DVec3, DVec3, DVec3) {
+    let n = newell(pts).normalize_or_zero();
+    let o = pts[0];
+    let mut u = (pts[1] - pts[0]).normalize_or_zero();
+    u = (u - n * n.dot(u)).normalize_or_zero();
+    let v = n.cross(u);
+    (o, u, v, n)
+}
+
+fn is_planar_convex(pts: &[DVec3], tol: f64) -> bool {
+    let (o, u, v, n) = plane_frame(pts);
+    if pts.iter().any(|p| (*p - o).dot(n).abs() > tol) {
+        return false;
+    }
+    let q: Vec<DVec2> = pts
+        .iter()
+        .map(|p| DVec2::new((*p - o).dot(u), (*p - o).dot(v)))
+        .collect();
+    let k = q.len();
+    (0..k).all(|i| {
+        let a = q[i];
+        let b = q[(i + 1) % k];
+        let c = q[(i + 2) % k];
+        (b - a).perp_dot(c - b) >= -tol * (b - a).length().max(tol)
+    })
+}
+
+/// Triangulates a polygon in its best-fit plane: constrained Delaunay (spade), falling back to a fan.
+fn triangulate(pts: &[DVec3]) -> Vec<[usize; 3]> {
+    use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
+    let (o, u, v, _) = plane_frame(pts);
+    let q: Vec<DVec2> = pts
+        .iter()
+        .map(|p| DVec2::new((*p - o).dot(u), (*p - o).dot(v)))
+        .collect();
+    let fan = || {
+        (1..pts.len() - 1)
+            .map(|i| [0, i, i + 1])
+            .collect::<Vec<_>>()
+    };
+    let mut cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::new();
+    let mut handles = Vec::with_capacity(q.len());
+    for p in &q {
+        match cdt.insert(Point2::new(p.x, p.y)) {
+            Ok(h) => handles.push(h),
+            Err(_) => return fan(),
+        }
+    }
+    let index: HashMap<_, usize> = handles.iter().enumerate().map(|(i, h)| (*h, i)).collect();
+    if index.len() != q.len() {
+        return fan();
+    }
+    for i in 0..handles.len() {
+        let (a, b) = (handles[i], handles[(i + 1) % handles.len()]);
+        if !cdt.can_add_constraint(a, b) {
+            return fan();
+        }
+        cdt.add_constraint(a, b);
+    }
+    let mut tris = Vec::new();
+    for f in cdt.inner_faces() {
+        let vs = f.vertices();
+        let ids = [
+            index[&vs[0].fix()],
+            index[&vs[1].fix()],
+            index[&vs[2].fix()],
+        ];
+        let c = (q[ids[0]] + q[ids[1]] + q[ids[2]]) / 3.0;
+        if point_in_polygon(c, &q) {
+            // Keep the polygon's winding (counter-clockwise in the plane frame).
+            let (a, b, cc) = (q[ids[0]], q[ids[1]], q[ids[2]]);
+            if (b - a).perp_dot(cc - a) >= 0.0 {
+                tris.push(ids);
+            } else {
+                tris.push([ids[0], ids[2], ids[1]]);
+            }
+        }
+    }
+    if tris.len() != pts.len() - 2 {
+        return fan();
+    }
+    tris.sort_unstable();
+    tris
+}
+
+fn point_in_polygon(p: DVec2, poly: &[DVec2]) -> bool {
+    let mut inside = false;
+    let n = poly.len();
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x) {
+            inside = !inside;
+        }
+    }
+    inside
+}
+
+/// Edge key: sorted vertex pair.
+pub(crate) fn edge_key(a: u32, b: u32) -> (u32, u32) {
+    if a < b {
+        (a, b)
+    } else {
+        (b, a)
+    }
+}
+
+/// For every undirected edge, the faces using it and whether each runs it from the lower to the higher vertex.
+pub(crate) fn edge_faces(mesh: &Mesh) -> BTreeMap<(u32, u32), Vec<(u32, bool)>> {
+    let mut map: BTreeMap<(u32, u32), Vec<(u32, bool)>> = BTreeMap::new();
+    for (fi, f) in mesh.faces.iter().enumerate() {
+        let n = f.verts.len();
+        for i in 0..n {
+            let (a, b) = (f.verts[i], f.verts[(i + 1) % n]);
+            map.entry(edge_key(a, b))
+                .or_default()
+                .push((fi as u32, a < b));
+        }
+    }
+    map
+}
+
+/// Orients every component consistently, outside outward; records edges that cannot be made consistent.
+fn orient(mesh: &mut Mesh, warnings: &mut Vec<Warning>) {
+    let edges = edge_faces(mesh);
+    let nf = mesh.faces.len();
+    let mut adj: Vec<Vec<(u32, (u32, u32))>> = vec![Vec::new(); nf];
+    let mut non_manifold = 0usize;
+    for (k, list) in &edges {
+        if list.len() == 2 {
+            adj[list[0].0 as usize].push((list[1].0, *k));
+            adj[list[1].0 as usize].push((list[0].0, *k));
+        } else if list.len() > 2 {
+            non_manifold += 1;
+        }
+    }
+    let mut flipped = vec![false; nf];
+    let mut component = vec![u32::MAX; nf];
+    let mut components = 0u32;
+    let mut conflicts = Vec::new();
+    let mut fixed = 0usize;
+    for start in 0..nf {
+        if component[start] != u32::MAX {
+            continue;
+        }
+        component[start] = components;
+        let mut stack = vec![start];
+        while let Some(f) = stack.pop() {
+            for &(g, key) in &adj[f] {
+                let dir = |face: usize, flip: bool| -> bool {
+                    let fw = edges[&key]
+                        .iter()
+                        .find(|e| e.0 as usize == face)
+                        .map(|e| e.1)
+                        .unwrap_or(true);
+                    fw != flip
+                };
+                let df = dir(f, flipped[f]);
+                let g = g as usize;
+                if component[g] == u32::MAX {
+                    component[g] = components;
+                    // Neighbours must run the shared edge in opposite directions.
+                    flipped[g] = dir(g, false) == df;
+                    if flipped[g] {
+                        fixed += 1;
+                    }
+                    stack.push(g);
+                } else if dir(g, flipped[g]) == df && f < g {
+                    conflicts.push([key.0, key.1]);
+                }
+            }
+        }
+        components += 1;
+    }
+    for (f, face) in mesh.faces.iter_mut().enumerate() {
+        if flipped[f] {
+            face.verts.reverse();
+        }
+    }
+    // Outside outward: the signed volume of each component must be positive.
+    let mut volume = vec![0.0f64; components as usize];
+    let (lo, hi) = mesh.bounds();
+    let centre = (lo + hi) * 0.5;
+    for (f, face) in mesh.faces.iter().enumerate() {
+        let p: Vec<DVec3> = face
+            .verts
+            .iter()
+            .map(|&v| mesh.positions[v as usize] - centre)
+            .collect();
+        for i in 1..p.len() - 1 {
+            volume[component[f] as usize] += p[0].dot(p[i].cross(p[i + 1])) / 6.0;
+        }
+    }
+    let mut inverted = 0;
+    for (f, face) in mesh.faces.iter_mut().enumerate() {
+        if volume[component[f] as usize] < 0.0 {
+            face.verts.reverse();
+        }
+    }
+    for v in &volume {
+        if *v < 0.0 {
+            inverted += 1;
+        }
+    }
+    if fixed > 0 {
+        warnings.push(Warning::new(
+            "inconsistent-winding",
+            format!("{fixed} face(s) were wound the other way round from their neighbours; they were turned to match"),
+        ));
+    }
+    if inverted > 0 {
+        warnings.push(Warning::new(
+            "flipped-normals",
+            format!("{inverted} component(s) had their normals pointing inward; they were turned outward"),
+        ));
+    }
+    if !conflicts.is_empty() {
+        warnings.push(Warning::new(
+            "non-orientable",
+            format!(
+                "the surface cannot be oriented consistently (like a Möbius strip); {} edge(s) will be cut",
+                conflicts.len()
+            ),
+        ));
+    }
+    if non_manifold > 0 {
+        warnings.push(Warning::new(
+            "non-manifold-edges",
+            format!("{non_manifold} edge(s) are shared by more than two faces; they will be cut, never folded"),
+        ));
+    }
+    if components > 1 {
+        warnings.push(Warning::new(
+            "several-components",
+            format!("the mesh has {components} separate parts; each is unfolded, check that this is what you want"),
+        ));
+    }
+    mesh.conflict_edges = conflicts;
+}
+
+/// Leaves out the largest flat region facing +Z.
+fn open_top(mesh: &mut Mesh, warnings: &mut Vec<Warning>, plane_tol: f64) -> Result<(), MeshError> {
+    let up: Vec<bool> = (0..mesh.faces.len())
+        .map(|f| mesh.normal(f).z > (1f64.to_radians()).cos())
+        .collect();
+    let edges = edge_faces(mesh);
+    let mut region = vec![u32::MAX; mesh.faces.len()];
+    let mut best: Option<(f64, u32)> = None;
+    let mut next = 0u32;
+    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); mesh.faces.len()];
+    for list in edges.values() {
+        if list.len() == 2 {
+            adj[list[0].0 as usize].push(list[1].0);
+            adj[list[1].0 as usize].push(list[0].0);
+        }
+    }
+    for start in 0..mesh.faces.len() {
+        if !up[start] || region[start] != u32::MAX {
+            continue;
+        }
+        let z = mesh.positions[mesh.faces[start].verts[0] as usize].z;
+        let mut area = 0.0;
+        let mut stack = vec![start];
+        region[start] = next;
+        while let Some(f) = stack.pop() {
+            area += mesh.face_area(f);
+            for &g in &adj[f] {
+                let g = g as usize;
+                let gz = mesh.positions[mesh.faces[g].verts[0] as usize].z;
+                if up[g] && region[g] == u32::MAX && (gz - z).abs() <= plane_tol {
+                    region[g] = next;
+                    stack.push(g);
+                }
+            }
+        }
+        if best.is_none_or(|(a, _)| area > a * (1.0 + 1e-9)) {
+            best = Some((area, next));
+        }
+        next += 1;
+    }
+    let Some((area, id)) = best else {
+        warnings.push(Warning::new(
+            "no-top-opening",
+            "--open-faces top: no flat region faces +Z; every face is kept",
+        ));
+        return Ok(());
+    };
+    let before = mesh.faces.len();
+    let mut i = 0;
+    mesh.faces.retain(|_| {
+        let keep = region[i] != id;
+        i += 1;
+        keep
+    });
+    if mesh.faces.is_empty() {
+        return Err(MeshError::Invalid {
+            file: mesh.file.clone(),
+            message: "--open-faces top would leave out every face".into(),
+        });
+    }
+    warnings.push(Warning::new(
+        "top-opening",
+        format!(
+            "left out {} face(s) ({area:.0} mm²) at the top as the pour opening",
+            before - mesh.faces.len()
+        ),
+    ));
+    Ok(())
+}

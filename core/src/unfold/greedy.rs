@@ -1,0 +1,464 @@
+//! The greedy join: faces start as islands of their own and join across edges in priority order.
+
+use super::boundary::{self, Twins};
+use super::{flatten_face, EdgeClass, FlatIsland, MeshEdge, UnfoldError, UnfoldOptions, Unfolding};
+use crate::geom::{convex_hull, convex_overlap, fit_excess, shrunk, Aabb, Rigid};
+use crate::mesh::Mesh;
+use crate::pattern::Warning;
+use glam::DVec2;
+use std::collections::{BTreeSet, HashMap};
+
+/// A candidate fold: an edge with exactly two consistently oriented faces.
+#[derive(Debug, Clone)]
+struct Candidate {
+    edge: usize,
+    f: u32,
+    g: u32,
+    /// Corner of `f` where the edge starts, corner of `g` where it starts.
+    cf: u32,
+    cg: u32,
+    keep: bool,
+    length: f64,
+    angle: f64,
+}
+
+/// Priority weights of one attempt: cost = angle_weight × angle/π − length_weight × length/longest.
+const PRIORITIES: [(f64, f64); 4] = [(1.0, 0.25), (1.0, 1.0), (0.3, 1.0), (1.0, 0.05)];
+
+pub(super) fn unfold(
+    mesh: &Mesh,
+    options: &UnfoldOptions,
+) -> Result<(Unfolding, Vec<Warning>), UnfoldError> {
+    let flat: Vec<Vec<DVec2>> = (0..mesh.faces.len())
+        .map(|f| flatten_face(mesh, f))
+        .collect();
+    check_faces_fit(mesh, &flat, options)?;
+    let (mut edges, candidates) = classify_edges(mesh, options);
+    let longest = candidates
+        .iter()
+        .map(|c| c.length)
+        .fold(0.0, f64::max)
+        .max(1e-12);
+    let cell = cell_size(&flat);
+
+    let attempt = |(wa, wl): (f64, f64)| {
+        let mut order: Vec<usize> = (0..candidates.len()).collect();
+        let cost = |c: &Candidate| {
+            if c.keep {
+                f64::NEG_INFINITY
+            } else {
+                wa * c.angle.abs() / 180.0 - wl * c.length / longest
+            }
+        };
+        order.sort_by(|&a, &b| {
+            cost(&candidates[a])
+                .total_cmp(&cost(&candidates[b]))
+                .then(a.cmp(&b))
+        });
+        let mut state = State::new(&flat, cell);
+        let folded = state.run(&candidates, &order, options.max_size);
+        let score = (
+            state.island_count(),
+            cut_length(&candidates, &folded, &edges, mesh),
+        );
+        (state, folded, score)
+    };
+    let mut best = attempt(PRIORITIES[0]);
+    let mut attempts = 1;
+    for &weights in &PRIORITIES[1..] {
+        // A single island cannot be beaten.
+        if best.2 .0 == 1 {
+            break;
+        }
+        let next = attempt(weights);
+        attempts += 1;
+        if next.2 .0 < best.2 .0 || (next.2 .0 == best.2 .0 && next.2 .1 < best.2 .1 - 1e-9) {
+            best = next;
+        }
+    }
+    let (state, folded, _) = best;
+    let mut warnings = Vec::new();
+    let failed_keeps = candidates
+        .iter()
+        .zip(&folded)
+        .filter(|(c, f)| c.keep && !**f)
+        .count();
+    if failed_keeps > 0 {
+        warnings.push(Warning::new(
+            "keep-edge-impossible",
+            format!("{failed_keeps} edge(s) asked to stay folded had to be cut: folding them would overlap or exceed the sheet"),
+        ));
+    }
+    for (c, f) in candidates.iter().zip(&folded) {
+        edges[c.edge].class = if *f { EdgeClass::Fold } else { EdgeClass::Seam };
+    }
+    let twins = Twins::new(mesh, &edges);
+    let islands = state.into_islands(mesh, &twins);
+    let mut place = vec![(0u32, 0u32); mesh.faces.len()];
+    for (i, isl) in islands.iter().enumerate() {
+        for (k, &f) in isl.faces.iter().enumerate() {
+            place[f as usize] = (i as u32, k as u32);
+        }
+    }
+    Ok((
+        Unfolding {
+            islands,
+            edges,
+            place,
+            attempts,
+        },
+        warnings,
+    ))
+}
+
+fn check_faces_fit(
+    mesh: &Mesh,
+    flat: &[Vec<DVec2>],
+    options: &UnfoldOptions,
+) -> Result<(), UnfoldError> {
+    for (f, pts) in flat.iter().enumerate() {
+        let size = Aabb::of(pts.iter().copied()).size();
+        if size.length() <= options.max_size.min_element() {
+            continue;
+        }
+        let (excess, _) = fit_excess(&convex_hull(pts), options.max_size.x, options.max_size.y);
+        if excess > 0.0 {
+            return Err(UnfoldError::FaceTooLarge {
+                face: mesh.faces[f].source,
+                excess,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The faces on an edge, each with the corner where its side of the edge starts.
+type Sides = Vec<(u32, u32)>;
+
+/// Every mesh edge with its sides; the candidates for folding among them.
+fn classify_edges(mesh: &Mesh, options: &UnfoldOptions) -> (Vec<MeshEdge>, Vec<Candidate>) {
+    let key = |e: &[u32; 2]| if e[0] < e[1] { *e } else { [e[1], e[0]] };
+    let forced: BTreeSet<[u32; 2]> = options
+        .cut_edges
+        .iter()
+        .chain(&mesh.conflict_edges)
+        .map(key)
+        .collect();
+    let keep: BTreeSet<[u32; 2]> = options.keep_edges.iter().map(key).collect();
+    let mut sides: HashMap<[u32; 2], Sides> = HashMap::new();
+    for (fi, f) in mesh.faces.iter().enumerate() {
+        let n = f.verts.len();
+        for i in 0..n {
+            sides
+                .entry(key(&[f.verts[i], f.verts[(i + 1) % n]]))
+                .or_default()
+                .push((fi as u32, i as u32));
+        }
+    }
+    let mut list: Vec<([u32; 2], Sides)> = sides.into_iter().collect();
+    list.sort_unstable_by_key(|(k, _)| *k);
+    let mut edges = Vec::with_capacity(list.len());
+    let mut candidates = Vec::new();
+    for (k, s) in list {
+        let idx = edges.len();
+        let mut class = EdgeClass::Border;
+        let mut angle = 0.0;
+        if s.len() == 2 {
+            let (f, cf) = s[0];
+            let (g, cg) = s[1];
+            let vf = &mesh.faces[f as usize].verts;
+            let vg = &mesh.faces[g as usize].verts;
+            // Consistent orientation: the two faces run the edge in opposite directions.
+            let consistent = vf[cf as usize] == vg[(cg as usize + 1) % vg.len()];
+            angle = dihedral(mesh, f as usize, cf as usize, g as usize);
+            class = EdgeClass::Seam;
+            let by_angle = options.seam_angle.is_some_and(|a| angle.abs() > a);
+            let face_f = &mesh.faces[f as usize];
+            let face_g = &mesh.faces[g as usize];
+            let by_group = options.seams_from_groups
+                && (face_f.group != face_g.group || face_f.material != face_g.material);
+            let kept = keep.contains(&k);
+            if consistent && (kept || !(forced.contains(&k) || by_angle || by_group)) {
+                let length = mesh.positions[k[0] as usize].distance(mesh.positions[k[1] as usize]);
+                candidates.push(Candidate {
+                    edge: idx,
+                    f,
+                    g,
+                    cf,
+                    cg,
+                    keep: kept,
+                    length,
+                    angle,
+                });
+            }
+        }
+        edges.push(MeshEdge {
+            key: k,
+            sides: s,
+            class,
+            angle,
+        });
+    }
+    (edges, candidates)
+}
+
+/// Signed dihedral angle in degrees between face `f` (edge starting at corner `cf`) and face `g`: 0 when flat,
+/// positive when the surface is convex there.
+fn dihedral(mesh: &Mesh, f: usize, cf: usize, g: usize) -> f64 {
+    let nf = mesh.normal(f);
+    let ng = mesh.normal(g);
+    let angle = nf.dot(ng).clamp(-1.0, 1.0).acos().to_degrees();
+    let vf = &mesh.faces[f].verts;
+    let a = mesh.positions[vf[cf] as usize];
+    let b = mesh.positions[vf[(cf + 1) % vf.len()] as usize];
+    // The corner of g farthest from the edge line tells which way g bends.
+    let far = mesh
+        .corners(g)
+        .map(|p| {
+            let d = p - a;
+            let along = (b - a).normalize_or_zero();
+            d - along * d.dot(along)
+        })
+        .max_by(|x, y| x.length_squared().total_cmp(&y.length_squared()))
+        .unwrap_or_default();
+    if far.dot(nf) > 0.0 {
+        -angle
+    } else {
+        angle
+    }
+}
+
+/// Total length of the edges that end up cut.
+fn cut_length(candidates: &[Candidate], folded: &[bool], edges: &[MeshEdge], mesh: &Mesh) -> f64 {
+    let mut is_fold = vec![false; edges.len()];
+    for (c, f) in candidates.iter().zip(folded) {
+        is_fold[c.edge] = *f;
+    }
+    edges
+        .iter()
+        .zip(&is_fold)
+        .filter(|(_, f)| !**f)
+        .map(|(e, _)| mesh.positions[e.key[0] as usize].distance(mesh.positions[e.key[1] as usize]))
+        .sum()
+}
+
+/// Spatial hash cell size: about the median face size.
+fn cell_size(flat: &[Vec<DVec2>]) -> f64 {
+    let mut sizes: Vec<f64> = flat
+        .iter()
+        .map(|p| Aabb::of(p.iter().copied()).size().max_element())
+        .collect();
+    sizes.sort_by(f64::total_cmp);
+    sizes.get(sizes.len() / 2).copied().unwrap_or(1.0).max(1e-6) * 1.5
+}
+
+type Cell = (i64, i64);
+
+struct Island {
+    faces: Vec<u32>,
+    grid: HashMap<Cell, Vec<u32>>,
+    hull: Vec<DVec2>,
+    bounds: Aabb,
+    version: u32,
+}
+
+/// The state of one greedy run.
+struct State {
+    pos: Vec<Vec<DVec2>>,
+    shr: Vec<Vec<DVec2>>,
+    island_of: Vec<u32>,
+    islands: Vec<Option<Island>>,
+    cell: f64,
+    stamp: Vec<u32>,
+    tick: u32,
+    failed: HashMap<(u32, u32, u32, u32), u8>,
+}
+
+impl State {
+    fn new(flat: &[Vec<DVec2>], cell: f64) -> State {
+        let mut islands = Vec::with_capacity(flat.len());
+        for (f, pts) in flat.iter().enumerate() {
+            let bounds = Aabb::of(pts.iter().copied());
+            let mut grid = HashMap::new();
+            for c in cells(&bounds, cell) {
+                grid.entry(c).or_insert_with(Vec::new).push(f as u32);
+            }
+            islands.push(Some(Island {
+                faces: vec![f as u32],
+                grid,
+                hull: convex_hull(pts),
+                bounds,
+                version: 0,
+            }));
+        }
+        State {
+            pos: flat.to_vec(),
+            shr: flat.iter().map(|p| shrunk(p)).collect(),
+            island_of: (0..flat.len() as u32).collect(),
+            islands,
+            cell,
+            stamp: vec![0; flat.len()],
+            tick: 0,
+            failed: HashMap::new(),
+        }
+    }
+
+    fn island_count(&self) -> usize {
+        self.islands.iter().filter(|i| i.is_some()).count()
+    }
+
+    /// Tries every candidate in order; returns which were folded.
+    fn run(&mut self, candidates: &[Candidate], order: &[usize], max: DVec2) -> Vec<bool> {
+        let mut folded = vec![false; candidates.len()];
+        for &ci in order {
+            let c = &candidates[ci];
+            let (a, b) = (self.island_of[c.f as usize], self.island_of[c.g as usize]);
+            if a == b {
+                // Both faces already in one island: the edge is a fold if the two copies of it coincide.
+                folded[ci] = self.coincide(c);
+                continue;
+            }
+            if self.try_join(c, max) {
+                folded[ci] = true;
+            }
+        }
+        folded
+    }
+
+    fn edge_points(&self, face: u32, corner: u32) -> (DVec2, DVec2) {
+        let p = &self.pos[face as usize];
+        (p[corner as usize], p[(corner as usize + 1) % p.len()])
+    }
+
+    fn coincide(&self, c: &Candidate) -> bool {
+        let (fa, fb) = self.edge_points(c.f, c.cf);
+        let (ga, gb) = self.edge_points(c.g, c.cg);
+        let tol = 1e-7 * (1.0 + fa.distance(fb));
+        fa.distance(gb) <= tol && fb.distance(ga) <= tol
+    }
+
+    fn try_join(&mut self, c: &Candidate, max: DVec2) -> bool {
+        let (ia, ib) = (self.island_of[c.f as usize], self.island_of[c.g as usize]);
+        let (fa, fb) = self.edge_points(c.f, c.cf);
+        let (ga, gb) = self.edge_points(c.g, c.cg);
+        let size = |i: u32| {
+            self.islands[i as usize]
+                .as_ref()
+                .map_or(0, |x| x.faces.len())
+        };
+        // Move the smaller island onto the larger one. Face g runs the edge from fb to fa.
+        let (keep, moving, t) = if size(ia) >= size(ib) {
+            (ia, ib, Rigid::align(ga, gb, fb, fa))
+        } else {
+            (ib, ia, Rigid::align(fa, fb, gb, ga))
+        };
+        let (Some(k), Some(m)) = (&self.islands[keep as usize], &self.islands[moving as usize])
+        else {
+            return false;
+        };
+        let key = (keep.min(moving), keep.max(moving), k.version, m.version);
+        if self.failed.get(&key).copied().unwrap_or(0) >= 3 {
+            return false;
+        }
+        // Size: the joined island must fit the sheet in some rotation.
+        let moved_hull: Vec<DVec2> = m.hull.iter().map(|p| t.apply(*p)).collect();
+        let mut bounds = k.bounds;
+        for p in &moved_hull {
+            bounds.add(*p);
+        }
+        let mut hull = None;
+        if bounds.size().length() > max.min_element() {
+            let mut pts = k.hull.clone();
+            pts.extend_from_slice(&moved_hull);
+            let h = convex_hull(&pts);
+            if fit_excess(&h, max.x, max.y).0 > 0.0 {
+                *self.failed.entry(key).or_insert(0) += 1;
+                return false;
+            }
+            hull = Some(h);
+        }
+        // Overlap: every moved face against the faces of the kept island near it.
+        self.tick = self.tick.wrapping_add(1);
+        let mut moved = Vec::new();
+        for &h in &m.faces {
+            moved.clear();
+            moved.extend(self.shr[h as usize].iter().map(|p| t.apply(*p)));
+            let b = Aabb::of(moved.iter().copied());
+            for cell in cells(&b, self.cell) {
+                let Some(list) = k.grid.get(&cell) else {
+                    continue;
+                };
+                for &other in list {
+                    if self.stamp[other as usize] == self.tick {
+                        continue;
+                    }
+                    self.stamp[other as usize] = self.tick;
+                    if convex_overlap(&moved, &self.shr[other as usize]) {
+                        *self.failed.entry(key).or_insert(0) += 1;
+                        return false;
+                    }
+                }
+            }
+            self.tick = self.tick.wrapping_add(1);
+        }
+        // Join.
+        let Some(mut m) = self.islands[moving as usize].take() else {
+            return false;
+        };
+        let cell = self.cell;
+        let Some(k) = self.islands[keep as usize].as_mut() else {
+            return false;
+        };
+        for &h in &m.faces {
+            for p in self.pos[h as usize]
+                .iter_mut()
+                .chain(self.shr[h as usize].iter_mut())
+            {
+                *p = t.apply(*p);
+            }
+            let b = Aabb::of(self.pos[h as usize].iter().copied());
+            for c in cells(&b, cell) {
+                k.grid.entry(c).or_default().push(h);
+            }
+            self.island_of[h as usize] = keep;
+        }
+        k.faces.append(&mut m.faces);
+        k.hull = hull.unwrap_or_else(|| {
+            let mut pts = k.hull.clone();
+            pts.extend_from_slice(&moved_hull);
+            convex_hull(&pts)
+        });
+        k.bounds = bounds;
+        k.version += 1;
+        true
+    }
+
+    fn into_islands(self, mesh: &Mesh, twins: &Twins) -> Vec<FlatIsland> {
+        let mut out: Vec<FlatIsland> = Vec::new();
+        for isl in self.islands.into_iter().flatten() {
+            let mut faces = isl.faces;
+            faces.sort_unstable();
+            let corners = faces
+                .iter()
+                .map(|&f| self.pos[f as usize].clone())
+                .collect();
+            let loops = boundary::loops(mesh, &faces, &self.pos, twins);
+            out.push(FlatIsland {
+                faces,
+                corners,
+                loops,
+            });
+        }
+        out.sort_by_key(|i| i.faces[0]);
+        out
+    }
+}
+
+/// The grid cells a box covers.
+fn cells(b: &Aabb, cell: f64) -> impl Iterator<Item = Cell> {
+    let x0 = (b.min.x / cell).floor() as i64;
+    let x1 = (b.max.x / cell).floor() as i64;
+    let y0 = (b.min.y / cell).floor() as i64;
+    let y1 = (b.max.y / cell).floor() as i64;
+    (x0..=x1).flat_map(move |x| (y0..=y1).map(move |y| (x, y)))
+}

@@ -1,0 +1,146 @@
+//! Every pattern the unfolder makes passes the validity rules of pattern-format.md.
+
+use foldmold_core::mesh::{import, ImportOptions};
+use foldmold_core::pattern::{EdgeKind, PathKind};
+use foldmold_core::primitives::{self, Polyhedron};
+use foldmold_core::settings::Settings;
+use foldmold_core::{generate, validate};
+
+fn shared(name: &str) -> Vec<u8> {
+    let path = format!("{}/../../shared/meshes/{name}", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+/// Generates, validates against every rule, and checks the flat area equals the mesh's surface area.
+fn valid_pattern(name: &str, bytes: &[u8], settings: &Settings) -> foldmold_core::Generated {
+    let out = generate(name, bytes, settings).unwrap_or_else(|e| panic!("{name}: {e}"));
+    let problems = validate::check(&out.pattern);
+    assert!(
+        problems.is_empty(),
+        "{name}: {} problems, first: {:#?}",
+        problems.len(),
+        &problems[..problems.len().min(5)]
+    );
+    let (mesh, _) = import(name, bytes, &ImportOptions::from_settings(settings)).unwrap();
+    if let Some(p) = validate::check_area(&out.pattern, mesh.area()) {
+        panic!("{name}: {p}");
+    }
+    let faces: usize = out.pattern.pieces.iter().map(|p| p.faces.len()).sum();
+    assert_eq!(
+        faces,
+        mesh.faces.len(),
+        "{name}: every face appears exactly once"
+    );
+    out
+}
+
+fn obj(p: &Polyhedron) -> Vec<u8> {
+    p.to_obj("test").into_bytes()
+}
+
+#[test]
+fn shared_meshes_give_valid_patterns() {
+    for name in [
+        "box_quad.obj",
+        "cube_quad_ascii.ply",
+        "cube_tri_binary.ply",
+        "cylinder.obj",
+        "sphere_with_hole.stl",
+    ] {
+        let bytes = shared(name);
+        let s = Settings {
+            fit_size: Some(120.0),
+            ..Settings::default()
+        };
+        let out = valid_pattern(name, &bytes, &s);
+        assert!(
+            out.report.islands >= 1 && out.report.sheets >= 1,
+            "{name}: {:?}",
+            out.report
+        );
+    }
+}
+
+#[test]
+fn a_cube_unfolds_into_one_island_with_seven_seams() {
+    let out = valid_pattern(
+        "cube.obj",
+        &obj(&primitives::cube(50.0)),
+        &Settings::default(),
+    );
+    assert_eq!(out.report.islands, 1);
+    // A cube has 12 edges; a spanning tree of its 6 faces folds 5 of them.
+    assert_eq!(out.report.seams, 7);
+    let piece = &out.pattern.pieces[0];
+    let folds = piece
+        .edges
+        .iter()
+        .filter(|e| e.kind == EdgeKind::Fold)
+        .count();
+    assert_eq!(folds, 5);
+    // Every fold of a cube is 90° and convex: a mountain seen from the outside.
+    for e in piece.edges.iter().filter(|e| e.kind == EdgeKind::Fold) {
+        assert!((e.angle.unwrap() - 90.0).abs() < 1e-6, "{e:?}");
+    }
+    // 5 fold scores + one score per glue tab (two tabs per seam).
+    let scores = out
+        .pattern
+        .paths
+        .iter()
+        .filter(|p| p.kind == PathKind::Score)
+        .count();
+    assert_eq!(scores, 5 + 14);
+    // Each seam's label appears on exactly two edges records of the piece (both mating edges).
+    for label in 1..=7 {
+        let l = label.to_string();
+        let n = piece
+            .edges
+            .iter()
+            .filter(|e| e.label.as_deref() == Some(&l))
+            .count();
+        assert_eq!(
+            n, 1,
+            "the cube is one piece, so each seam is listed once with its mate = itself"
+        );
+    }
+}
+
+#[test]
+fn generated_solids_give_valid_patterns() {
+    let cases: Vec<(&str, Polyhedron)> = vec![
+        ("tetrahedron", primitives::tetrahedron(80.0)),
+        ("cylinder64", primitives::cylinder(40.0, 100.0, 64)),
+        ("cone", primitives::cone(50.0, 90.0, 32)),
+        ("sphere", primitives::uv_sphere(60.0, 32, 16)),
+        ("torus", primitives::torus(60.0, 20.0, 24, 12)),
+        ("cup", primitives::cup()),
+        ("planter", primitives::planter()),
+        ("grip", primitives::grip()),
+    ];
+    for (name, p) in cases {
+        let out = valid_pattern(&format!("{name}.obj"), &obj(&p), &Settings::default());
+        assert!(out.report.islands >= 1, "{name}");
+        assert!(
+            out.pattern
+                .warnings
+                .iter()
+                .all(|w| w.code != "inconsistent-winding" && w.code != "flipped-normals"),
+            "{name}: the generator winds faces outward: {:?}",
+            out.pattern.warnings
+        );
+    }
+}
+
+#[test]
+fn the_same_input_gives_the_same_pattern_byte_for_byte() {
+    let bytes = obj(&primitives::uv_sphere(60.0, 32, 16));
+    let a = generate("s.obj", &bytes, &Settings::default())
+        .unwrap()
+        .pattern
+        .to_json();
+    let b = generate("s.obj", &bytes, &Settings::default())
+        .unwrap()
+        .pattern
+        .to_json();
+    assert_eq!(a, b);
+}
