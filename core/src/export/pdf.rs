@@ -1,0 +1,91 @@
+//! PDF export: one page per sheet, at true size, with vector paths.
+//!
+//! Each page's MediaBox is the sheet in points (mm × 72 / 25.4). Page coordinates are flipped (PDF's y runs up)
+//! so the page looks like the SVG and the sheet: the pattern's origin is the page's top-left corner. Paths are
+//! stroked as 0.25 pt hairlines in their kind's colour, draws first, then scores, then cuts; closed paths are
+//! closed. The file is uncompressed and depends only on the pattern (no dates).
+
+use pdf_writer::types::{LineCapStyle, LineJoinStyle};
+use pdf_writer::{Content, Finish, Pdf, Rect, Ref, TextStr};
+
+use super::{drawable, PAINT_ORDER};
+use crate::pattern::Pattern;
+
+/// Points per millimetre.
+pub const PT_PER_MM: f64 = 72.0 / 25.4;
+/// Stroke width of every path, in points.
+pub const STROKE_PT: f32 = 0.25;
+
+/// The whole pattern as a PDF document with one page per sheet (`p.pages` pages).
+pub fn document(p: &Pattern) -> Vec<u8> {
+    let catalog = Ref::new(1);
+    let tree = Ref::new(2);
+    let info = Ref::new(3);
+    let page_ref = |i: usize| Ref::new(4 + 2 * i as i32);
+    let content_ref = |i: usize| Ref::new(5 + 2 * i as i32);
+
+    let (w_pt, h_pt) = (
+        (p.sheet.width * PT_PER_MM) as f32,
+        (p.sheet.height * PT_PER_MM) as f32,
+    );
+    let pages = p.pages.min((i32::MAX as usize - 5) / 2);
+
+    let mut pdf = Pdf::new();
+    pdf.catalog(catalog).pages(tree);
+    pdf.pages(tree)
+        .kids((0..pages).map(page_ref))
+        .count(pages as i32);
+    let title = format!("FoldMold pattern {} on {}", p.mesh.file, p.sheet.name);
+    pdf.document_info(info)
+        .title(TextStr(&title))
+        .producer(TextStr("FoldMold"));
+
+    for page in 0..pages {
+        let mut pg = pdf.page(page_ref(page));
+        pg.parent(tree)
+            .media_box(Rect::new(0.0, 0.0, w_pt, h_pt))
+            .contents(content_ref(page));
+        pg.resources();
+        pg.finish();
+        let content = page_content(p, page);
+        pdf.stream(content_ref(page), &content);
+    }
+    pdf.finish()
+}
+
+/// The content stream of one page: every drawable path of the page, by kind.
+fn page_content(p: &Pattern, page: usize) -> Vec<u8> {
+    let height = p.sheet.height;
+    let at = |[x, y]: [f64; 2]| ((x * PT_PER_MM) as f32, ((height - y) * PT_PER_MM) as f32);
+    let mut c = Content::new();
+    c.set_line_width(STROKE_PT);
+    c.set_line_cap(LineCapStyle::RoundCap);
+    c.set_line_join(LineJoinStyle::RoundJoin);
+    for kind in PAINT_ORDER {
+        let mut any = false;
+        for path in drawable(p, page, kind) {
+            if !any {
+                let [r, g, b] = kind.rgb();
+                c.set_stroke_rgb(
+                    f32::from(r) / 255.0,
+                    f32::from(g) / 255.0,
+                    f32::from(b) / 255.0,
+                );
+                any = true;
+            }
+            let (x, y) = at(path.points[0]);
+            c.move_to(x, y);
+            for pt in &path.points[1..] {
+                let (x, y) = at(*pt);
+                c.line_to(x, y);
+            }
+            if path.closed {
+                c.close_path();
+            }
+        }
+        if any {
+            c.stroke();
+        }
+    }
+    c.finish()
+}
