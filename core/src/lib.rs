@@ -6,6 +6,7 @@
 //! [`pattern::Pattern`]. [`plan`] orders a pattern's paths for a cutter.
 #![deny(missing_docs)]
 
+pub mod export;
 pub mod geom;
 pub mod layout;
 pub mod mesh;
@@ -15,6 +16,7 @@ pub mod primitives;
 pub mod settings;
 pub mod shape;
 pub mod tabs;
+pub mod text;
 pub mod unfold;
 pub mod validate;
 
