@@ -7,6 +7,7 @@
 
 pub mod cutter;
 pub mod link;
+pub mod sim;
 
 pub use cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress, ToolSettings};
 pub use link::{Link, LinkError};
