@@ -142,6 +142,9 @@ pub fn generate_from_mesh(
     let layout_s = t2.elapsed().as_secs_f64();
     for (s, p) in shapes.iter_mut().zip(&placements) {
         s.transform(&p.motion);
+        if settings.labels {
+            s.add_labels();
+        }
     }
     let page_of: Vec<usize> = placements.iter().map(|p| p.page).collect();
     let outline_area: f64 = shapes.iter().map(Shape::area).sum();

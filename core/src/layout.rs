@@ -335,6 +335,7 @@ mod tests {
             faces: vec![],
             edges: vec![],
             neighbours: vec![],
+            tabs: vec![],
         }
     }
 

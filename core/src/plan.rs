@@ -122,16 +122,25 @@ impl Plan {
                 continue;
             }
             let settings = options.kind(kind);
-            let items: Vec<Item> = paths.iter().map(|p| Item::new(p, settings.passes.max(1))).collect();
+            let items: Vec<Item> = paths
+                .iter()
+                .map(|p| Item::new(p, settings.passes.max(1)))
+                .collect();
             let inner_first = kind == PathKind::Cut;
-            let before = if inner_first { containment(&items, &paths) } else { vec![Vec::new(); items.len()] };
+            let before = if inner_first {
+                containment(&items, &paths)
+            } else {
+                vec![Vec::new(); items.len()]
+            };
             let tour = if options.optimize {
                 order::optimise(&items, &before, at)
             } else {
                 order::pattern_order(&items, &before)
             };
-            let strokes: Vec<Stroke> =
-                tour.iter().map(|&(i, opt)| expand(paths[i], &items[i], opt, settings)).collect();
+            let strokes: Vec<Stroke> = tour
+                .iter()
+                .map(|&(i, opt)| expand(paths[i], &items[i], opt, settings))
+                .collect();
             if let Some(last) = strokes.last().and_then(|s| s.points.last()) {
                 at = *last;
             }
@@ -146,7 +155,9 @@ impl Plan {
 
     /// The plans of every page of a pattern, in page order.
     pub fn build_all(pattern: &Pattern, options: &PlanOptions) -> Vec<Plan> {
-        (0..pattern.pages).map(|page| Plan::build(pattern, page, options)).collect()
+        (0..pattern.pages)
+            .map(|page| Plan::build(pattern, page, options))
+            .collect()
     }
 
     /// Every stroke with its kind, in order.
@@ -243,7 +254,11 @@ impl Item {
             pts.push(first);
         }
         let returns = closed || passes & 1 == 0;
-        Item { pts, closed, returns }
+        Item {
+            pts,
+            closed,
+            returns,
+        }
     }
 
     /// How many ways in: every vertex of a ring, either end of an open path.
@@ -302,7 +317,11 @@ fn containment(items: &[Item], paths: &[&Path]) -> Vec<Vec<usize>> {
             if !in_box || areas[inner] >= areas[outer] {
                 continue;
             }
-            let inside = items[inner].pts.iter().filter(|p| point_in_ring(**p, &items[outer].pts)).count();
+            let inside = items[inner]
+                .pts
+                .iter()
+                .filter(|p| point_in_ring(**p, &items[outer].pts))
+                .count();
             if 2 * inside > items[inner].pts.len() {
                 before[outer].push(inner);
             }
@@ -312,14 +331,30 @@ fn containment(items: &[Item], paths: &[&Path]) -> Vec<Vec<usize>> {
 }
 
 fn bbox(pts: &[Point2]) -> [f64; 4] {
-    pts.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, p| {
-        [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]
-    })
+    pts.iter().fold(
+        [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ],
+        |b, p| {
+            [
+                b[0].min(p[0]),
+                b[1].min(p[1]),
+                b[2].max(p[0]),
+                b[3].max(p[1]),
+            ]
+        },
+    )
 }
 
 fn ring_area(pts: &[Point2]) -> f64 {
     let n = pts.len();
-    (0..n).map(|i| pts[i][0] * pts[(i + 1) % n][1] - pts[(i + 1) % n][0] * pts[i][1]).sum::<f64>() / 2.0
+    (0..n)
+        .map(|i| pts[i][0] * pts[(i + 1) % n][1] - pts[(i + 1) % n][0] * pts[i][1])
+        .sum::<f64>()
+        / 2.0
 }
 
 /// Even-odd point in polygon.
@@ -329,7 +364,9 @@ fn point_in_ring(p: Point2, ring: &[Point2]) -> bool {
     let mut j = n - 1;
     for i in 0..n {
         let (a, b) = (ring[i], ring[j]);
-        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0] {
+        if (a[1] > p[1]) != (b[1] > p[1])
+            && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0]
+        {
             inside = !inside;
         }
         j = i;
@@ -366,15 +403,25 @@ mod order {
     }
 
     /// Nearest neighbour from `start`, then 2-opt, Or-opt and re-chosen ways in until nothing improves.
-    pub(super) fn optimise(items: &[Item], before: &[Vec<usize>], start: Point2) -> Vec<(usize, usize)> {
+    pub(super) fn optimise(
+        items: &[Item],
+        before: &[Vec<usize>],
+        start: Point2,
+    ) -> Vec<(usize, usize)> {
         let mut after = vec![Vec::new(); items.len()];
         for (i, b) in before.iter().enumerate() {
             for &j in b {
                 after[j].push(i);
             }
         }
-        let mut t =
-            Tour { items, before, after: &after, start, seq: nearest_neighbour(items, before, start), pos: vec![] };
+        let mut t = Tour {
+            items,
+            before,
+            after: &after,
+            start,
+            seq: nearest_neighbour(items, before, start),
+            pos: vec![],
+        };
         t.reindex();
         for _ in 0..ROUNDS {
             let mut better = t.two_opt();
@@ -388,7 +435,11 @@ mod order {
     }
 
     /// Greedy: always go to the nearest way in of an item whose inner items are done.
-    pub(super) fn nearest_neighbour(items: &[Item], before: &[Vec<usize>], start: Point2) -> Vec<(usize, usize)> {
+    pub(super) fn nearest_neighbour(
+        items: &[Item],
+        before: &[Vec<usize>],
+        start: Point2,
+    ) -> Vec<(usize, usize)> {
         let n = items.len();
         let mut pending: Vec<usize> = before.iter().map(Vec::len).collect();
         let mut after = vec![Vec::new(); n];
@@ -414,7 +465,8 @@ mod order {
                 }
             }
             // Nothing available only if constraints form a cycle, which containment cannot make.
-            let (_, i, opt) = best.unwrap_or_else(|| (0.0, (0..n).find(|&i| !done[i]).unwrap_or(0), 0));
+            let (_, i, opt) =
+                best.unwrap_or_else(|| (0.0, (0..n).find(|&i| !done[i]).unwrap_or(0), 0));
             done[i] = true;
             for &a in &after[i] {
                 pending[a] = pending[a].saturating_sub(1);
@@ -540,9 +592,12 @@ mod order {
             // Reversed, the run is entered at its last item's exit and left at its first item's entry.
             let internal_clash = (i..=last).any(|p| {
                 let (it, _) = self.seq[p];
-                self.before[it].iter().any(|&o| self.pos[o] >= i && self.pos[o] <= last)
+                self.before[it]
+                    .iter()
+                    .any(|&o| self.pos[o] >= i && self.pos[o] <= last)
             });
-            let gain = dist(a, first_in) + b.map_or(0.0, |b| dist(last_out, b)) - b.map_or(0.0, |b| dist(a, b));
+            let gain = dist(a, first_in) + b.map_or(0.0, |b| dist(last_out, b))
+                - b.map_or(0.0, |b| dist(a, b));
             // (gain, insert before position k in the tour without the run, reversed)
             let mut best: Option<(f64, usize, bool)> = None;
             let lo = i.saturating_sub(WINDOW);
@@ -561,15 +616,22 @@ mod order {
                     if rev && internal_clash {
                         continue;
                     }
-                    let (sin, sout) = if rev { (last_out, first_in) } else { (first_in, last_out) };
-                    let add = dist(c, sin) + e.map_or(0.0, |e| dist(sout, e)) - e.map_or(0.0, |e| dist(c, e));
+                    let (sin, sout) = if rev {
+                        (last_out, first_in)
+                    } else {
+                        (first_in, last_out)
+                    };
+                    let add = dist(c, sin) + e.map_or(0.0, |e| dist(sout, e))
+                        - e.map_or(0.0, |e| dist(c, e));
                     let delta = add - gain;
                     if delta < -EPS && best.is_none_or(|b| delta < b.0) {
                         best = Some((delta, k, rev));
                     }
                 }
             }
-            let Some((_, k, rev)) = best else { return false };
+            let Some((_, k, rev)) = best else {
+                return false;
+            };
             let mut run: Vec<(usize, usize)> = self.seq.drain(i..=last).collect();
             if rev {
                 run.reverse();
@@ -589,10 +651,14 @@ mod order {
                 let (it, _) = self.seq[p];
                 if k < i {
                     // Items at k..i come after the run now: none of them may have to come before it.
-                    self.before[it].iter().all(|&o| !(self.pos[o] >= k && self.pos[o] < i))
+                    self.before[it]
+                        .iter()
+                        .all(|&o| !(self.pos[o] >= k && self.pos[o] < i))
                 } else {
                     // Items at last+1..k come before the run now: none of them may have to come after it.
-                    self.after[it].iter().all(|&o| !(self.pos[o] > last && self.pos[o] < k))
+                    self.after[it]
+                        .iter()
+                        .all(|&o| !(self.pos[o] > last && self.pos[o] < k))
                 }
             })
         }
@@ -605,7 +671,9 @@ mod order {
                 let b = self.entry_after(p);
                 let (it, cur) = self.seq[p];
                 let item = &self.items[it];
-                let cost = |opt: usize| dist(a, item.entry(opt)) + b.map_or(0.0, |b| dist(item.exit(opt), b));
+                let cost = |opt: usize| {
+                    dist(a, item.entry(opt)) + b.map_or(0.0, |b| dist(item.exit(opt), b))
+                };
                 let mut best = (cost(cur), cur);
                 for opt in 0..item.options() {
                     let c = cost(opt);
@@ -640,7 +708,11 @@ fn expand(path: &Path, item: &Item, opt: usize, settings: &KindPlan) -> Stroke {
             points.extend(walk(&ring, settings.overcut_mm));
         }
     } else {
-        let line: Vec<Point2> = if opt == 0 { item.pts.clone() } else { item.pts.iter().rev().copied().collect() };
+        let line: Vec<Point2> = if opt == 0 {
+            item.pts.clone()
+        } else {
+            item.pts.iter().rev().copied().collect()
+        };
         points = line.clone();
         for i in 1..passes {
             if i % 2 == 1 {
@@ -702,8 +774,16 @@ mod tests {
                 simplified_from: None,
                 deviation: None,
             },
-            sheet: SheetInfo { name: "custom".into(), width: 200.0, height: 200.0, margin: 5.0 },
-            material: MaterialInfo { name: "paper".into(), thickness: 0.2 },
+            sheet: SheetInfo {
+                name: "custom".into(),
+                width: 200.0,
+                height: 200.0,
+                margin: 5.0,
+            },
+            material: MaterialInfo {
+                name: "paper".into(),
+                thickness: 0.2,
+            },
             pages: 1,
             pieces: vec![],
             paths,
@@ -722,11 +802,23 @@ mod tests {
     }
 
     fn line(kind: PathKind, piece: &str, a: Point2, b: Point2) -> Path {
-        Path { page: 0, kind, piece: Some(piece.into()), closed: false, points: vec![a, b] }
+        Path {
+            page: 0,
+            kind,
+            piece: Some(piece.into()),
+            closed: false,
+            points: vec![a, b],
+        }
     }
 
     fn no_overcut() -> PlanOptions {
-        PlanOptions { cut: KindPlan { passes: 1, overcut_mm: 0.0 }, ..PlanOptions::default() }
+        PlanOptions {
+            cut: KindPlan {
+                passes: 1,
+                overcut_mm: 0.0,
+            },
+            ..PlanOptions::default()
+        }
     }
 
     #[test]
@@ -741,13 +833,31 @@ mod tests {
         // Origin → A's corner (20,10) → B's (50,10) → C's (90,10) → back to the origin: entering A at its
         // top-right corner costs 8.2 mm more than at (10,10) but saves 10 mm on the way to B.
         let expect = 500f64.sqrt() + 30.0 + 40.0 + 8200f64.sqrt();
-        assert!((planned.travel_mm() - expect).abs() < 1e-9, "{}", planned.travel_mm());
-        let pieces: Vec<_> = planned.strokes().map(|(_, s)| s.piece.clone().unwrap()).collect();
+        assert!(
+            (planned.travel_mm() - expect).abs() < 1e-9,
+            "{}",
+            planned.travel_mm()
+        );
+        let pieces: Vec<_> = planned
+            .strokes()
+            .map(|(_, s)| s.piece.clone().unwrap())
+            .collect();
         assert_eq!(pieces, ["A", "B", "C"]);
 
-        let kept = Plan::build(&p, 0, &PlanOptions { optimize: false, ..no_overcut() });
+        let kept = Plan::build(
+            &p,
+            0,
+            &PlanOptions {
+                optimize: false,
+                ..no_overcut()
+            },
+        );
         let expect = 8200f64.sqrt() + 80.0 + 40.0 + 2600f64.sqrt();
-        assert!((kept.travel_mm() - expect).abs() < 1e-9, "{}", kept.travel_mm());
+        assert!(
+            (kept.travel_mm() - expect).abs() < 1e-9,
+            "{}",
+            kept.travel_mm()
+        );
     }
 
     #[test]
@@ -770,7 +880,10 @@ mod tests {
             0,
             &PlanOptions::default(),
         );
-        assert_eq!(plan.passes[0].strokes[0].points, vec![[5.0, 0.0], [100.0, 100.0]]);
+        assert_eq!(
+            plan.passes[0].strokes[0].points,
+            vec![[5.0, 0.0], [100.0, 100.0]]
+        );
     }
 
     #[test]
@@ -781,11 +894,27 @@ mod tests {
         let other_piece = square(PathKind::Cut, "B", 130.0, 10.0, 20.0);
         let p = pattern(vec![outline, other_piece, hole]);
         for optimize in [true, false] {
-            let plan = Plan::build(&p, 0, &PlanOptions { optimize, ..PlanOptions::default() });
-            let order: Vec<_> =
-                plan.passes[0].strokes.iter().map(|s| (s.piece.clone().unwrap(), s.points[0])).collect();
-            let hole_at = order.iter().position(|(_, p)| p[0] >= 80.0 && p[0] <= 90.0 && p[1] >= 80.0).unwrap();
-            let outline_at = order.iter().position(|(pc, p)| pc == "A" && (p[0] < 80.0 || p[1] < 80.0)).unwrap();
+            let plan = Plan::build(
+                &p,
+                0,
+                &PlanOptions {
+                    optimize,
+                    ..PlanOptions::default()
+                },
+            );
+            let order: Vec<_> = plan.passes[0]
+                .strokes
+                .iter()
+                .map(|s| (s.piece.clone().unwrap(), s.points[0]))
+                .collect();
+            let hole_at = order
+                .iter()
+                .position(|(_, p)| p[0] >= 80.0 && p[0] <= 90.0 && p[1] >= 80.0)
+                .unwrap();
+            let outline_at = order
+                .iter()
+                .position(|(pc, p)| pc == "A" && (p[0] < 80.0 || p[1] < 80.0))
+                .unwrap();
             assert!(hole_at < outline_at, "optimize={optimize}: {order:?}");
         }
     }
@@ -793,10 +922,16 @@ mod tests {
     #[test]
     fn a_square_of_another_piece_is_not_a_hole() {
         // Piece B's square sits inside A's outline box but belongs to B: no constraint, so the nearest goes first.
-        let paths = vec![square(PathKind::Cut, "A", 0.0, 0.0, 100.0), square(PathKind::Cut, "B", 80.0, 80.0, 10.0)];
+        let paths = vec![
+            square(PathKind::Cut, "A", 0.0, 0.0, 100.0),
+            square(PathKind::Cut, "B", 80.0, 80.0, 10.0),
+        ];
         let items: Vec<Item> = paths.iter().map(|p| Item::new(p, 1)).collect();
         let refs: Vec<&Path> = paths.iter().collect();
-        assert_eq!(containment(&items, &refs), vec![Vec::<usize>::new(), vec![]]);
+        assert_eq!(
+            containment(&items, &refs),
+            vec![Vec::<usize>::new(), vec![]]
+        );
         let mut same = paths.clone();
         same[1].piece = Some("A".into());
         let refs: Vec<&Path> = same.iter().collect();
@@ -830,22 +965,41 @@ mod tests {
     #[test]
     fn passes_repeat_a_closed_path_without_lifting() {
         let p = pattern(vec![square(PathKind::Cut, "A", 10.0, 10.0, 20.0)]);
-        let opts = PlanOptions { cut: KindPlan { passes: 3, overcut_mm: 1.0 }, ..PlanOptions::default() };
+        let opts = PlanOptions {
+            cut: KindPlan {
+                passes: 3,
+                overcut_mm: 1.0,
+            },
+            ..PlanOptions::default()
+        };
         let plan = Plan::build(&p, 0, &opts);
         assert_eq!(plan.stroke_count(), 1);
         assert!((plan.down_length_mm()[2] - (3.0 * 80.0 + 1.0)).abs() < 1e-9);
         // Open paths go back and forth: two passes end where they began.
         let p = pattern(vec![line(PathKind::Score, "A", [0.0, 10.0], [40.0, 10.0])]);
-        let opts = PlanOptions { score: KindPlan { passes: 2, overcut_mm: 0.0 }, ..PlanOptions::default() };
+        let opts = PlanOptions {
+            score: KindPlan {
+                passes: 2,
+                overcut_mm: 0.0,
+            },
+            ..PlanOptions::default()
+        };
         let plan = Plan::build(&p, 0, &opts);
-        assert_eq!(plan.passes[0].strokes[0].points, vec![[0.0, 10.0], [40.0, 10.0], [0.0, 10.0]]);
+        assert_eq!(
+            plan.passes[0].strokes[0].points,
+            vec![[0.0, 10.0], [40.0, 10.0], [0.0, 10.0]]
+        );
     }
 
     #[test]
     fn time_estimate_adds_cutting_travel_and_lifts() {
         let p = pattern(vec![square(PathKind::Cut, "A", 30.0, 40.0, 10.0)]);
         let plan = Plan::build(&p, 0, &no_overcut());
-        let speeds = Speeds { down_mm_s: [1.0, 1.0, 10.0], travel_mm_s: 50.0, lift_s: 0.5 };
+        let speeds = Speeds {
+            down_mm_s: [1.0, 1.0, 10.0],
+            travel_mm_s: 50.0,
+            lift_s: 0.5,
+        };
         // 40 mm at 10 mm/s, 2 × 50 mm of travel at 50 mm/s, one lift.
         assert!((plan.estimate_s(&speeds) - (4.0 + 2.0 + 0.5)).abs() < 1e-9);
     }
@@ -854,7 +1008,9 @@ mod tests {
     fn scattered(n: usize) -> Pattern {
         let mut seed: u64 = 12345;
         let mut next = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
         };
         let paths = (0..n)
@@ -873,11 +1029,25 @@ mod tests {
         let paths: Vec<&Path> = p.paths.iter().collect();
         let items: Vec<Item> = paths.iter().map(|p| Item::new(p, 1)).collect();
         let none = vec![Vec::new(); items.len()];
-        let nn = order::travel(&items, &order::nearest_neighbour(&items, &none, [0.0, 0.0]), [0.0, 0.0]);
-        let best = order::travel(&items, &order::optimise(&items, &none, [0.0, 0.0]), [0.0, 0.0]);
+        let nn = order::travel(
+            &items,
+            &order::nearest_neighbour(&items, &none, [0.0, 0.0]),
+            [0.0, 0.0],
+        );
+        let best = order::travel(
+            &items,
+            &order::optimise(&items, &none, [0.0, 0.0]),
+            [0.0, 0.0],
+        );
         let kept = order::travel(&items, &order::pattern_order(&items, &none), [0.0, 0.0]);
-        assert!(best < nn * 0.97, "optimised {best:.1} mm vs nearest neighbour {nn:.1} mm");
-        assert!(best < kept * 0.2, "optimised {best:.1} mm vs pattern order {kept:.1} mm");
+        assert!(
+            best < nn * 0.97,
+            "optimised {best:.1} mm vs nearest neighbour {nn:.1} mm"
+        );
+        assert!(
+            best < kept * 0.2,
+            "optimised {best:.1} mm vs pattern order {kept:.1} mm"
+        );
         // Every path is cut exactly once.
         let plan = Plan::build(&p, 0, &PlanOptions::default());
         assert_eq!(plan.stroke_count(), 150);
@@ -887,6 +1057,9 @@ mod tests {
     #[test]
     fn plans_are_deterministic() {
         let p = scattered(80);
-        assert_eq!(Plan::build(&p, 0, &PlanOptions::default()), Plan::build(&p, 0, &PlanOptions::default()));
+        assert_eq!(
+            Plan::build(&p, 0, &PlanOptions::default()),
+            Plan::build(&p, 0, &PlanOptions::default())
+        );
     }
 }

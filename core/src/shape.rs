@@ -7,6 +7,7 @@ use crate::pattern::{Edge, EdgeKind, JointKind, Warning};
 use crate::tabs::{fit_tab, Obstacles, TabFit};
 use crate::unfold::{EdgeClass, FlatIsland, HalfEdge, Unfolding};
 use glam::DVec2;
+use std::collections::HashMap;
 
 /// Folds flatter than this are not scored, degrees.
 pub const SCORE_MIN_ANGLE_DEG: f64 = 1.0;
@@ -30,6 +31,8 @@ pub struct Shape {
     pub edges: Vec<Edge>,
     /// Ids of the pieces it shares seams with, with the shared length (mm).
     pub neighbours: Vec<(usize, f64)>,
+    /// Glue tabs placed, with the seam label they carry.
+    pub tabs: Vec<TabMark>,
 }
 
 impl Shape {
@@ -44,6 +47,16 @@ impl Shape {
             .iter_mut()
             .flat_map(|x| x.2.iter_mut())
             .for_each(f);
+        self.tabs
+            .iter_mut()
+            .flat_map(|x| x.polygon.iter_mut())
+            .for_each(f);
+    }
+
+    /// Adds the labels (seam numbers on the tabs, the piece's name on its largest face) as draw paths, upright
+    /// on the page: call it once the shape is placed.
+    pub fn add_labels(&mut self) {
+        self.draws = labels(self);
     }
 
     /// The outline's area, mm².
@@ -55,6 +68,17 @@ impl Shape {
     pub fn bounds(&self) -> Aabb {
         Aabb::of(self.outline.iter().copied())
     }
+}
+
+/// A glue tab on a shape.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TabMark {
+    /// The tab's polygon: the base run, then the top backwards.
+    pub polygon: Vec<DVec2>,
+    /// How many points of the polygon are the base run.
+    pub base_len: usize,
+    /// The seam label it carries.
+    pub label: String,
 }
 
 /// Piece names: A, B, ..., Z, AA, AB, ...
@@ -78,41 +102,157 @@ pub struct ShapeOptions {
     pub tab_height: f64,
 }
 
-/// Builds every island's shape; the seam labels are numbered in edge order.
+/// Consecutive seam edges along a boundary join one tab run (and one seam label) while they turn less than this.
+const RUN_TURN_DEG: f64 = 20.0;
+
+/// The boundaries of all islands: where each boundary half-edge is, what is across it.
+struct Boundaries<'a> {
+    unfolding: &'a Unfolding,
+    mesh: &'a Mesh,
+    edge_of: HashMap<(u32, u32), usize>,
+    /// Island, loop and index of every boundary half-edge.
+    pos: HashMap<(u32, u32), (usize, usize, usize)>,
+}
+
+impl<'a> Boundaries<'a> {
+    fn new(mesh: &'a Mesh, unfolding: &'a Unfolding) -> Self {
+        let mut edge_of = HashMap::new();
+        for (i, e) in unfolding.edges.iter().enumerate() {
+            for s in &e.sides {
+                edge_of.insert(*s, i);
+            }
+        }
+        let mut pos = HashMap::new();
+        for (ii, isl) in unfolding.islands.iter().enumerate() {
+            for (l, lp) in isl.loops.iter().enumerate() {
+                for (k, h) in lp.iter().enumerate() {
+                    pos.insert((h.face, h.corner), (ii, l, k));
+                }
+            }
+        }
+        Boundaries {
+            unfolding,
+            mesh,
+            edge_of,
+            pos,
+        }
+    }
+
+    fn edge(&self, h: &HalfEdge) -> usize {
+        self.edge_of[&(h.face, h.corner)]
+    }
+
+    fn is_seam(&self, h: &HalfEdge) -> bool {
+        self.unfolding.edges[self.edge(h)].class == EdgeClass::Seam
+    }
+
+    /// The half-edge on the other side of a seam.
+    fn other(&self, h: &HalfEdge) -> Option<HalfEdge> {
+        let e = &self.unfolding.edges[self.edge(h)];
+        e.sides
+            .iter()
+            .find(|s| (s.0, s.1) != (h.face, h.corner))
+            .map(|s| HalfEdge {
+                face: s.0,
+                corner: s.1,
+            })
+    }
+
+    fn ends(&self, h: &HalfEdge) -> (DVec2, DVec2) {
+        let (ii, k) = self.unfolding.place[h.face as usize];
+        let c = &self.unfolding.islands[ii as usize].corners[k as usize];
+        (c[h.corner as usize], c[(h.corner as usize + 1) % c.len()])
+    }
+
+    /// Whether seam half-edge `b` carries on the seam of `a` (the one before it on the boundary): the same mate
+    /// piece, little turning, and the mates consecutive on the mate's boundary too.
+    fn continues(&self, a: &HalfEdge, b: &HalfEdge) -> bool {
+        if !(self.is_seam(a) && self.is_seam(b)) {
+            return false;
+        }
+        let (Some(oa), Some(ob)) = (self.other(a), self.other(b)) else {
+            return false;
+        };
+        let (Some(pa), Some(pb)) = (
+            self.pos.get(&(oa.face, oa.corner)),
+            self.pos.get(&(ob.face, ob.corner)),
+        ) else {
+            return false;
+        };
+        let len = self.unfolding.islands[pa.0].loops[pa.1].len();
+        if pa.0 != pb.0 || pa.1 != pb.1 || (pb.2 + 1) % len != pa.2 {
+            return false;
+        }
+        let (a0, a1) = self.ends(a);
+        let (b0, b1) = self.ends(b);
+        let turn = (a1 - a0).angle_to(b1 - b0).abs().to_degrees();
+        // Also in the model: a run may curve gently, not turn a corner.
+        let dir = |h: &HalfEdge| {
+            let f = &self.mesh.faces[h.face as usize].verts;
+            let (p, q) = (f[h.corner as usize], f[(h.corner as usize + 1) % f.len()]);
+            self.mesh.positions[q as usize] - self.mesh.positions[p as usize]
+        };
+        let turn3 = dir(a).angle_between(dir(b)).to_degrees();
+        turn <= RUN_TURN_DEG && turn3 <= RUN_TURN_DEG
+    }
+
+    /// The index in a loop where a run starts (so runs are not split by the loop's start).
+    fn start_of(&self, lp: &[HalfEdge]) -> usize {
+        let n = lp.len();
+        (0..n)
+            .find(|&k| !self.continues(&lp[(k + n - 1) % n], &lp[k]))
+            .unwrap_or(0)
+    }
+
+    /// Seam labels per edge: one number for each smooth run of seam edges between the same two pieces.
+    fn labels(&self) -> Vec<usize> {
+        let mut label = vec![0usize; self.unfolding.edges.len()];
+        let mut next = 0;
+        for isl in &self.unfolding.islands {
+            for lp in &isl.loops {
+                let (n, k0) = (lp.len(), self.start_of(lp));
+                let mut current = 0;
+                for k in k0..k0 + n {
+                    let h = &lp[k % n];
+                    if !self.is_seam(h) {
+                        current = 0;
+                        continue;
+                    }
+                    let e = self.edge(h);
+                    if label[e] == 0 {
+                        if current != 0 && self.continues(&lp[(k + n - 1) % n], h) {
+                            label[e] = current;
+                        } else {
+                            next += 1;
+                            label[e] = next;
+                        }
+                    }
+                    current = label[e];
+                }
+            }
+        }
+        label
+    }
+}
+
+/// Builds every island's shape; seams are numbered along the islands' boundaries.
 pub fn build(
     mesh: &Mesh,
     unfolding: &Unfolding,
     options: &ShapeOptions,
 ) -> (Vec<Shape>, Vec<Warning>) {
     let mut warnings = Vec::new();
-    // Seam numbers, in edge order.
-    let mut seam_label = vec![0usize; unfolding.edges.len()];
-    let mut n = 0;
-    for (i, e) in unfolding.edges.iter().enumerate() {
-        if e.class == EdgeClass::Seam {
-            n += 1;
-            seam_label[i] = n;
-        }
-    }
-    // Which edge each half-edge is.
-    let mut edge_of: std::collections::HashMap<(u32, u32), usize> =
-        std::collections::HashMap::new();
-    for (i, e) in unfolding.edges.iter().enumerate() {
-        for s in &e.sides {
-            edge_of.insert(*s, i);
-        }
-    }
+    let bounds = Boundaries::new(mesh, unfolding);
+    let seam_label = bounds.labels();
     let names: Vec<String> = (0..unfolding.islands.len()).map(piece_name).collect();
     let mut shapes = Vec::with_capacity(unfolding.islands.len());
     for (ii, isl) in unfolding.islands.iter().enumerate() {
         let mut shape = island_shape(
-            mesh,
-            unfolding,
+            &bounds,
             ii,
             isl,
             &names,
             &seam_label,
-            &edge_of,
             options,
             &mut warnings,
         );
@@ -127,30 +267,31 @@ pub fn build(
             .iter_mut()
             .flat_map(|x| x.2.iter_mut())
             .for_each(flip);
+        shape
+            .tabs
+            .iter_mut()
+            .flat_map(|t| t.polygon.iter_mut())
+            .for_each(flip);
         shapes.push(shape);
     }
     (shapes, warnings)
 }
 
-#[allow(clippy::too_many_arguments)]
 fn island_shape(
-    mesh: &Mesh,
-    unfolding: &Unfolding,
+    bd: &Boundaries,
     ii: usize,
     isl: &FlatIsland,
     names: &[String],
     seam_label: &[usize],
-    edge_of: &std::collections::HashMap<(u32, u32), usize>,
     options: &ShapeOptions,
     warnings: &mut Vec<Warning>,
 ) -> Shape {
+    let (mesh, unfolding) = (bd.mesh, bd.unfolding);
     let id = names[ii].clone();
     let local = |f: u32| unfolding.place[f as usize].1 as usize;
     let point = |h: &HalfEdge| isl.corners[local(h.face)][h.corner as usize];
-    let end = |h: &HalfEdge| {
-        let c = &isl.corners[local(h.face)];
-        c[(h.corner as usize + 1) % c.len()]
-    };
+    let end = |h: &HalfEdge| bd.ends(h).1;
+    let edge_of = &bd.edge_of;
     // Obstacles for tabs: the island's faces.
     let size = isl.bounds().size().max_element().max(1.0);
     let mut obstacles = Obstacles::new((size / 32.0).max(options.tab_height));
@@ -159,28 +300,56 @@ fn island_shape(
     }
     let (mut shortened, mut dropped) = (0usize, 0usize);
     let mut scores = Vec::new();
+    let mut tabs = Vec::new();
     let mut rings: Vec<Vec<DVec2>> = Vec::new();
+    let run_limit = 4.0 * options.tab_height;
     for lp in &isl.loops {
-        let mut ring = Vec::with_capacity(lp.len());
-        for h in lp {
-            ring.push(point(h));
-            let e = edge_of[&(h.face, h.corner)];
-            if unfolding.edges[e].class != EdgeClass::Seam || options.tab_height <= 0.0 {
+        let n = lp.len();
+        let k0 = bd.start_of(lp);
+        let mut ring = Vec::with_capacity(n);
+        let mut k = k0;
+        while k < k0 + n {
+            let h = &lp[k % n];
+            if !bd.is_seam(h) || options.tab_height <= 0.0 {
+                ring.push(point(h));
+                k += 1;
                 continue;
             }
-            let (p, q) = (point(h), end(h));
-            let fit = fit_tab(p, q, options.tab_height, &mut obstacles);
+            // A run of seam edges carrying one label, up to about four tab heights long.
+            let label = seam_label[bd.edge(h)];
+            let mut base = vec![point(h), end(h)];
+            let mut len = point(h).distance(end(h));
+            let mut count = 1;
+            while k + count < k0 + n && len < run_limit {
+                let (prev, next) = (&lp[(k + count - 1) % n], &lp[(k + count) % n]);
+                if !bd.continues(prev, next) || seam_label[bd.edge(next)] != label {
+                    break;
+                }
+                base.push(end(next));
+                len += point(next).distance(end(next));
+                count += 1;
+            }
+            let fit = fit_tab(&base, options.tab_height, &mut obstacles);
+            if matches!(fit, TabFit::Shortened(_)) {
+                shortened += count;
+            }
             match fit {
                 TabFit::Full(t) | TabFit::Shortened(t) => {
-                    if matches!(fit, TabFit::Shortened(_)) {
-                        shortened += 1;
-                    }
-                    ring.push(t[1]);
-                    ring.push(t[2]);
-                    scores.push(vec![p, q]);
+                    ring.push(base[0]);
+                    ring.extend(t.top.iter().copied());
+                    tabs.push(TabMark {
+                        polygon: t.polygon(),
+                        base_len: t.base.len(),
+                        label: label.to_string(),
+                    });
+                    scores.push(base.clone());
                 }
-                TabFit::Dropped => dropped += 1,
+                TabFit::Dropped => {
+                    dropped += count;
+                    ring.extend(base[..base.len() - 1].iter().copied());
+                }
             }
+            k += count;
         }
         rings.push(ring);
     }
@@ -292,7 +461,66 @@ fn island_shape(
         faces,
         edges,
         neighbours,
+        tabs,
     }
+}
+
+/// Largest and smallest label heights, mm.
+const LABEL_MAX_MM: f64 = 3.0;
+const LABEL_MIN_MM: f64 = 1.2;
+const NAME_MAX_MM: f64 = 6.0;
+
+/// The seam numbers on their tabs and the piece's name on its largest face, as single-stroke draw paths that
+/// stay inside the tab or face (so they never cross a cut or a score).
+fn labels(shape: &Shape) -> Vec<Vec<DVec2>> {
+    use crate::text::{box_inside_polygon, stroke_text, text_box, Align};
+    let arr = |p: DVec2| [p.x, p.y];
+    let mut out = Vec::new();
+    let mut place = |text: &str, centre: DVec2, mut angle: f64, max_h: f64, area: &[DVec2]| {
+        // Keep text upright on the page.
+        if angle.cos() < -1e-9 {
+            angle += std::f64::consts::PI;
+        }
+        let poly: Vec<[f64; 2]> = area.iter().map(|p| arr(*p)).collect();
+        let mut h = max_h;
+        while h >= LABEL_MIN_MM {
+            let corners = text_box(text, arr(centre), h, angle, Align::Middle);
+            if box_inside_polygon(&corners, &poly) {
+                for stroke in stroke_text(text, arr(centre), h, angle, Align::Middle) {
+                    out.push(stroke.into_iter().map(|p| DVec2::new(p[0], p[1])).collect());
+                }
+                return;
+            }
+            h *= 0.8;
+        }
+    };
+    for tab in &shape.tabs {
+        let (t, label) = (&tab.polygon, &tab.label);
+        let d = (t[tab.base_len - 1] - t[0]).normalize_or_zero();
+        let height = t
+            .iter()
+            .map(|p| d.perp_dot(*p - t[0]).abs())
+            .fold(0.0, f64::max);
+        let centre = t.iter().copied().sum::<DVec2>() / t.len() as f64;
+        place(
+            label,
+            centre,
+            d.y.atan2(d.x),
+            (0.6 * height).min(LABEL_MAX_MM),
+            t,
+        );
+    }
+    // The piece's name on its largest face.
+    let largest = shape.faces.iter().max_by(|a, b| {
+        signed_area2(&a.2)
+            .abs()
+            .total_cmp(&signed_area2(&b.2).abs())
+    });
+    if let Some((_, _, uv)) = largest {
+        let centre = uv.iter().copied().sum::<DVec2>() / uv.len() as f64;
+        place(&shape.id, centre, 0.0, NAME_MAX_MM, uv);
+    }
+    out
 }
 
 fn round(v: f64, digits: i32) -> f64 {

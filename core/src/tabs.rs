@@ -1,32 +1,46 @@
-//! Glue tabs: a tapered tab on each side of every seam, folding outward, shortened or dropped where it would
+//! Glue tabs: a tapered tab along each side of every seam, folding outward, shortened or dropped where it would
 //! overlap anything of its own piece.
+//!
+//! A tab stands on a run of boundary edges (a straight edge, or a few edges of a gently curved seam), on the
+//! outer side of the island. Its top follows the run at the tab's height (mitred at the run's inner corners)
+//! and is tapered at both ends, so tabs of neighbouring edges do not collide at corners.
 
-use crate::geom::{convex_overlap, shrunk, signed_area2, Aabb};
+use crate::geom::{orient, shrunk, signed_area2, Aabb};
 use glam::DVec2;
 use std::collections::HashMap;
 
-/// The side angle of a tab against its base line, from the base (45° keeps neighbouring tabs apart at corners).
+/// The side angle of a tab against its base line (45° keeps neighbouring tabs apart at corners).
 pub const TAPER_DEG: f64 = 45.0;
 
 /// Tabs never go below this height; a tab that does not fit at this height is dropped.
 pub const MIN_TAB_MM: f64 = 1.5;
 
-/// A tab's corners: base start, top start, top end, base end (the base runs from `p` to `q` along the island's
-/// boundary, the tab stands on its right side, outside the island).
-pub fn tab_polygon(p: DVec2, q: DVec2, height: f64) -> Option<[DVec2; 4]> {
-    let len = p.distance(q);
-    let d = (q - p) / len;
-    let right = DVec2::new(d.y, -d.x);
-    let inset = height / TAPER_DEG.to_radians().tan();
-    if !(len.is_finite() && len > 0.0) || len - 2.0 * inset < 0.2 * len {
-        return None;
+/// A placed tab.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tab {
+    /// The base run, along the island's boundary (scored: the tab folds here).
+    pub base: Vec<DVec2>,
+    /// The top, from above the base's start to above its end (part of the cut outline).
+    pub top: Vec<DVec2>,
+}
+
+impl Tab {
+    /// The tab as a closed polygon: the base, then the top backwards.
+    pub fn polygon(&self) -> Vec<DVec2> {
+        let mut p = self.base.clone();
+        p.extend(self.top.iter().rev());
+        p
     }
-    Some([
-        p,
-        p + d * inset + right * height,
-        q - d * inset + right * height,
-        q,
-    ])
+
+    /// The tab's height above its base, mm.
+    pub fn height(&self) -> f64 {
+        let (a, b) = (self.base[0], self.base[self.base.len() - 1]);
+        let d = (b - a).normalize_or_zero();
+        self.top
+            .iter()
+            .map(|t| d.perp_dot(*t - a).abs())
+            .fold(0.0, f64::max)
+    }
 }
 
 /// The largest height up to `wanted` that leaves the top of a tab on a base of `len` mm at least a fifth of it.
@@ -34,7 +48,142 @@ pub fn fitting_height(len: f64, wanted: f64) -> f64 {
     wanted.min(0.4 * len * TAPER_DEG.to_radians().tan())
 }
 
-/// A spatial index of convex polygons (shrunk for overlap tests) that tabs must not overlap.
+/// The tab of height `h` on the base polyline (tab on the base's right side), or `None` when the shape would
+/// not be a simple polygon (the run is too short or too curved for that height).
+pub fn tab_shape(base: &[DVec2], h: f64) -> Option<Tab> {
+    let n = base.len();
+    if n < 2 || h.is_nan() || h <= 0.0 {
+        return None;
+    }
+    let right = |i: usize| {
+        let d = (base[i + 1] - base[i]).normalize_or_zero();
+        DVec2::new(d.y, -d.x)
+    };
+    // The base offset by h, mitred at inner corners.
+    let mut offset = Vec::with_capacity(n);
+    offset.push(base[0] + right(0) * h);
+    for (i, p) in base.iter().enumerate().take(n - 1).skip(1) {
+        let (a, b) = (right(i - 1), right(i));
+        let denom = 1.0 + a.dot(b);
+        if denom < 0.5 {
+            return None;
+        }
+        offset.push(*p + (a + b) * (h / denom));
+    }
+    offset.push(base[n - 1] + right(n - 2) * h);
+    // Taper: cut `inset` off both ends of the offset line.
+    let inset = h / TAPER_DEG.to_radians().tan();
+    let length: f64 = offset.windows(2).map(|w| w[0].distance(w[1])).sum();
+    if length - 2.0 * inset < 0.2 * length {
+        return None;
+    }
+    let top = trim(&offset, inset, length - inset);
+    let tab = Tab {
+        base: base.to_vec(),
+        top,
+    };
+    is_simple(&tab.polygon()).then_some(tab)
+}
+
+/// The part of a polyline between arc lengths `from` and `to`.
+fn trim(line: &[DVec2], from: f64, to: f64) -> Vec<DVec2> {
+    let mut out = Vec::new();
+    let mut at = 0.0;
+    for w in line.windows(2) {
+        let len = w[0].distance(w[1]);
+        let (s, e) = (at, at + len);
+        let lerp = |x: f64| w[0] + (w[1] - w[0]) * ((x - s) / len.max(1e-300));
+        if e >= from && s <= to {
+            if out.is_empty() {
+                out.push(lerp(from.max(s)));
+            }
+            if e <= to {
+                out.push(w[1]);
+            } else {
+                out.push(lerp(to));
+                break;
+            }
+        }
+        at = e;
+    }
+    out
+}
+
+/// Whether a closed polygon has no two edges that cross or touch (other than neighbours at their shared corner).
+fn is_simple(poly: &[DVec2]) -> bool {
+    let n = poly.len();
+    if n < 3 || signed_area2(poly).abs() < 1e-12 {
+        return false;
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            if j == i + 1 || (i == 0 && j == n - 1) {
+                continue;
+            }
+            if segments_meet(poly[i], poly[(i + 1) % n], poly[j], poly[(j + 1) % n]) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+fn segments_meet(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
+    let (o1, o2, o3, o4) = (
+        orient(a, b, c),
+        orient(a, b, d),
+        orient(c, d, a),
+        orient(c, d, b),
+    );
+    o1 * o2 <= 0.0 && o3 * o4 <= 0.0 && !(o1 == 0.0 && o2 == 0.0 && !boxes_touch(a, b, c, d))
+}
+
+fn boxes_touch(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
+    let (p, q) = (Aabb::of([a, b]), Aabb::of([c, d]));
+    p.min.x <= q.max.x && q.min.x <= p.max.x && p.min.y <= q.max.y && q.min.y <= p.max.y
+}
+
+/// Whether the interiors of two simple polygons overlap (after shrinking both by the relative
+/// [`crate::geom::SHRINK`], so polygons that only touch do not).
+pub fn polygons_overlap(a: &[DVec2], b: &[DVec2]) -> bool {
+    let (a, b) = (shrunk(a), shrunk(b));
+    let (na, nb) = (a.len(), b.len());
+    for i in 0..na {
+        for j in 0..nb {
+            let (p, q, r, s) = (a[i], a[(i + 1) % na], b[j], b[(j + 1) % nb]);
+            let (o1, o2, o3, o4) = (
+                orient(p, q, r),
+                orient(p, q, s),
+                orient(r, s, p),
+                orient(r, s, q),
+            );
+            if o1 * o2 < 0.0 && o3 * o4 < 0.0 {
+                return true;
+            }
+        }
+    }
+    a.iter().any(|p| strictly_inside(*p, &b)) || b.iter().any(|p| strictly_inside(*p, &a))
+}
+
+fn strictly_inside(p: DVec2, poly: &[DVec2]) -> bool {
+    let n = poly.len();
+    let mut inside = false;
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + 1) % n]);
+        if orient(a, b, p) == 0.0
+            && Aabb::of([a, b]).min.cmple(p).all()
+            && Aabb::of([a, b]).max.cmpge(p).all()
+        {
+            return false;
+        }
+        if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x) {
+            inside = !inside;
+        }
+    }
+    inside
+}
+
+/// A spatial index of polygons that tabs must not overlap.
 pub struct Obstacles {
     cell: f64,
     polys: Vec<Vec<DVec2>>,
@@ -58,32 +207,24 @@ impl Obstacles {
         (x0..=x1).flat_map(move |x| (y0..=y1).map(move |y| (x, y)))
     }
 
-    /// Adds a convex polygon (any winding).
+    /// Adds a simple polygon (any winding).
     pub fn add(&mut self, poly: &[DVec2]) {
-        let mut p = shrunk(poly);
-        if signed_area2(&p) < 0.0 {
-            p.reverse();
-        }
         let id = self.polys.len() as u32;
-        let cells: Vec<_> = self.cells(&Aabb::of(p.iter().copied())).collect();
+        let cells: Vec<_> = self.cells(&Aabb::of(poly.iter().copied())).collect();
         for c in cells {
             self.grid.entry(c).or_default().push(id);
         }
-        self.polys.push(p);
+        self.polys.push(poly.to_vec());
     }
 
-    /// Whether a convex polygon overlaps any polygon in the index.
+    /// Whether a simple polygon overlaps any polygon in the index.
     pub fn hits(&self, poly: &[DVec2]) -> bool {
-        let mut p = shrunk(poly);
-        if signed_area2(&p) < 0.0 {
-            p.reverse();
-        }
         let mut seen = Vec::new();
-        for c in self.cells(&Aabb::of(p.iter().copied())) {
+        for c in self.cells(&Aabb::of(poly.iter().copied())) {
             for &id in self.grid.get(&c).into_iter().flatten() {
                 if !seen.contains(&id) {
                     seen.push(id);
-                    if convex_overlap(&p, &self.polys[id as usize]) {
+                    if polygons_overlap(poly, &self.polys[id as usize]) {
                         return true;
                     }
                 }
@@ -94,33 +235,37 @@ impl Obstacles {
 }
 
 /// Outcome of fitting one tab.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum TabFit {
     /// Placed at the wanted height (or the highest its base allows).
-    Full([DVec2; 4]),
+    Full(Tab),
     /// Placed lower, to overlap nothing.
-    Shortened([DVec2; 4]),
+    Shortened(Tab),
     /// No room.
     Dropped,
 }
 
-/// Fits a tab on base `p → q`: the wanted height, else lower heights, else none. A placed tab is added to the
+/// Fits a tab on a base run: the wanted height, else lower heights, else none. A placed tab is added to the
 /// obstacles so later tabs avoid it.
-pub fn fit_tab(p: DVec2, q: DVec2, wanted: f64, obstacles: &mut Obstacles) -> TabFit {
-    let first = fitting_height(p.distance(q), wanted);
+pub fn fit_tab(base: &[DVec2], wanted: f64, obstacles: &mut Obstacles) -> TabFit {
+    let length: f64 = base.windows(2).map(|w| w[0].distance(w[1])).sum();
+    let first = fitting_height(length, wanted);
     let mut h = first;
+    let mut blocked = false;
     while h >= MIN_TAB_MM {
-        if let Some(poly) = tab_polygon(p, q, h) {
+        if let Some(tab) = tab_shape(base, h) {
+            let poly = tab.polygon();
             if !obstacles.hits(&poly) {
                 obstacles.add(&poly);
-                return if h == first {
-                    TabFit::Full(poly)
+                return if blocked {
+                    TabFit::Shortened(tab)
                 } else {
-                    TabFit::Shortened(poly)
+                    TabFit::Full(tab)
                 };
             }
+            blocked = true;
         }
-        h *= 0.6;
+        h *= 0.75;
     }
     TabFit::Dropped
 }
@@ -129,39 +274,66 @@ pub fn fit_tab(p: DVec2, q: DVec2, wanted: f64, obstacles: &mut Obstacles) -> Ta
 mod tests {
     use super::*;
 
+    fn v(x: f64, y: f64) -> DVec2 {
+        DVec2::new(x, y)
+    }
+
     #[test]
     fn tab_stands_on_the_right_of_its_base_with_tapered_ends() {
-        let t = tab_polygon(DVec2::new(0.0, 0.0), DVec2::new(20.0, 0.0), 6.0).unwrap();
-        assert!((t[1] - DVec2::new(6.0, -6.0)).length() < 1e-12);
-        assert!((t[2] - DVec2::new(14.0, -6.0)).length() < 1e-12);
-        assert!(tab_polygon(DVec2::new(0.0, 0.0), DVec2::new(10.0, 0.0), 6.0).is_none());
+        let t = tab_shape(&[v(0.0, 0.0), v(20.0, 0.0)], 6.0).unwrap();
+        assert_eq!(t.top.len(), 2);
+        assert!((t.top[0] - v(6.0, -6.0)).length() < 1e-12, "{t:?}");
+        assert!((t.top[1] - v(14.0, -6.0)).length() < 1e-12, "{t:?}");
+        assert!((t.height() - 6.0).abs() < 1e-12);
+        assert!(tab_shape(&[v(0.0, 0.0), v(10.0, 0.0)], 6.0).is_none());
         assert!((fitting_height(10.0, 6.0) - 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_tab_on_a_gently_curved_run_follows_it_at_its_height() {
+        // Three edges of a convex arc (the island is on the left, so the tab goes outward, to the right).
+        let base: Vec<DVec2> = (0..4)
+            .map(|i| {
+                let a = 0.3 - 0.1 * i as f64;
+                v(60.0 * a.sin(), 60.0 * a.cos())
+            })
+            .collect();
+        let t = tab_shape(&base, 5.0).unwrap();
+        for p in &t.top[1..t.top.len() - 1] {
+            assert!((p.length() - 60.0 - 5.0).abs() < 0.1, "{}", p.length());
+        }
     }
 
     #[test]
     fn a_tab_over_an_obstacle_is_shortened_then_dropped() {
         let mut obs = Obstacles::new(5.0);
-        // A square 3 mm below the base line (on the tab's side).
-        obs.add(&[
-            DVec2::new(5.0, -5.0),
-            DVec2::new(15.0, -5.0),
-            DVec2::new(15.0, -4.0),
-            DVec2::new(5.0, -4.0),
-        ]);
-        match fit_tab(DVec2::new(0.0, 0.0), DVec2::new(20.0, 0.0), 6.0, &mut obs) {
-            TabFit::Shortened(t) => assert!(t[1].y > -4.0 && t[1].y < -1.5, "{t:?}"),
+        // A strip 4–5 mm beside the base line (on the tab's side).
+        obs.add(&[v(5.0, -5.0), v(15.0, -5.0), v(15.0, -4.0), v(5.0, -4.0)]);
+        match fit_tab(&[v(0.0, 0.0), v(20.0, 0.0)], 6.0, &mut obs) {
+            TabFit::Shortened(t) => assert!(t.height() < 4.0 && t.height() >= MIN_TAB_MM, "{t:?}"),
             other => panic!("{other:?}"),
         }
         let mut wall = Obstacles::new(5.0);
-        wall.add(&[
-            DVec2::new(-5.0, -1.0),
-            DVec2::new(25.0, -1.0),
-            DVec2::new(25.0, -0.5),
-            DVec2::new(-5.0, -0.5),
-        ]);
+        wall.add(&[v(-5.0, -1.0), v(25.0, -1.0), v(25.0, -0.5), v(-5.0, -0.5)]);
         assert_eq!(
-            fit_tab(DVec2::new(0.0, 0.0), DVec2::new(20.0, 0.0), 6.0, &mut wall),
+            fit_tab(&[v(0.0, 0.0), v(20.0, 0.0)], 6.0, &mut wall),
             TabFit::Dropped
         );
+    }
+
+    #[test]
+    fn polygons_that_touch_do_not_overlap_but_crossing_ones_do() {
+        let a = [v(0.0, 0.0), v(2.0, 0.0), v(2.0, 2.0), v(0.0, 2.0)];
+        let l = [
+            v(2.0, 0.0),
+            v(4.0, 0.0),
+            v(4.0, 1.0),
+            v(3.0, 1.0),
+            v(3.0, 2.0),
+            v(2.0, 2.0),
+        ];
+        assert!(!polygons_overlap(&a, &l));
+        let c = [v(1.0, 1.0), v(3.0, 1.0), v(3.0, 3.0)];
+        assert!(polygons_overlap(&a, &c));
     }
 }

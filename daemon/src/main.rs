@@ -15,7 +15,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Unfold a mesh (OBJ, STL, PLY) into a pattern: JSON, SVG, PDF or PNG by the output's extension.
-    Unfold(cli::unfold::Args),
+    Unfold(Box<cli::unfold::Args>),
     /// Cut a pattern (or a mesh) on a Cameo, a GRBL laser or the simulator.
     Cut(cli::cut::Args),
     /// List connected cutters and serial ports.
@@ -30,7 +30,7 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Unfold(args) => cli::unfold::run(args),
+        Command::Unfold(args) => cli::unfold::run(*args),
         Command::Cut(args) => cli::cut::run(args),
         Command::Devices(args) => cli::devices::run(args),
         Command::Serve(args) => cli::serve::run(args),

@@ -21,7 +21,11 @@ const REPORT_EVERY: Duration = Duration::from_millis(50);
 pub const MAX_RENDER_PX: u32 = 8192;
 
 /// Speeds of the simulated machine, like a Cameo's at its middle settings.
-pub const SIM_SPEEDS: Speeds = Speeds { down_mm_s: [100.0, 60.0, 50.0], travel_mm_s: 200.0, lift_s: 0.05 };
+pub const SIM_SPEEDS: Speeds = Speeds {
+    down_mm_s: [100.0, 60.0, 50.0],
+    travel_mm_s: 200.0,
+    lift_s: 0.05,
+};
 
 /// One pen-down polyline the simulator cut.
 #[derive(Debug, Clone, PartialEq)]
@@ -48,7 +52,10 @@ pub struct SimCut {
 impl SimCut {
     /// The polylines of one kind, in the order cut.
     pub fn of_kind(&self, kind: PathKind) -> impl Iterator<Item = &[Point2]> {
-        self.strokes.iter().filter(move |s| s.kind == kind).map(|s| s.points.as_slice())
+        self.strokes
+            .iter()
+            .filter(move |s| s.kind == kind)
+            .map(|s| s.points.as_slice())
     }
 
     /// Pen-down length per kind (draw, score, cut), in mm.
@@ -102,7 +109,9 @@ impl SimCut {
             paint.anti_alias = true;
             pixmap.stroke_path(&path, &paint, &stroke, transform, None);
         }
-        pixmap.encode_png().map_err(|e| SimError::Render(format!("PNG encoding failed: {e}")))
+        pixmap
+            .encode_png()
+            .map_err(|e| SimError::Render(format!("PNG encoding failed: {e}")))
     }
 }
 
@@ -121,19 +130,33 @@ pub struct SimWatch(Arc<Mutex<Option<SimCut>>>);
 impl SimWatch {
     /// What the current or last job has cut so far; `None` before the first job.
     pub fn last_cut(&self) -> Option<SimCut> {
-        self.0.lock().map(|g| g.clone()).unwrap_or_else(|poisoned| poisoned.into_inner().clone())
+        self.0
+            .lock()
+            .map(|g| g.clone())
+            .unwrap_or_else(|poisoned| poisoned.into_inner().clone())
     }
 
     fn update(&self, f: impl FnOnce(&mut SimCut)) {
-        let mut guard = self.0.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let mut guard = self
+            .0
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
         if let Some(cut) = guard.as_mut() {
             f(cut);
         }
     }
 
     fn start(&self, plan: &Plan) {
-        let mut guard = self.0.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        *guard = Some(SimCut { page: plan.page, sheet_mm: plan.sheet_mm, strokes: Vec::new(), complete: false });
+        let mut guard = self
+            .0
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        *guard = Some(SimCut {
+            page: plan.page,
+            sheet_mm: plan.sheet_mm,
+            strokes: Vec::new(),
+            complete: false,
+        });
     }
 }
 
@@ -156,8 +179,17 @@ impl SimCutter {
     /// A simulator that runs `speedup` times faster than [`SIM_SPEEDS`] (1 = real time; `f64::INFINITY` or any
     /// huge value = at once). A speed-up that is not a positive number is taken as 1.
     pub fn new(speedup: f64) -> Self {
-        let speedup = if speedup > 0.0 && !speedup.is_nan() { speedup } else { 1.0 };
-        SimCutter { speedup, speeds: SIM_SPEEDS, max_mm: [304.8, 609.6], watch: SimWatch::default() }
+        let speedup = if speedup > 0.0 && !speedup.is_nan() {
+            speedup
+        } else {
+            1.0
+        };
+        SimCutter {
+            speedup,
+            speeds: SIM_SPEEDS,
+            max_mm: [304.8, 609.6],
+            watch: SimWatch::default(),
+        }
     }
 
     /// The same simulator with other machine speeds.
@@ -203,7 +235,11 @@ impl SimCutter {
 
 impl Cutter for SimCutter {
     fn info(&self) -> DeviceInfo {
-        DeviceInfo { id: "sim".into(), model: "simulated".into(), max_mm: self.max_mm }
+        DeviceInfo {
+            id: "sim".into(),
+            model: "simulated".into(),
+            max_mm: self.max_mm,
+        }
     }
 
     fn run(
@@ -219,10 +255,17 @@ impl Cutter for SimCutter {
         let strokes_total = plan.stroke_count();
         let mut done_sim = 0.0;
         let mut at: Point2 = [0.0, 0.0];
-        let report = |done_sim: f64, strokes_done: usize, paused: bool, progress: &mut dyn FnMut(&Progress)| {
+        let report = |done_sim: f64,
+                      strokes_done: usize,
+                      paused: bool,
+                      progress: &mut dyn FnMut(&Progress)| {
             let left = (total_sim - done_sim).max(0.0);
             progress(&Progress {
-                fraction: if total_sim > 0.0 { (done_sim / total_sim).clamp(0.0, 1.0) } else { 1.0 },
+                fraction: if total_sim > 0.0 {
+                    (done_sim / total_sim).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                },
                 strokes_done,
                 strokes_total,
                 bytes_sent: 0,
@@ -284,7 +327,12 @@ impl Cutter for SimCutter {
                 }
             }
             done_sim += t;
-            self.watch.update(|c| c.strokes.push(SimStroke { kind, points: stroke.points.clone() }));
+            self.watch.update(|c| {
+                c.strokes.push(SimStroke {
+                    kind,
+                    points: stroke.points.clone(),
+                })
+            });
             if let Some(last) = stroke.points.last() {
                 at = *last;
             }
@@ -292,15 +340,26 @@ impl Cutter for SimCutter {
         }
         self.watch.update(|c| c.complete = true);
         report(total_sim, strokes_total, false, progress);
-        Ok(CutReport { bytes_sent: 0, strokes: strokes_total, seconds: started.elapsed().as_secs_f64() })
+        Ok(CutReport {
+            bytes_sent: 0,
+            strokes: strokes_total,
+            seconds: started.elapsed().as_secs_f64(),
+        })
     }
 }
 
 /// The part of a stroke cut after `frac` of its simulated time (travel and lift come first, then the line).
-fn partial(points: &[Point2], from: Point2, frac: f64, sim: &SimCutter, kind: PathKind) -> Vec<Point2> {
+fn partial(
+    points: &[Point2],
+    from: Point2,
+    frac: f64,
+    sim: &SimCutter,
+    kind: PathKind,
+) -> Vec<Point2> {
     let t_total = sim.stroke_time(kind, from, points);
-    let t_before =
-        points.first().map_or(0.0, |p| dist(from, *p)) / sim.speeds.travel_mm_s.max(1e-6) + sim.speeds.lift_s;
+    let t_before = points.first().map_or(0.0, |p| dist(from, *p))
+        / sim.speeds.travel_mm_s.max(1e-6)
+        + sim.speeds.lift_s;
     let down_s = t_total - t_before;
     if down_s <= 0.0 {
         return Vec::new();
@@ -315,7 +374,10 @@ fn partial(points: &[Point2], from: Point2, frac: f64, sim: &SimCutter, kind: Pa
         let d = dist(w[0], w[1]);
         if d >= left {
             let t = if d > 0.0 { left / d } else { 0.0 };
-            out.push([w[0][0] + (w[1][0] - w[0][0]) * t, w[0][1] + (w[1][1] - w[0][1]) * t]);
+            out.push([
+                w[0][0] + (w[1][0] - w[0][0]) * t,
+                w[0][1] + (w[1][1] - w[0][1]) * t,
+            ]);
             return out;
         }
         out.push(w[1]);
@@ -351,32 +413,49 @@ mod tests {
     }
 
     fn job() -> CutJob {
-        let square = |x: f64, y: f64, s: f64| vec![[x, y], [x + s, y], [x + s, y + s], [x, y + s], [x, y]];
+        let square =
+            |x: f64, y: f64, s: f64| vec![[x, y], [x + s, y], [x + s, y + s], [x, y + s], [x, y]];
         let plan = Plan {
             page: 0,
             sheet_mm: [100.0, 80.0],
             passes: vec![
                 Pass {
                     kind: PathKind::Score,
-                    strokes: vec![Stroke { points: vec![[20.0, 10.0], [20.0, 50.0]], piece: None }],
+                    strokes: vec![Stroke {
+                        points: vec![[20.0, 10.0], [20.0, 50.0]],
+                        piece: None,
+                    }],
                 },
                 Pass {
                     kind: PathKind::Cut,
                     strokes: vec![
-                        Stroke { points: square(10.0, 10.0, 40.0), piece: None },
-                        Stroke { points: square(60.0, 10.0, 20.0), piece: None },
+                        Stroke {
+                            points: square(10.0, 10.0, 40.0),
+                            piece: None,
+                        },
+                        Stroke {
+                            points: square(60.0, 10.0, 20.0),
+                            piece: None,
+                        },
                     ],
                 },
             ],
         };
-        CutJob { plan, draw: tool(), score: tool(), cut: tool() }
+        CutJob {
+            plan,
+            draw: tool(),
+            score: tool(),
+            cut: tool(),
+        }
     }
 
     #[test]
     fn instant_run_records_every_stroke_by_kind() {
         let mut sim = SimCutter::new(f64::INFINITY);
         let mut reports = Vec::new();
-        let report = sim.run(&job(), &CutControl::new(), &mut |p| reports.push(p.clone())).unwrap();
+        let report = sim
+            .run(&job(), &CutControl::new(), &mut |p| reports.push(p.clone()))
+            .unwrap();
         assert_eq!(report.strokes, 3);
         let cut = sim.last_cut().unwrap();
         assert!(cut.complete);
@@ -445,7 +524,11 @@ mod tests {
     #[test]
     fn slow_run_is_cut_short_by_cancel_mid_stroke() {
         // Real time at 1 mm/s: the first stroke alone would take 40 s; cancel after 100 ms.
-        let mut sim = SimCutter::new(1.0).with_speeds(Speeds { down_mm_s: [1.0; 3], travel_mm_s: 1e9, lift_s: 0.0 });
+        let mut sim = SimCutter::new(1.0).with_speeds(Speeds {
+            down_mm_s: [1.0; 3],
+            travel_mm_s: 1e9,
+            lift_s: 0.0,
+        });
         let control = CutControl::new();
         let c2 = control.clone();
         std::thread::spawn(move || {

@@ -1,10 +1,255 @@
-//! `foldmold unfold` (being built; see the open issue).
+//! `foldmold unfold MESH -o OUT`: a mesh in, a pattern file out (JSON, SVG, PDF or PNG by OUT's extension).
 
-/// Arguments of `foldmold unfold`.
-#[derive(clap::Args)]
-pub struct Args {}
+use anyhow::{bail, Context};
+use foldmold_core::export;
+use foldmold_core::settings::{Grouping, OpenFaces, Settings, Units};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Arguments of `foldmold unfold`. Every setting has the name of its field in the daemon's JSON settings.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The mesh: .obj, .stl or .ply.
+    pub mesh: PathBuf,
+    /// Where to write: .json (foldmold.pattern/1), .svg, .pdf or .png.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Settings as a JSON file (the daemon's `settings`); flags given here override it.
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
+    /// Units of the mesh file.
+    #[arg(long, value_parser = ["mm", "cm", "m", "in"])]
+    pub units: Option<String>,
+    /// Extra scale factor.
+    #[arg(long)]
+    pub scale: Option<f64>,
+    /// Scale so the model is this tall (Z), mm.
+    #[arg(long, conflicts_with = "fit_size")]
+    pub fit_height: Option<f64>,
+    /// Scale so the model's largest dimension is this, mm.
+    #[arg(long)]
+    pub fit_size: Option<f64>,
+    /// Sheet: cameo-12x12, cameo-12x24, a4, a3, letter, or WxH in mm.
+    #[arg(long)]
+    pub sheet: Option<String>,
+    /// Free border on every sheet edge, mm.
+    #[arg(long)]
+    pub margin: Option<f64>,
+    /// Gap between pieces, mm.
+    #[arg(long)]
+    pub spacing: Option<f64>,
+    /// Glue tab height, mm.
+    #[arg(long)]
+    pub tab_height: Option<f64>,
+    /// Cut every edge whose faces meet at more than this angle, degrees.
+    #[arg(long)]
+    pub seam_angle: Option<f64>,
+    /// Cut along every boundary between OBJ groups or materials.
+    #[arg(long)]
+    pub seams_from_groups: bool,
+    /// An edge that must be cut, as two vertex indices of the file (0-based): `--cut-edge 3,7`. Repeatable.
+    #[arg(long = "cut-edge", value_parser = parse_pair)]
+    pub cut_edges: Vec<[usize; 2]>,
+    /// An edge that must stay folded: `--keep-edge 3,7`. Repeatable.
+    #[arg(long = "keep-edge", value_parser = parse_pair)]
+    pub keep_edges: Vec<[usize; 2]>,
+    /// Leave out the top (the largest flat region facing +Z) as the pour opening.
+    #[arg(long, value_parser = ["none", "top"])]
+    pub open_faces: Option<String>,
+    /// `assembly` keeps islands that join each other near each other.
+    #[arg(long, value_parser = ["size", "assembly"])]
+    pub group: Option<String>,
+    /// Material name.
+    #[arg(long)]
+    pub material: Option<String>,
+    /// Material thickness, mm.
+    #[arg(long)]
+    pub thickness: Option<f64>,
+    /// Seam numbers and piece names: all or none.
+    #[arg(long, value_parser = ["all", "none"])]
+    pub labels: Option<String>,
+    /// Resolution of a PNG preview.
+    #[arg(long, default_value_t = 150.0)]
+    pub dpi: f64,
+}
+
+fn parse_pair(s: &str) -> Result<[usize; 2], String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("{s:?}: give two vertex indices as A,B"))?;
+    let n = |t: &str| {
+        t.trim()
+            .parse::<usize>()
+            .map_err(|_| format!("{t:?} is not a vertex index"))
+    };
+    Ok([n(a)?, n(b)?])
+}
+
+impl Args {
+    /// The job's settings: the file's, then the flags.
+    pub fn settings(&self) -> anyhow::Result<Settings> {
+        let mut s = match &self.settings {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                Settings::from_json(&text).with_context(|| format!("in {}", path.display()))?
+            }
+            None => Settings::default(),
+        };
+        if let Some(u) = &self.units {
+            s.units = match u.as_str() {
+                "cm" => Units::Cm,
+                "m" => Units::M,
+                "in" => Units::In,
+                _ => Units::Mm,
+            };
+        }
+        macro_rules! set {
+            ($($f:ident),*) => { $( if let Some(v) = &self.$f { s.$f = v.clone(); } )* };
+        }
+        set!(scale, sheet, margin, spacing, tab_height, material, thickness);
+        if self.fit_height.is_some() {
+            s.fit_height = self.fit_height;
+            s.fit_size = None;
+        }
+        if self.fit_size.is_some() {
+            s.fit_size = self.fit_size;
+            s.fit_height = None;
+        }
+        if self.seam_angle.is_some() {
+            s.seam_angle = self.seam_angle;
+        }
+        s.seams_from_groups |= self.seams_from_groups;
+        s.cut_edges.extend(self.cut_edges.iter().copied());
+        s.keep_edges.extend(self.keep_edges.iter().copied());
+        if let Some(o) = &self.open_faces {
+            s.open_faces = if o == "top" {
+                OpenFaces::Top
+            } else {
+                OpenFaces::None
+            };
+        }
+        if let Some(g) = &self.group {
+            s.group = if g == "assembly" {
+                Grouping::Assembly
+            } else {
+                Grouping::Size
+            };
+        }
+        if let Some(l) = &self.labels {
+            s.labels = l == "all";
+        }
+        s.validate()
+            .map_err(|e| anyhow::anyhow!("--{}: {}", e.field.replace('_', "-"), e.message))?;
+        Ok(s)
+    }
+}
+
+/// The output kinds, by extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OutputKind {
+    /// foldmold.pattern/1 JSON.
+    Json,
+    /// SVG, one layer per sheet.
+    Svg,
+    /// PDF, one page per sheet.
+    Pdf,
+    /// PNG preview.
+    Png,
+}
+
+/// The output kind of a path.
+pub fn output_kind(path: &Path) -> anyhow::Result<OutputKind> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    Ok(match ext.as_deref() {
+        Some("json") => OutputKind::Json,
+        Some("svg") => OutputKind::Svg,
+        Some("pdf") => OutputKind::Pdf,
+        Some("png") => OutputKind::Png,
+        _ => bail!(
+            "{}: write to a file ending in .json, .svg, .pdf or .png",
+            path.display()
+        ),
+    })
+}
 
 /// Runs `foldmold unfold`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`foldmold unfold` is not built yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let settings = args.settings()?;
+    let kind = output_kind(&args.output)?;
+    let bytes =
+        std::fs::read(&args.mesh).with_context(|| format!("reading {}", args.mesh.display()))?;
+    let name = args
+        .mesh
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("mesh")
+        .to_string();
+    let spinner = progress(&format!("unfolding {name}"));
+    let start = Instant::now();
+    let generated = foldmold_core::generate(&name, &bytes, &settings);
+    spinner.finish_and_clear();
+    let generated =
+        generated.with_context(|| format!("cannot make a pattern of {}", args.mesh.display()))?;
+    let pattern = &generated.pattern;
+    let data = match kind {
+        OutputKind::Json => pattern.to_json().into_bytes(),
+        OutputKind::Svg => export::svg::document(pattern).into_bytes(),
+        OutputKind::Pdf => export::pdf::document(pattern),
+        OutputKind::Png => export::png::render(pattern, args.dpi)?,
+    };
+    write_atomically(&args.output, &data)?;
+    let r = &generated.report;
+    eprintln!(
+        "{name}: {} faces → {} islands on {} sheet(s) ({}), utilisation {:.0} %",
+        r.faces,
+        r.islands,
+        r.sheets,
+        pattern.sheet.name,
+        r.utilisation * 100.0
+    );
+    eprintln!(
+        "cut {:.0} mm, score {:.0} mm, {} seams; {:.0} ms (import {:.0}, unfold {:.0}, pack {:.0})",
+        r.cut_mm,
+        r.score_mm,
+        r.seams,
+        start.elapsed().as_secs_f64() * 1e3,
+        r.import_s * 1e3,
+        r.unfold_s * 1e3,
+        r.layout_s * 1e3
+    );
+    for w in &pattern.warnings {
+        eprintln!("warning [{}]: {}", w.code, w.message);
+    }
+    eprintln!("wrote {}", args.output.display());
+    Ok(())
+}
+
+/// A spinner on stderr when it is a terminal (nothing otherwise).
+fn progress(message: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new_spinner().with_message(message.to_string());
+    bar.enable_steady_tick(std::time::Duration::from_millis(120));
+    bar
+}
+
+/// Writes a file through a temporary file in the same folder, so a reader never sees half a file.
+pub fn write_atomically(path: &Path, data: &[u8]) -> anyhow::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(
+        ".{}.tmp",
+        path.file_name().and_then(|n| n.to_str()).unwrap_or("out")
+    ));
+    std::fs::write(&tmp, data).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
 }
