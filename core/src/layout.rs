@@ -85,29 +85,68 @@ impl Bitmap {
         };
         lo | hi
     }
-    /// Whether `piece` placed with its cell (0, 0) at (`ox`, `oy`) hits anything set.
-    fn collides(&self, piece: &Bitmap, ox: usize, oy: usize) -> bool {
-        for y in 0..piece.h {
+    /// Whether `piece` placed with its cell (0, 0) at (`ox`, `oy`) hits anything set. On a hit, returns the
+    /// smallest `ox` further right that could be free (the colliding runs of set cells no longer overlap), and
+    /// moves the colliding row to `first_row` so the next test starts there.
+    fn collides(&self, piece: &Bitmap, ox: usize, oy: usize, first_row: &mut usize) -> Option<usize> {
+        let start = *first_row % piece.h.max(1);
+        for i in 0..piece.h {
+            let y = (start + i) % piece.h;
             let prow = &piece.bits[y * piece.words..(y + 1) * piece.words];
             for (k, &pw) in prow.iter().enumerate() {
-                if pw != 0 && self.window(ox + k * 64, oy + y) & pw != 0 {
-                    return true;
+                let hit = if pw == 0 { 0 } else { self.window(ox + k * 64, oy + y) & pw };
+                if hit != 0 {
+                    *first_row = y;
+                    let c = k * 64 + hit.trailing_zeros() as usize;
+                    let s = piece.run_start(c, y);
+                    let e = self.run_end(ox + c, oy + y);
+                    return Some((e + 1).saturating_sub(s).max(ox + 1));
                 }
             }
         }
-        false
+        None
+    }
+    /// The first column of the run of set cells that ends at (or holds) `x` in row `y`.
+    fn run_start(&self, mut x: usize, y: usize) -> usize {
+        while x > 0 && self.get(x - 1, y) {
+            x -= 1;
+        }
+        x
+    }
+    /// The last column of the run of set cells that holds `x` in row `y`.
+    fn run_end(&self, mut x: usize, y: usize) -> usize {
+        while self.get(x + 1, y) {
+            x += 1;
+        }
+        x
+    }
+    /// Number of set cells.
+    fn count(&self) -> usize {
+        self.bits.iter().map(|w| w.count_ones() as usize).sum()
     }
     /// ORs `piece` in at (`ox`, `oy`), grown by `grow` cells in every direction.
     fn stamp(&mut self, piece: &Bitmap, ox: usize, oy: usize, grow: usize) {
+        let mut grown = vec![0u64; self.words];
         for y in 0..piece.h {
+            grown.iter_mut().for_each(|w| *w = 0);
+            let mut any = false;
             for x in 0..piece.w {
                 if piece.get(x, y) {
-                    let (x0, y0) = ((ox + x).saturating_sub(grow), (oy + y).saturating_sub(grow));
-                    for yy in y0..=(oy + y + grow).min(self.h.saturating_sub(1)) {
-                        for xx in x0..=(ox + x + grow).min(self.w.saturating_sub(1)) {
-                            self.set(xx, yy);
-                        }
+                    any = true;
+                    let (x0, x1) = ((ox + x).saturating_sub(grow), (ox + x + grow).min(self.w.saturating_sub(1)));
+                    for xx in x0..=x1 {
+                        grown[xx / 64] |= 1 << (xx % 64);
                     }
+                }
+            }
+            if !any {
+                continue;
+            }
+            let (y0, y1) = ((oy + y).saturating_sub(grow), (oy + y + grow).min(self.h.saturating_sub(1)));
+            for yy in y0..=y1 {
+                let row = &mut self.bits[yy * self.words..(yy + 1) * self.words];
+                for (r, g) in row.iter_mut().zip(&grown) {
+                    *r |= g;
                 }
             }
         }
@@ -170,6 +209,7 @@ struct Oriented {
     min: DVec2,
     size: DVec2,
     mask: Bitmap,
+    cells: usize,
 }
 
 /// Packs shapes onto sheets in the given order; returns each shape's placement and the number of pages.
@@ -249,27 +289,28 @@ pub fn pack(
 }
 
 /// The first free spot for each orientation; the one whose bottom is highest (then leftmost) wins.
-fn best_spot(
-    sheet: &Bitmap,
-    orientations: &[Oriented],
-    gw: usize,
-    gh: usize,
-) -> Option<(usize, usize, usize)> {
+fn best_spot(sheet: &Bitmap, orientations: &[Oriented], gw: usize, gh: usize) -> Option<(usize, usize, usize)> {
+    let free = gw * gh - sheet.count();
     let mut best: Option<(usize, usize, usize, usize)> = None; // (bottom, x, orientation, y)
     for (k, o) in orientations.iter().enumerate() {
-        if o.mask.w > gw || o.mask.h > gh {
+        if o.mask.w > gw || o.mask.h > gh || o.cells > free {
             continue;
         }
         let max_y = gh - o.mask.h;
         let limit = best.map_or(max_y, |b| b.0.saturating_sub(o.mask.h).min(max_y));
+        let mut first_row = 0;
         'rows: for oy in 0..=limit {
-            for ox in 0..=(gw - o.mask.w) {
-                if !sheet.collides(&o.mask, ox, oy) {
-                    let cand = (oy + o.mask.h, ox, k, oy);
-                    if best.is_none_or(|b| (cand.0, cand.1) < (b.0, b.1)) {
-                        best = Some(cand);
+            let mut ox = 0;
+            while ox <= gw - o.mask.w {
+                match sheet.collides(&o.mask, ox, oy, &mut first_row) {
+                    Some(next) => ox = next,
+                    None => {
+                        let cand = (oy + o.mask.h, ox, k, oy);
+                        if best.is_none_or(|b| (cand.0, cand.1) < (b.0, b.1)) {
+                            best = Some(cand);
+                        }
+                        break 'rows;
                     }
-                    break 'rows;
                 }
             }
         }
@@ -305,12 +346,8 @@ fn orientations(outline: &[DVec2], usable: DVec2, cell: f64) -> Vec<Oriented> {
             continue;
         }
         let mask = rasterize(&pts, cell);
-        out.push(Oriented {
-            rot,
-            min: b.min,
-            size,
-            mask,
-        });
+        let cells = mask.count();
+        out.push(Oriented { rot, min: b.min, size, mask, cells });
     }
     out.retain(|o| o.size.x <= usable.x && o.size.y <= usable.y);
     out
