@@ -88,13 +88,23 @@ impl Bitmap {
     /// Whether `piece` placed with its cell (0, 0) at (`ox`, `oy`) hits anything set. On a hit, returns the
     /// smallest `ox` further right that could be free (the colliding runs of set cells no longer overlap), and
     /// moves the colliding row to `first_row` so the next test starts there.
-    fn collides(&self, piece: &Bitmap, ox: usize, oy: usize, first_row: &mut usize) -> Option<usize> {
+    fn collides(
+        &self,
+        piece: &Bitmap,
+        ox: usize,
+        oy: usize,
+        first_row: &mut usize,
+    ) -> Option<usize> {
         let start = *first_row % piece.h.max(1);
         for i in 0..piece.h {
             let y = (start + i) % piece.h;
             let prow = &piece.bits[y * piece.words..(y + 1) * piece.words];
             for (k, &pw) in prow.iter().enumerate() {
-                let hit = if pw == 0 { 0 } else { self.window(ox + k * 64, oy + y) & pw };
+                let hit = if pw == 0 {
+                    0
+                } else {
+                    self.window(ox + k * 64, oy + y) & pw
+                };
                 if hit != 0 {
                     *first_row = y;
                     let c = k * 64 + hit.trailing_zeros() as usize;
@@ -133,7 +143,10 @@ impl Bitmap {
             for x in 0..piece.w {
                 if piece.get(x, y) {
                     any = true;
-                    let (x0, x1) = ((ox + x).saturating_sub(grow), (ox + x + grow).min(self.w.saturating_sub(1)));
+                    let (x0, x1) = (
+                        (ox + x).saturating_sub(grow),
+                        (ox + x + grow).min(self.w.saturating_sub(1)),
+                    );
                     for xx in x0..=x1 {
                         grown[xx / 64] |= 1 << (xx % 64);
                     }
@@ -142,7 +155,10 @@ impl Bitmap {
             if !any {
                 continue;
             }
-            let (y0, y1) = ((oy + y).saturating_sub(grow), (oy + y + grow).min(self.h.saturating_sub(1)));
+            let (y0, y1) = (
+                (oy + y).saturating_sub(grow),
+                (oy + y + grow).min(self.h.saturating_sub(1)),
+            );
             for yy in y0..=y1 {
                 let row = &mut self.bits[yy * self.words..(yy + 1) * self.words];
                 for (r, g) in row.iter_mut().zip(&grown) {
@@ -178,12 +194,23 @@ fn rasterize(poly: &[DVec2], cell: f64) -> Bitmap {
             }
         }
     }
-    // Interior: cells whose centre is inside (scanlines).
+    // Interior: cells whose centre is inside (scanlines over the edges spanning each row).
     let pts: Vec<DVec2> = poly.iter().map(|p| to(*p)).collect();
-    for y in 0..h {
+    let mut rows: Vec<Vec<usize>> = vec![Vec::new(); h];
+    for i in 0..n {
+        let (a, c) = (pts[i], pts[(i + 1) % n]);
+        let (lo, hi) = (a.y.min(c.y), a.y.max(c.y));
+        let first = (lo - 0.5).ceil().max(0.0) as usize;
+        let last = ((hi - 0.5).floor().max(-1.0) + 1.0) as usize;
+        for row in rows.iter_mut().take(last.min(h)).skip(first) {
+            row.push(i);
+        }
+    }
+    let mut xs: Vec<f64> = Vec::new();
+    for (y, edges) in rows.iter().enumerate() {
         let yc = y as f64 + 0.5;
-        let mut xs: Vec<f64> = Vec::new();
-        for i in 0..n {
+        xs.clear();
+        for &i in edges {
             let (a, c) = (pts[i], pts[(i + 1) % n]);
             if (a.y > yc) != (c.y > yc) {
                 xs.push(a.x + (yc - a.y) / (c.y - a.y) * (c.x - a.x));
@@ -220,9 +247,10 @@ pub fn pack(
 ) -> Result<(Vec<Placement>, usize), LayoutError> {
     let usable = options.sheet - DVec2::splat(2.0 * options.margin);
     let cell = (options.sheet.max_element() / 400.0).max(0.25);
+    // One cell more than the usable size holds: a piece as large as the usable area still fits in cells.
     let (gw, gh) = (
-        (usable.x / cell).floor() as usize,
-        (usable.y / cell).floor() as usize,
+        (usable.x / cell).floor() as usize + 1,
+        (usable.y / cell).floor() as usize + 1,
     );
     let grow = (options.spacing / cell).ceil() as usize;
     let mut sheets: Vec<Bitmap> = Vec::new();
@@ -248,7 +276,7 @@ pub fn pack(
         }
         let mut placed = None;
         for (page, sheet) in sheets.iter().enumerate() {
-            if let Some(spot) = best_spot(sheet, &orientations, gw, gh) {
+            if let Some(spot) = best_spot(sheet, &orientations, cell, usable) {
                 placed = Some((page, spot));
                 break;
             }
@@ -258,7 +286,7 @@ pub fn pack(
             None => {
                 sheets.push(Bitmap::new(gw, gh));
                 let page = sheets.len() - 1;
-                match best_spot(&sheets[page], &orientations, gw, gh) {
+                match best_spot(&sheets[page], &orientations, cell, usable) {
                     Some(spot) => (page, spot),
                     None => {
                         let hull = convex_hull(&shape.outline);
@@ -289,19 +317,26 @@ pub fn pack(
 }
 
 /// The first free spot for each orientation; the one whose bottom is highest (then leftmost) wins.
-fn best_spot(sheet: &Bitmap, orientations: &[Oriented], gw: usize, gh: usize) -> Option<(usize, usize, usize)> {
-    let free = gw * gh - sheet.count();
+fn best_spot(
+    sheet: &Bitmap,
+    orientations: &[Oriented],
+    cell: f64,
+    usable: DVec2,
+) -> Option<(usize, usize, usize)> {
+    let free = sheet.w * sheet.h - sheet.count();
     let mut best: Option<(usize, usize, usize, usize)> = None; // (bottom, x, orientation, y)
     for (k, o) in orientations.iter().enumerate() {
-        if o.mask.w > gw || o.mask.h > gh || o.cells > free {
+        // The piece's true extent must stay inside the usable area.
+        let room = (usable - o.size) / cell + DVec2::splat(1e-9);
+        if room.x < 0.0 || room.y < 0.0 || o.cells > free {
             continue;
         }
-        let max_y = gh - o.mask.h;
+        let (max_x, max_y) = (room.x.floor() as usize, room.y.floor() as usize);
         let limit = best.map_or(max_y, |b| b.0.saturating_sub(o.mask.h).min(max_y));
         let mut first_row = 0;
         'rows: for oy in 0..=limit {
             let mut ox = 0;
-            while ox <= gw - o.mask.w {
+            while ox <= max_x {
                 match sheet.collides(&o.mask, ox, oy, &mut first_row) {
                     Some(next) => ox = next,
                     None => {
@@ -331,10 +366,17 @@ fn orientations(outline: &[DVec2], usable: DVec2, cell: f64) -> Vec<Oriented> {
     let mut angles: Vec<f64> = (0..4)
         .map(|k| base + k as f64 * std::f64::consts::FRAC_PI_2)
         .collect();
-    let (excess, fit_angle) = fit_excess(&hull, usable.x, usable.y);
-    if excess <= 0.0 {
-        angles.push(fit_angle);
-        angles.push(fit_angle + std::f64::consts::FRAC_PI_2);
+    let fits = |a: f64| {
+        let e = extent_at(&hull, a);
+        e.x <= usable.x && e.y <= usable.y
+    };
+    if !angles.iter().any(|&a| fits(a)) {
+        // Only some skew angle fits: use it.
+        let (excess, fit_angle) = fit_excess(&hull, usable.x, usable.y);
+        if excess <= 0.0 {
+            angles.push(fit_angle);
+            angles.push(fit_angle + std::f64::consts::FRAC_PI_2);
+        }
     }
     let mut out = Vec::new();
     for a in angles {
@@ -347,7 +389,13 @@ fn orientations(outline: &[DVec2], usable: DVec2, cell: f64) -> Vec<Oriented> {
         }
         let mask = rasterize(&pts, cell);
         let cells = mask.count();
-        out.push(Oriented { rot, min: b.min, size, mask, cells });
+        out.push(Oriented {
+            rot,
+            min: b.min,
+            size,
+            mask,
+            cells,
+        });
     }
     out.retain(|o| o.size.x <= usable.x && o.size.y <= usable.y);
     out

@@ -293,8 +293,19 @@ fn island_shape(
     let end = |h: &HalfEdge| bd.ends(h).1;
     let edge_of = &bd.edge_of;
     // Obstacles for tabs: the island's faces.
-    let size = isl.bounds().size().max_element().max(1.0);
-    let mut obstacles = Obstacles::new((size / 32.0).max(options.tab_height));
+    // Cells about the size of the faces (or the tabs, whichever is larger).
+    let mut sizes: Vec<f64> = isl
+        .corners
+        .iter()
+        .map(|c| {
+            crate::geom::Aabb::of(c.iter().copied())
+                .size()
+                .max_element()
+        })
+        .collect();
+    sizes.sort_by(f64::total_cmp);
+    let median = sizes.get(sizes.len() / 2).copied().unwrap_or(1.0);
+    let mut obstacles = Obstacles::new(median.max(options.tab_height).max(0.5));
     for c in &isl.corners {
         obstacles.add(c);
     }

@@ -186,7 +186,7 @@ fn strictly_inside(p: DVec2, poly: &[DVec2]) -> bool {
 /// A spatial index of polygons that tabs must not overlap.
 pub struct Obstacles {
     cell: f64,
-    polys: Vec<Vec<DVec2>>,
+    polys: Vec<(Aabb, Vec<DVec2>)>,
     grid: HashMap<(i64, i64), Vec<u32>>,
 }
 
@@ -210,21 +210,28 @@ impl Obstacles {
     /// Adds a simple polygon (any winding).
     pub fn add(&mut self, poly: &[DVec2]) {
         let id = self.polys.len() as u32;
-        let cells: Vec<_> = self.cells(&Aabb::of(poly.iter().copied())).collect();
+        let bounds = Aabb::of(poly.iter().copied());
+        let cells: Vec<_> = self.cells(&bounds).collect();
         for c in cells {
             self.grid.entry(c).or_default().push(id);
         }
-        self.polys.push(poly.to_vec());
+        self.polys.push((bounds, poly.to_vec()));
     }
 
     /// Whether a simple polygon overlaps any polygon in the index.
     pub fn hits(&self, poly: &[DVec2]) -> bool {
+        let bounds = Aabb::of(poly.iter().copied());
         let mut seen = Vec::new();
-        for c in self.cells(&Aabb::of(poly.iter().copied())) {
+        for c in self.cells(&bounds) {
             for &id in self.grid.get(&c).into_iter().flatten() {
                 if !seen.contains(&id) {
                     seen.push(id);
-                    if polygons_overlap(poly, &self.polys[id as usize]) {
+                    let (b, other) = &self.polys[id as usize];
+                    let apart = b.min.x > bounds.max.x
+                        || bounds.min.x > b.max.x
+                        || b.min.y > bounds.max.y
+                        || bounds.min.y > b.max.y;
+                    if !apart && polygons_overlap(poly, other) {
                         return true;
                     }
                 }

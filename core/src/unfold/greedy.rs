@@ -254,6 +254,9 @@ fn cell_size(flat: &[Vec<DVec2>]) -> f64 {
 
 type Cell = (i64, i64);
 
+/// Islands of at most this many faces have no spatial index: their faces are tested one by one.
+const SMALL_ISLAND: usize = 24;
+
 struct Island {
     faces: Vec<u32>,
     grid: HashMap<Cell, Vec<u32>>,
@@ -279,14 +282,11 @@ impl State {
         let mut islands = Vec::with_capacity(flat.len());
         for (f, pts) in flat.iter().enumerate() {
             let bounds = Aabb::of(pts.iter().copied());
-            let mut grid = HashMap::new();
-            for c in cells(&bounds, cell) {
-                grid.entry(c).or_insert_with(Vec::new).push(f as u32);
-            }
             islands.push(Some(Island {
                 faces: vec![f as u32],
-                grid,
-                hull: convex_hull(pts),
+                grid: HashMap::new(),
+                // Faces are convex: a face is its own hull.
+                hull: pts.clone(),
                 bounds,
                 version: 0,
             }));
@@ -367,7 +367,10 @@ impl State {
             bounds.add(*p);
         }
         let mut hull = None;
-        if bounds.size().length() > max.min_element() {
+        let size = bounds.size();
+        let fits_as_is =
+            (size.x <= max.x && size.y <= max.y) || (size.x <= max.y && size.y <= max.x);
+        if !fits_as_is && size.length() > max.min_element() {
             let mut pts = k.hull.clone();
             pts.extend_from_slice(&moved_hull);
             let h = convex_hull(&pts);
@@ -384,6 +387,16 @@ impl State {
             moved.clear();
             moved.extend(self.shr[h as usize].iter().map(|p| t.apply(*p)));
             let b = Aabb::of(moved.iter().copied());
+            if k.faces.len() <= SMALL_ISLAND {
+                // Few faces: test them all (no index yet).
+                for &other in &k.faces {
+                    if convex_overlap(&moved, &self.shr[other as usize]) {
+                        *self.failed.entry(key).or_insert(0) += 1;
+                        return false;
+                    }
+                }
+                continue;
+            }
             for cell in cells(&b, self.cell) {
                 let Some(list) = k.grid.get(&cell) else {
                     continue;
@@ -416,11 +429,22 @@ impl State {
             {
                 *p = t.apply(*p);
             }
-            let b = Aabb::of(self.pos[h as usize].iter().copied());
-            for c in cells(&b, cell) {
-                k.grid.entry(c).or_default().push(h);
-            }
             self.island_of[h as usize] = keep;
+        }
+        let grown = k.faces.len() + m.faces.len();
+        if grown > SMALL_ISLAND {
+            // Index the faces that are not indexed yet: all of them when the island first grows large.
+            let new: Vec<u32> = if k.faces.len() <= SMALL_ISLAND {
+                k.faces.iter().chain(&m.faces).copied().collect()
+            } else {
+                m.faces.clone()
+            };
+            for h in new {
+                let b = Aabb::of(self.pos[h as usize].iter().copied());
+                for c in cells(&b, cell) {
+                    k.grid.entry(c).or_default().push(h);
+                }
+            }
         }
         k.faces.append(&mut m.faces);
         k.hull = hull.unwrap_or_else(|| {
