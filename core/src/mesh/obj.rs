@@ -38,6 +38,12 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<RawMesh, MeshError> {
                     *c = w
                         .parse()
                         .map_err(|_| err(line_no, format!("{w:?} is not a number")))?;
+                    if !c.is_finite() {
+                        return Err(err(
+                            line_no,
+                            format!("coordinate {w:?} is not a finite number"),
+                        ));
+                    }
                 }
                 raw.positions.push(p);
             }

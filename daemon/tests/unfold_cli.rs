@@ -1,0 +1,145 @@
+//! `foldmold unfold` writes every output kind and fails cleanly on broken input.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn foldmold() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_foldmold"))
+}
+
+fn example(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../examples")
+        .join(name)
+}
+
+#[test]
+fn unfold_writes_json_svg_pdf_and_png_of_the_cup() {
+    let dir = tempfile::tempdir().unwrap();
+    for ext in ["json", "svg", "pdf", "png"] {
+        let out = dir.path().join(format!("cup.{ext}"));
+        let run = foldmold()
+            .arg("unfold")
+            .arg(example("cup.obj"))
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(run.status.success(), "{ext}: {stderr}");
+        assert!(
+            stderr.contains("islands") && stderr.contains("utilisation"),
+            "{stderr}"
+        );
+        let bytes = std::fs::read(&out).unwrap();
+        match ext {
+            "json" => {
+                let p = foldmold_core::pattern::Pattern::from_json(
+                    std::str::from_utf8(&bytes).unwrap(),
+                )
+                .unwrap();
+                assert!(foldmold_core::validate::check(&p).is_empty());
+                assert_eq!(p.mesh.file, "cup.obj");
+            }
+            "svg" => assert!(String::from_utf8_lossy(&bytes).contains("#ff0000")),
+            "pdf" => assert!(bytes.starts_with(b"%PDF")),
+            _ => assert!(bytes.starts_with(b"\x89PNG")),
+        }
+    }
+}
+
+#[test]
+fn settings_flags_reach_the_pattern() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("p.json");
+    let run = foldmold()
+        .args(["unfold"])
+        .arg(example("planter.obj"))
+        .args([
+            "--sheet",
+            "a3",
+            "--margin",
+            "8",
+            "--open-faces",
+            "top",
+            "--labels",
+            "none",
+            "-o",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let p = foldmold_core::pattern::Pattern::from_json(&std::fs::read_to_string(&out).unwrap())
+        .unwrap();
+    assert_eq!(
+        (
+            p.sheet.name.as_str(),
+            p.sheet.width,
+            p.sheet.height,
+            p.sheet.margin
+        ),
+        ("a3", 297.0, 420.0, 8.0)
+    );
+    assert!(p.warnings.iter().any(|w| w.code == "top-opening"));
+    assert!(p
+        .paths
+        .iter()
+        .all(|x| x.kind != foldmold_core::pattern::PathKind::Draw));
+}
+
+#[test]
+fn broken_inputs_fail_with_a_message_and_no_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&str, &[u8], &str); 4] = [
+        ("empty.obj", b"", "empty"),
+        ("trunc.stl", &[0u8; 90], "truncated"),
+        (
+            "index.obj",
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n",
+            "line 4",
+        ),
+        (
+            "nan.obj",
+            b"v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n",
+            "not a finite number",
+        ),
+    ];
+    for (name, bytes, says) in cases {
+        let mesh = dir.path().join(name);
+        std::fs::write(&mesh, bytes).unwrap();
+        let out = dir.path().join("out.json");
+        let run = foldmold()
+            .arg("unfold")
+            .arg(&mesh)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(1), "{name}: {stderr}");
+        assert!(
+            stderr.contains(says) && !stderr.contains("panicked"),
+            "{name}: {stderr}"
+        );
+        assert!(!out.exists(), "{name}: nothing is written on failure");
+    }
+    let run = foldmold()
+        .arg("unfold")
+        .arg(example("cup.obj"))
+        .args(["--sheet", "9x9", "-o", "x.json"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--sheet"));
+    let run = foldmold()
+        .arg("unfold")
+        .arg(example("cup.obj"))
+        .args(["-o", "x.docx"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&run.stderr).contains(".json, .svg, .pdf or .png"));
+}
