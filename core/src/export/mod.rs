@@ -96,19 +96,38 @@ pub(crate) fn sheet_ok(p: &Pattern) -> bool {
 
 /// A number with at most 4 decimals, without trailing zeros, `-0` written as `0`, non-finite as `0`.
 pub(crate) fn num(v: f64) -> String {
+    let mut s = String::new();
+    push_num(&mut s, v);
+    s
+}
+
+/// Appends [`num`]`(v)` to `out` without allocating.
+pub(crate) fn push_num(out: &mut String, v: f64) {
+    use std::fmt::Write;
     if !v.is_finite() {
-        return "0".to_string();
+        out.push('0');
+        return;
     }
-    let s = format!("{:.4}", v);
-    let s = if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.')
+    let scaled = (v * 1e4).round();
+    if scaled.abs() < 1e18 {
+        // Fixed point in ten-thousandths: integer formatting is several times faster than `{:.4}`.
+        let n = scaled as i64;
+        if n < 0 {
+            out.push('-');
+        }
+        let (int, frac) = (n.unsigned_abs() / 10_000, n.unsigned_abs() % 10_000);
+        let _ = write!(out, "{int}");
+        if frac != 0 {
+            let mut digits = frac;
+            let mut width = 4;
+            while digits % 10 == 0 {
+                digits /= 10;
+                width -= 1;
+            }
+            let _ = write!(out, ".{digits:0width$}");
+        }
     } else {
-        &s
-    };
-    if s == "-0" {
-        "0".to_string()
-    } else {
-        s.to_string()
+        let _ = write!(out, "{v:.0}");
     }
 }
 
@@ -125,5 +144,10 @@ mod tests {
         assert_eq!(num(-2.5), "-2.5");
         assert_eq!(num(100.0), "100");
         assert_eq!(num(f64::NAN), "0");
+        assert_eq!(num(-0.5), "-0.5");
+        assert_eq!(num(0.0001), "0.0001");
+        assert_eq!(num(-12.03), "-12.03");
+        assert_eq!(num(0.999_96), "1");
+        assert_eq!(num(1e20), "100000000000000000000");
     }
 }

@@ -9,7 +9,7 @@
 
 use std::fmt::Write;
 
-use super::{drawable, num, PAINT_ORDER, SHEET_GAP_MM};
+use super::{drawable, num, push_num, PAINT_ORDER, SHEET_GAP_MM};
 use crate::pattern::{Path, PathKind, Pattern};
 
 /// Stroke width of every path, in mm.
@@ -116,7 +116,9 @@ fn path_data(path: &Path) -> String {
             d.push(' ');
         }
         d.push(if i == 0 { 'M' } else { 'L' });
-        let _ = write!(d, "{} {}", num(*x), num(*y));
+        push_num(&mut d, *x);
+        d.push(' ');
+        push_num(&mut d, *y);
     }
     if path.closed {
         d.push_str(" Z");
