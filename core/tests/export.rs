@@ -342,6 +342,35 @@ fn pdf_paths_are_flipped_to_look_like_the_sheet_in_the_three_colours() {
 }
 
 #[test]
+fn pdf_kinds_are_optional_content_layers() {
+    let bytes = pdf::document(&sample());
+    let text = pdf_text(&bytes);
+    assert!(text.contains("/OCProperties"));
+    assert_eq!(find_all(&bytes, b"/Type /OCG").len(), 3);
+    for name in ["draw", "score", "cut"] {
+        assert!(text.contains(&format!("/Name ({name})")), "layer {name}");
+    }
+    let ops = content_ops(&bytes);
+    let marked = |page: &Vec<String>| {
+        page.iter()
+            .filter(|l| l.starts_with("/OC /") && l.ends_with(" BDC"))
+            .cloned()
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        marked(&ops[0]),
+        ["/OC /draw BDC", "/OC /score BDC", "/OC /cut BDC"]
+    );
+    assert_eq!(marked(&ops[1]), ["/OC /cut BDC"]);
+    for page in &ops {
+        assert_eq!(
+            page.iter().filter(|l| *l == "EMC").count(),
+            marked(page).len()
+        );
+    }
+}
+
+#[test]
 fn pdf_output_is_deterministic() {
     assert_eq!(pdf::document(&sample()), pdf::document(&sample()));
 }
@@ -577,4 +606,56 @@ fn a_label_box_fits_a_piece_only_when_it_is_inside() {
     assert!(box_inside_polygon(&fits, &piece));
     let sticks_out = text_box("A12345678", [55.0, 28.0], 4.0, 0.0, Align::Center);
     assert!(!box_inside_polygon(&sticks_out, &piece));
+}
+
+// ------------------------------------------------------------------------------------------------- bad input
+
+#[test]
+fn unusable_paths_are_left_out_of_every_exporter() {
+    let clean = sample();
+    let mut broken = sample();
+    broken.paths.push(path(
+        0,
+        PathKind::Cut,
+        true,
+        vec![[f64::NAN, 1.0], [2.0, 3.0], [4.0, 5.0]],
+    ));
+    broken
+        .paths
+        .push(path(0, PathKind::Cut, false, vec![[2.0, 3.0]]));
+    broken.paths.push(path(1, PathKind::Score, false, vec![]));
+    broken
+        .paths
+        .push(path(7, PathKind::Cut, false, vec![[1.0, 1.0], [2.0, 2.0]]));
+    broken.pieces.push(piece(
+        "Z",
+        PieceKind::Island,
+        0,
+        vec![],
+        vec![vec![[1.0, f64::INFINITY]]],
+    ));
+    assert_eq!(svg::document(&broken), svg::document(&clean));
+    assert_eq!(
+        content_ops(&pdf::document(&broken)),
+        content_ops(&pdf::document(&clean))
+    );
+    assert_eq!(
+        png::render(&broken, 50.0).unwrap(),
+        png::render(&clean, 50.0).unwrap()
+    );
+}
+
+#[test]
+fn a_bad_sheet_size_is_refused_with_a_clear_message() {
+    let mut p = sample();
+    p.sheet.width = 0.0;
+    let err = png::render(&p, 96.0).unwrap_err();
+    assert_eq!(
+        err,
+        ExportError::BadSheet {
+            width: 0.0,
+            height: SHEET_H
+        }
+    );
+    assert!(err.to_string().contains("not a positive size"), "{err}");
 }

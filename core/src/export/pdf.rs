@@ -3,10 +3,12 @@
 //! Each page's MediaBox is the sheet in points (mm × 72 / 25.4). Page coordinates are flipped (PDF's y runs up)
 //! so the page looks like the SVG and the sheet: the pattern's origin is the page's top-left corner. Paths are
 //! stroked as 0.25 pt hairlines in their kind's colour, draws first, then scores, then cuts; closed paths are
-//! closed. The file is uncompressed and depends only on the pattern (no dates).
+//! closed. Each kind is also an optional content group (a PDF layer named `draw`, `score` or `cut`), so a
+//! viewer or an illustration program can show or hide it. The file is uncompressed and depends only on the
+//! pattern (no dates).
 
 use pdf_writer::types::{LineCapStyle, LineJoinStyle};
-use pdf_writer::{Content, Finish, Pdf, Rect, Ref, TextStr};
+use pdf_writer::{Content, Finish, Name, Pdf, Rect, Ref, TextStr};
 
 use super::{drawable, PAINT_ORDER};
 use crate::pattern::Pattern;
@@ -21,17 +23,37 @@ pub fn document(p: &Pattern) -> Vec<u8> {
     let catalog = Ref::new(1);
     let tree = Ref::new(2);
     let info = Ref::new(3);
-    let page_ref = |i: usize| Ref::new(4 + 2 * i as i32);
-    let content_ref = |i: usize| Ref::new(5 + 2 * i as i32);
+    // One optional content group per kind, in paint order: refs 4, 5, 6.
+    let layer_ref = |k: usize| Ref::new(4 + k as i32);
+    let layers: Vec<Ref> = (0..PAINT_ORDER.len()).map(layer_ref).collect();
+    let first_page = 4 + PAINT_ORDER.len() as i32;
+    let page_ref = |i: usize| Ref::new(first_page + 2 * i as i32);
+    let content_ref = |i: usize| Ref::new(first_page + 1 + 2 * i as i32);
 
     let (w_pt, h_pt) = (
         (p.sheet.width * PT_PER_MM) as f32,
         (p.sheet.height * PT_PER_MM) as f32,
     );
-    let pages = p.pages.min((i32::MAX as usize - 5) / 2);
+    let pages = p.pages.min((i32::MAX - first_page) as usize / 2);
 
     let mut pdf = Pdf::new();
-    pdf.catalog(catalog).pages(tree);
+    {
+        let mut cat = pdf.catalog(catalog);
+        cat.pages(tree);
+        let mut ocp = cat.insert(Name(b"OCProperties")).dict();
+        ocp.insert(Name(b"OCGs"))
+            .array()
+            .items(layers.iter().copied());
+        let mut config = ocp.insert(Name(b"D")).dict();
+        config
+            .insert(Name(b"Order"))
+            .array()
+            .items(layers.iter().copied());
+        config
+            .insert(Name(b"ON"))
+            .array()
+            .items(layers.iter().copied());
+    }
     pdf.pages(tree)
         .kids((0..pages).map(page_ref))
         .count(pages as i32);
@@ -39,13 +61,25 @@ pub fn document(p: &Pattern) -> Vec<u8> {
     pdf.document_info(info)
         .title(TextStr(&title))
         .producer(TextStr("FoldMold"));
+    for (k, kind) in PAINT_ORDER.iter().enumerate() {
+        pdf.indirect(layer_ref(k))
+            .dict()
+            .pair(Name(b"Type"), Name(b"OCG"))
+            .pair(Name(b"Name"), TextStr(kind.as_str()));
+    }
 
     for page in 0..pages {
         let mut pg = pdf.page(page_ref(page));
         pg.parent(tree)
             .media_box(Rect::new(0.0, 0.0, w_pt, h_pt))
             .contents(content_ref(page));
-        pg.resources();
+        {
+            let mut resources = pg.resources();
+            let mut props = resources.insert(Name(b"Properties")).dict();
+            for (k, kind) in PAINT_ORDER.iter().enumerate() {
+                props.pair(Name(kind.as_str().as_bytes()), layer_ref(k));
+            }
+        }
         pg.finish();
         let content = page_content(p, page);
         pdf.stream(content_ref(page), &content);
@@ -65,6 +99,8 @@ fn page_content(p: &Pattern, page: usize) -> Vec<u8> {
         let mut any = false;
         for path in drawable(p, page, kind) {
             if !any {
+                c.begin_marked_content_with_properties(Name(b"OC"))
+                    .properties_named(Name(kind.as_str().as_bytes()));
                 let [r, g, b] = kind.rgb();
                 c.set_stroke_rgb(
                     f32::from(r) / 255.0,
@@ -85,6 +121,7 @@ fn page_content(p: &Pattern, page: usize) -> Vec<u8> {
         }
         if any {
             c.stroke();
+            c.end_marked_content();
         }
     }
     c.finish()
