@@ -10,6 +10,12 @@
 //! [`text_box`] bounds every stroke exactly. Coordinates are page millimetres with y down. The text's
 //! baseline runs along `(cos angle, sin angle)` and its "up" along `(sin angle, −cos angle)`: with `angle = 0`
 //! the text reads left to right, upright; a positive angle turns it clockwise as seen on the page.
+//!
+//! Placing labels: [`text_box`] gives a label's four corners; [`box_fits_piece`] (with [`box_inside_polygon`]
+//! and [`box_outside_polygon`]) checks it lies in a piece clear of its holes; [`fit_height`] finds the largest
+//! height that fits; [`along_edge`] puts a joint number along an edge, inside the piece, never upside down.
+
+use std::ops::RangeInclusive;
 
 use crate::pattern::Point2;
 
@@ -243,7 +249,7 @@ pub fn text_box(
 
 /// Whether a convex box (such as a [`text_box`]) lies inside a simple polygon (any winding): every corner is
 /// inside (or on the border of) the polygon and no polygon edge crosses into the box. For a piece with holes,
-/// also check that the box does not overlap any hole.
+/// use [`box_fits_piece`].
 pub fn box_inside_polygon(corners: &[Point2; 4], polygon: &[Point2]) -> bool {
     if polygon.len() < 3 {
         return false;
@@ -265,6 +271,121 @@ pub fn box_inside_polygon(corners: &[Point2; 4], polygon: &[Point2]) -> bool {
         }
     }
     true
+}
+
+/// Whether a convex box (such as a [`text_box`]) and a simple polygon (such as a hole) share no area: no corner
+/// of the box is strictly inside the polygon, no vertex of the polygon strictly inside the box and no edges
+/// cross. Touching along a border is fine.
+pub fn box_outside_polygon(corners: &[Point2; 4], polygon: &[Point2]) -> bool {
+    if polygon.len() < 3 {
+        return true;
+    }
+    let n = polygon.len();
+    for i in 0..n {
+        let (a, b) = (polygon[i], polygon[(i + 1) % n]);
+        if strictly_inside_convex(a, corners) {
+            return false;
+        }
+        for k in 0..4 {
+            if segments_cross(a, b, corners[k], corners[(k + 1) % 4]) {
+                return false;
+            }
+        }
+    }
+    // No crossings: the box is wholly inside, wholly outside, or around the polygon. A corner strictly inside
+    // means inside; the centre inside (with all corners on the border) too.
+    let centre = [
+        corners.iter().map(|c| c[0]).sum::<f64>() / 4.0,
+        corners.iter().map(|c| c[1]).sum::<f64>() / 4.0,
+    ];
+    let mut probes = corners.iter().chain(std::iter::once(&centre));
+    !probes.any(|c| point_in_polygon(*c, polygon) && !on_border(*c, polygon))
+}
+
+/// Whether a box (such as a [`text_box`]) lies inside a piece: inside its outline and clear of all its holes.
+pub fn box_fits_piece(corners: &[Point2; 4], outline: &[Point2], holes: &[Vec<Point2>]) -> bool {
+    box_inside_polygon(corners, outline) && holes.iter().all(|h| box_outside_polygon(corners, h))
+}
+
+/// The largest capital height in `heights` (tried from its end down to its start in steps of 10 %) at which
+/// the label placed as by [`stroke_text`] fits the piece (see [`box_fits_piece`]); `None` when even the
+/// smallest does not fit, or the range is not of positive heights.
+pub fn fit_height(
+    text: &str,
+    origin: Point2,
+    angle_rad: f64,
+    align: Align,
+    outline: &[Point2],
+    holes: &[Vec<Point2>],
+    heights: RangeInclusive<f64>,
+) -> Option<f64> {
+    let (min, max) = (*heights.start(), *heights.end());
+    if !valid_height(min) || !valid_height(max) || min > max || text.is_empty() {
+        return None;
+    }
+    let mut h = max;
+    loop {
+        let h_try = h.max(min);
+        if box_fits_piece(
+            &text_box(text, origin, h_try, angle_rad, align),
+            outline,
+            holes,
+        ) {
+            return Some(h_try);
+        }
+        if h_try <= min {
+            return None;
+        }
+        h *= 0.9;
+    }
+}
+
+/// Where to put a label that runs along the edge `a`–`b` on the side of the point `inside` (say, the centroid
+/// of the face the edge belongs to): returns the origin for [`Align::Center`] and the angle for
+/// [`stroke_text`]. The text is centred on the edge's midpoint, reads along the edge and is never upside down
+/// (its angle is within (−90°, 90°]); its box keeps `gap_mm` away from the edge's line, on the inside. A
+/// degenerate edge gives the midpoint and angle 0.
+pub fn along_edge(
+    a: Point2,
+    b: Point2,
+    inside: Point2,
+    height_mm: f64,
+    gap_mm: f64,
+) -> (Point2, f64) {
+    let mid = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len = (dx * dx + dy * dy).sqrt();
+    if !(len > 0.0 && len.is_finite()) {
+        return (mid, 0.0);
+    }
+    let mut angle = dy.atan2(dx);
+    if angle > std::f64::consts::FRAC_PI_2 {
+        angle -= std::f64::consts::PI;
+    } else if angle <= -std::f64::consts::FRAC_PI_2 {
+        angle += std::f64::consts::PI;
+    }
+    // The text's "up" in page coordinates, and the unit normal of the edge towards `inside`.
+    let up = [angle.sin(), -angle.cos()];
+    let mut normal = [-dy / len, dx / len];
+    if (inside[0] - mid[0]) * normal[0] + (inside[1] - mid[1]) * normal[1] < 0.0 {
+        normal = [-normal[0], -normal[1]];
+    }
+    let up_is_inward = up[0] * normal[0] + up[1] * normal[1] > 0.0;
+    // The baseline lies `gap` inside when the text grows inward, else `gap + height` inside so its top does.
+    let depth = if up_is_inward {
+        gap_mm
+    } else {
+        gap_mm + height_mm.max(0.0)
+    };
+    (
+        [mid[0] + depth * normal[0], mid[1] + depth * normal[1]],
+        angle,
+    )
+}
+
+fn on_border(p: Point2, polygon: &[Point2]) -> bool {
+    let n = polygon.len();
+    (0..n).any(|i| on_segment(p, polygon[i], polygon[(i + 1) % n]))
 }
 
 /// Whether two boxes (such as [`text_box`]es, or a box and a hole's bounding corners) overlap with positive
@@ -407,6 +528,70 @@ mod tests {
         assert!(!box_inside_polygon(&corners, &notched));
         let far = [[20.0, 2.0], [28.0, 2.0], [28.0, 4.0], [20.0, 4.0]];
         assert!(!box_inside_polygon(&far, &square));
+    }
+
+    #[test]
+    fn a_box_over_a_hole_does_not_fit_the_piece() {
+        let square = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
+        let hole = vec![vec![[4.0, 4.0], [6.0, 4.0], [6.0, 6.0], [4.0, 6.0]]];
+        let clear = [[1.0, 1.0], [9.0, 1.0], [9.0, 3.0], [1.0, 3.0]];
+        let over = [[1.0, 3.0], [9.0, 3.0], [9.0, 5.0], [1.0, 5.0]];
+        let around = [[3.0, 3.0], [7.0, 3.0], [7.0, 7.0], [3.0, 7.0]];
+        let within = [[4.5, 4.5], [5.5, 4.5], [5.5, 5.5], [4.5, 5.5]];
+        assert!(box_fits_piece(&clear, &square, &hole));
+        assert!(!box_fits_piece(&over, &square, &hole));
+        assert!(!box_fits_piece(&around, &square, &hole));
+        assert!(!box_fits_piece(&within, &square, &hole));
+        assert!(
+            box_outside_polygon(&[[6.0, 4.0], [8.0, 4.0], [8.0, 6.0], [6.0, 6.0]], &hole[0]),
+            "touching"
+        );
+    }
+
+    #[test]
+    fn fit_height_shrinks_a_label_until_it_fits() {
+        let piece = [[0.0, 0.0], [20.0, 0.0], [20.0, 10.0], [0.0, 10.0]];
+        let fit = |text: &str, heights| {
+            fit_height(text, [10.0, 5.0], 0.0, Align::Middle, &piece, &[], heights)
+        };
+        // Width at height h is (3 × 7/8 + 5/8) h = 3.25 h ≤ 20, and h ≤ 10.
+        let h = fit("AB12", 1.0..=8.0).unwrap();
+        assert!(h <= 20.0 / 3.25 && h > 0.9 * 20.0 / 3.25, "{h}");
+        assert_eq!(fit("AB12", 1.0..=3.0), Some(3.0));
+        assert_eq!(fit("ABCDEFGHIJ", 4.0..=8.0), None);
+    }
+
+    #[test]
+    fn edge_labels_read_along_the_edge_inside_and_never_upside_down() {
+        // The bottom edge of a square (y down), walked right to left; the inside is above it (smaller y).
+        let (a, b, inside) = ([10.0, 0.0], [0.0, 0.0], [5.0, -5.0]);
+        let (origin, angle) = along_edge(a, b, inside, 2.0, 0.5);
+        assert!(angle.abs() < 1e-12, "upright, not upside down: {angle}");
+        assert_eq!(origin, [5.0, -0.5]);
+        let corners = text_box("7", origin, 2.0, angle, Align::Center);
+        assert!(
+            corners
+                .iter()
+                .all(|c| c[1] <= -0.5 + 1e-12 && c[1] >= -2.5 - 1e-12),
+            "{corners:?}"
+        );
+        // The top edge with the inside below: the baseline goes gap + height inside so the text's top keeps the gap.
+        let (origin, angle) = along_edge([0.0, 0.0], [10.0, 0.0], [5.0, 5.0], 2.0, 0.5);
+        assert!(angle.abs() < 1e-12);
+        assert_eq!(origin, [5.0, 2.5]);
+        // A vertical edge: the text turns by ±90°, its box stays on the inside.
+        let (origin, angle) = along_edge([0.0, 0.0], [0.0, 10.0], [5.0, 5.0], 2.0, 0.5);
+        assert!(
+            (angle.abs() - std::f64::consts::FRAC_PI_2).abs() < 1e-12
+                && angle > -std::f64::consts::FRAC_PI_2
+        );
+        let corners = text_box("12", origin, 2.0, angle, Align::Center);
+        assert!(
+            corners
+                .iter()
+                .all(|c| c[0] >= 0.5 - 1e-9 && c[0] <= 2.5 + 1e-9),
+            "{corners:?}"
+        );
     }
 
     #[test]
