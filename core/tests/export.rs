@@ -659,3 +659,65 @@ fn a_bad_sheet_size_is_refused_with_a_clear_message() {
     );
     assert!(err.to_string().contains("not a positive size"), "{err}");
 }
+
+// ------------------------------------------------------------------------------------------------ end to end
+
+#[test]
+fn a_generated_pattern_exports_every_path_on_every_page() {
+    let mesh = foldmold_core::primitives::cylinder(60.0, 250.0, 48).to_obj("export test");
+    let settings = foldmold_core::settings::Settings::default();
+    let p = foldmold_core::generate("cylinder.obj", mesh.as_bytes(), &settings)
+        .unwrap()
+        .pattern;
+    assert!(
+        p.pages >= 2,
+        "the test wants several pages, got {}",
+        p.pages
+    );
+
+    let text = svg::document(&p);
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let sheets = layers(doc.root_element());
+    assert_eq!(sheets.len(), p.pages);
+    for (page, sheet) in sheets.iter().enumerate() {
+        for (layer, kind) in
+            layers(*sheet)
+                .iter()
+                .zip([PathKind::Draw, PathKind::Score, PathKind::Cut])
+        {
+            let want = p.paths_on(page).filter(|q| q.kind == kind).count();
+            assert_eq!(
+                layer.children().filter(|n| n.has_tag_name("path")).count(),
+                want,
+                "page {page} {kind:?}"
+            );
+        }
+    }
+
+    let ops = content_ops(&pdf::document(&p));
+    assert_eq!(ops.len(), p.pages);
+    for (page, page_ops) in ops.iter().enumerate() {
+        let closed = p.paths_on(page).filter(|q| q.closed).count();
+        assert_eq!(
+            page_ops.iter().filter(|l| *l == "h").count(),
+            closed,
+            "page {page}"
+        );
+        let starts = p.paths_on(page).count();
+        assert_eq!(
+            page_ops.iter().filter(|l| l.ends_with(" m")).count(),
+            starts,
+            "page {page}"
+        );
+    }
+
+    let image = tiny_skia::Pixmap::decode_png(&png::render(&p, 30.0).unwrap()).unwrap();
+    let (w, h) = (
+        p.pages as f64 * p.sheet.width + (p.pages + 1) as f64 * 10.0,
+        p.sheet.height + 20.0,
+    );
+    assert_eq!(
+        (image.width(), image.height()),
+        (png::pixels(w, 30.0) as u32, png::pixels(h, 30.0) as u32)
+    );
+}
