@@ -342,6 +342,35 @@ fn pdf_paths_are_flipped_to_look_like_the_sheet_in_the_three_colours() {
 }
 
 #[test]
+fn pdf_kinds_are_optional_content_layers() {
+    let bytes = pdf::document(&sample());
+    let text = pdf_text(&bytes);
+    assert!(text.contains("/OCProperties"));
+    assert_eq!(find_all(&bytes, b"/Type /OCG").len(), 3);
+    for name in ["draw", "score", "cut"] {
+        assert!(text.contains(&format!("/Name ({name})")), "layer {name}");
+    }
+    let ops = content_ops(&bytes);
+    let marked = |page: &Vec<String>| {
+        page.iter()
+            .filter(|l| l.starts_with("/OC /") && l.ends_with(" BDC"))
+            .cloned()
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        marked(&ops[0]),
+        ["/OC /draw BDC", "/OC /score BDC", "/OC /cut BDC"]
+    );
+    assert_eq!(marked(&ops[1]), ["/OC /cut BDC"]);
+    for page in &ops {
+        assert_eq!(
+            page.iter().filter(|l| *l == "EMC").count(),
+            marked(page).len()
+        );
+    }
+}
+
+#[test]
 fn pdf_output_is_deterministic() {
     assert_eq!(pdf::document(&sample()), pdf::document(&sample()));
 }
@@ -577,4 +606,118 @@ fn a_label_box_fits_a_piece_only_when_it_is_inside() {
     assert!(box_inside_polygon(&fits, &piece));
     let sticks_out = text_box("A12345678", [55.0, 28.0], 4.0, 0.0, Align::Center);
     assert!(!box_inside_polygon(&sticks_out, &piece));
+}
+
+// ------------------------------------------------------------------------------------------------- bad input
+
+#[test]
+fn unusable_paths_are_left_out_of_every_exporter() {
+    let clean = sample();
+    let mut broken = sample();
+    broken.paths.push(path(
+        0,
+        PathKind::Cut,
+        true,
+        vec![[f64::NAN, 1.0], [2.0, 3.0], [4.0, 5.0]],
+    ));
+    broken
+        .paths
+        .push(path(0, PathKind::Cut, false, vec![[2.0, 3.0]]));
+    broken.paths.push(path(1, PathKind::Score, false, vec![]));
+    broken
+        .paths
+        .push(path(7, PathKind::Cut, false, vec![[1.0, 1.0], [2.0, 2.0]]));
+    broken.pieces.push(piece(
+        "Z",
+        PieceKind::Island,
+        0,
+        vec![],
+        vec![vec![[1.0, f64::INFINITY]]],
+    ));
+    assert_eq!(svg::document(&broken), svg::document(&clean));
+    assert_eq!(
+        content_ops(&pdf::document(&broken)),
+        content_ops(&pdf::document(&clean))
+    );
+    assert_eq!(
+        png::render(&broken, 50.0).unwrap(),
+        png::render(&clean, 50.0).unwrap()
+    );
+}
+
+#[test]
+fn a_bad_sheet_size_is_refused_with_a_clear_message() {
+    let mut p = sample();
+    p.sheet.width = 0.0;
+    let err = png::render(&p, 96.0).unwrap_err();
+    assert_eq!(
+        err,
+        ExportError::BadSheet {
+            width: 0.0,
+            height: SHEET_H
+        }
+    );
+    assert!(err.to_string().contains("not a positive size"), "{err}");
+}
+
+// ------------------------------------------------------------------------------------------------ end to end
+
+#[test]
+fn a_generated_pattern_exports_every_path_on_every_page() {
+    let mesh = foldmold_core::primitives::cylinder(60.0, 250.0, 48).to_obj("export test");
+    let settings = foldmold_core::settings::Settings::default();
+    let p = foldmold_core::generate("cylinder.obj", mesh.as_bytes(), &settings)
+        .unwrap()
+        .pattern;
+    assert!(
+        p.pages >= 2,
+        "the test wants several pages, got {}",
+        p.pages
+    );
+
+    let text = svg::document(&p);
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let sheets = layers(doc.root_element());
+    assert_eq!(sheets.len(), p.pages);
+    for (page, sheet) in sheets.iter().enumerate() {
+        for (layer, kind) in
+            layers(*sheet)
+                .iter()
+                .zip([PathKind::Draw, PathKind::Score, PathKind::Cut])
+        {
+            let want = p.paths_on(page).filter(|q| q.kind == kind).count();
+            assert_eq!(
+                layer.children().filter(|n| n.has_tag_name("path")).count(),
+                want,
+                "page {page} {kind:?}"
+            );
+        }
+    }
+
+    let ops = content_ops(&pdf::document(&p));
+    assert_eq!(ops.len(), p.pages);
+    for (page, page_ops) in ops.iter().enumerate() {
+        let closed = p.paths_on(page).filter(|q| q.closed).count();
+        assert_eq!(
+            page_ops.iter().filter(|l| *l == "h").count(),
+            closed,
+            "page {page}"
+        );
+        let starts = p.paths_on(page).count();
+        assert_eq!(
+            page_ops.iter().filter(|l| l.ends_with(" m")).count(),
+            starts,
+            "page {page}"
+        );
+    }
+
+    let image = tiny_skia::Pixmap::decode_png(&png::render(&p, 30.0).unwrap()).unwrap();
+    let (w, h) = (
+        p.pages as f64 * p.sheet.width + (p.pages + 1) as f64 * 10.0,
+        p.sheet.height + 20.0,
+    );
+    assert_eq!(
+        (image.width(), image.height()),
+        (png::pixels(w, 30.0) as u32, png::pixels(h, 30.0) as u32)
+    );
 }
