@@ -53,6 +53,8 @@ struct Bitmap {
     h: usize,
     words: usize,
     bits: Vec<u64>,
+    /// Per row, the longest run of free cells (kept up to date by `stamp`).
+    free_run: Vec<usize>,
 }
 
 impl Bitmap {
@@ -63,6 +65,7 @@ impl Bitmap {
             h,
             words,
             bits: vec![0; words * h],
+            free_run: vec![w; h],
         }
     }
     fn set(&mut self, x: usize, y: usize) {
@@ -130,6 +133,32 @@ impl Bitmap {
         }
         x
     }
+    /// The longest run of free cells in row `y`.
+    fn longest_free(&self, y: usize) -> usize {
+        let (mut best, mut run) = (0, 0);
+        for x in 0..self.w {
+            if self.get(x, y) {
+                run = 0;
+            } else {
+                run += 1;
+                best = best.max(run);
+            }
+        }
+        best
+    }
+    /// The longest run of set cells in row `y`: it needs a free run at least as long.
+    fn span(&self, y: usize) -> usize {
+        let (mut best, mut run) = (0, 0);
+        for x in 0..self.w {
+            if self.get(x, y) {
+                run += 1;
+                best = best.max(run);
+            } else {
+                run = 0;
+            }
+        }
+        best
+    }
     /// Number of set cells.
     fn count(&self) -> usize {
         self.bits.iter().map(|w| w.count_ones() as usize).sum()
@@ -165,6 +194,10 @@ impl Bitmap {
                     *r |= g;
                 }
             }
+        }
+        let (y0, y1) = (oy.saturating_sub(grow), (oy + piece.h + grow).min(self.h));
+        for yy in y0..y1 {
+            self.free_run[yy] = self.longest_free(yy);
         }
     }
 }
@@ -237,6 +270,8 @@ struct Oriented {
     size: DVec2,
     mask: Bitmap,
     cells: usize,
+    /// A few rows of the mask with their longest runs: a sheet row with a shorter free run cannot take them.
+    probes: Vec<(usize, usize)>,
 }
 
 /// Packs shapes onto sheets in the given order; returns each shape's placement and the number of pages.
@@ -335,6 +370,12 @@ fn best_spot(
         let limit = best.map_or(max_y, |b| b.0.saturating_sub(o.mask.h).min(max_y));
         let mut first_row = 0;
         'rows: for oy in 0..=limit {
+            if o.probes
+                .iter()
+                .any(|&(y, span)| sheet.free_run[oy + y] < span)
+            {
+                continue;
+            }
             let mut ox = 0;
             while ox <= max_x {
                 match sheet.collides(&o.mask, ox, oy, &mut first_row) {
@@ -389,12 +430,20 @@ fn orientations(outline: &[DVec2], usable: DVec2, cell: f64) -> Vec<Oriented> {
         }
         let mask = rasterize(&pts, cell);
         let cells = mask.count();
+        let spans: Vec<usize> = (0..mask.h).map(|y| mask.span(y)).collect();
+        let widest = (0..mask.h)
+            .max_by_key(|&y| (spans[y], std::cmp::Reverse(y)))
+            .unwrap_or(0);
+        let last = mask.h - 1;
+        let mut probes = vec![(widest, spans[widest]), (0, spans[0]), (last, spans[last])];
+        probes.dedup();
         out.push(Oriented {
             rot,
             min: b.min,
             size,
             mask,
             cells,
+            probes,
         });
     }
     out.retain(|o| o.size.x <= usable.x && o.size.y <= usable.y);

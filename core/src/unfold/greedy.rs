@@ -2,7 +2,7 @@
 
 use super::boundary::{self, Twins};
 use super::{flatten_face, EdgeClass, FlatIsland, MeshEdge, UnfoldError, UnfoldOptions, Unfolding};
-use crate::geom::{convex_hull, convex_overlap, fit_excess, shrunk, Aabb, Rigid};
+use crate::geom::{convex_hull, convex_overlap, extent_at, fit_excess, shrunk, Aabb, Rigid};
 use crate::mesh::Mesh;
 use crate::pattern::Warning;
 use glam::DVec2;
@@ -263,6 +263,8 @@ struct Island {
     hull: Vec<DVec2>,
     bounds: Aabb,
     version: u32,
+    /// The last rotation found to fit the sheet (tried first next time).
+    fit_angle: f64,
 }
 
 /// The state of one greedy run.
@@ -287,6 +289,7 @@ impl State {
                 grid: HashMap::new(),
                 // Faces are convex: a face is its own hull.
                 hull: pts.clone(),
+                fit_angle: 0.0,
                 bounds,
                 version: 0,
             }));
@@ -367,6 +370,7 @@ impl State {
             bounds.add(*p);
         }
         let mut hull = None;
+        let mut fit_angle = None;
         let size = bounds.size();
         let fits_as_is =
             (size.x <= max.x && size.y <= max.y) || (size.x <= max.y && size.y <= max.x);
@@ -374,9 +378,14 @@ impl State {
             let mut pts = k.hull.clone();
             pts.extend_from_slice(&moved_hull);
             let h = convex_hull(&pts);
-            if fit_excess(&h, max.x, max.y).0 > 0.0 {
-                *self.failed.entry(key).or_insert(0) += 1;
-                return false;
+            let e = extent_at(&h, k.fit_angle);
+            if !(e.x <= max.x && e.y <= max.y) {
+                let (excess, angle) = fit_excess(&h, max.x, max.y);
+                if excess > 0.0 {
+                    *self.failed.entry(key).or_insert(0) += 1;
+                    return false;
+                }
+                fit_angle = Some(angle);
             }
             hull = Some(h);
         }
@@ -454,6 +463,9 @@ impl State {
         });
         k.bounds = bounds;
         k.version += 1;
+        if let Some(a) = fit_angle {
+            k.fit_angle = a;
+        }
         true
     }
 
