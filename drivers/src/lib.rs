@@ -8,5 +8,11 @@
 pub mod cutter;
 pub mod link;
 
-pub use cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress, ToolSettings};
+pub use cutter::{
+    CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress,
+    ToolSettings,
+};
 pub use link::{Link, LinkError};
+pub mod grbl;
+pub mod mock;
+pub mod serial;

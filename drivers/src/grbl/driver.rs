@@ -1,0 +1,842 @@
+//! The streaming GRBL driver: a [`Cutter`] over any [`Link`].
+//!
+//! Connect waits for the banner (or probes with `?`, then a soft reset), ignores boot noise and reads `$I`,
+//! `$$`, `$G` and a status report. A job is refused before anything is sent when the machine is in alarm or
+//! not idle, when laser mode is off (unless [`GrblOptions::allow_enable_laser_mode`]), or when the job does not
+//! fit the travel. Lines are streamed with character counting (never more than the RX buffer of `[OPT:]`, less
+//! one byte, unacknowledged); each `ok` or `error:N` retires the oldest line. Status is polled about 4 times a
+//! second, one request outstanding. `error:N` stops the job with a feed hold and a soft reset; `ALARM:N` stops
+//! it at once; after any reset the driver forgets what was in flight and discards everything up to the banner.
+
+use super::codes::{alarm_meaning, error_meaning};
+use super::gcode::{self, GcodeOptions, Program};
+use super::response::{
+    machine_range, parse_line, BuildInfo, GrblSettings, MachineState, Response, Status,
+};
+use crate::cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, Progress};
+use crate::link::{Link, LinkError};
+use std::collections::VecDeque;
+use std::time::{Duration, Instant};
+
+/// How lines are paced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StreamMode {
+    /// Keep as many lines in flight as the RX buffer holds (the fast way; the default).
+    CharacterCounting,
+    /// One line, then wait for its `ok` (slow; for comparison and for very noisy links).
+    SendAndWait,
+}
+
+/// Driver settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GrblOptions {
+    /// The device id shown to people (`grbl:/dev/ttyUSB0`).
+    pub id: String,
+    /// How long to wait for the banner after opening before probing (GRBL docs: boards reboot on open).
+    pub banner_wait: Duration,
+    /// How long to wait for the answer to a command or for the banner after a reset.
+    pub reply_timeout: Duration,
+    /// Status poll interval while streaming.
+    pub poll_interval: Duration,
+    /// Character counting or send-and-wait.
+    pub stream: StreamMode,
+    /// Switch laser mode on (`$32=1`, an EEPROM write) when it is off, instead of refusing the job.
+    pub allow_enable_laser_mode: bool,
+    /// Layout of the program; `s_max` is replaced by the machine's `$30`.
+    pub gcode: GcodeOptions,
+    /// How long a feed hold may take to come to rest before the reset of an abort.
+    pub hold_timeout: Duration,
+    /// A job fails when the controller sends nothing at all (not even status reports) for this long.
+    pub silence_timeout: Duration,
+}
+
+impl Default for GrblOptions {
+    fn default() -> Self {
+        GrblOptions {
+            id: "grbl".into(),
+            banner_wait: Duration::from_millis(2500),
+            reply_timeout: Duration::from_secs(3),
+            poll_interval: Duration::from_millis(250),
+            stream: StreamMode::CharacterCounting,
+            allow_enable_laser_mode: false,
+            gcode: GcodeOptions::default(),
+            hold_timeout: Duration::from_secs(10),
+            silence_timeout: Duration::from_secs(10),
+        }
+    }
+}
+
+/// What the driver knows of the machine.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Machine {
+    /// The version word of the banner (`1.1h`).
+    pub version: String,
+    /// `$I`: version, options and buffer sizes.
+    pub build: BuildInfo,
+    /// `$$`.
+    pub settings: GrblSettings,
+    /// `$G`: the parser state line.
+    pub parser_state: String,
+    /// The last status report.
+    pub status: Option<Status>,
+    /// The last work coordinate offset seen.
+    pub wco: Option<[f64; 3]>,
+    /// The last alarm code, until the machine leaves the alarm state.
+    pub alarm: Option<u16>,
+}
+
+impl Machine {
+    /// The last known state.
+    pub fn state(&self) -> Option<MachineState> {
+        self.status.as_ref().map(|s| s.state)
+    }
+    /// The work position of the last status report, mm.
+    pub fn work_position(&self) -> Option<[f64; 2]> {
+        let s = self.status.as_ref()?;
+        if let Some(w) = s.wpos {
+            return Some([w[0], w[1]]);
+        }
+        let (m, o) = (s.mpos?, self.wco.unwrap_or([0.0; 3]));
+        Some([m[0] - o[0], m[1] - o[1]])
+    }
+}
+
+/// Progress with the GRBL details.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GrblProgress {
+    /// The common progress.
+    pub progress: Progress,
+    /// Lines acknowledged (`ok`).
+    pub lines_acked: usize,
+    /// Lines in the program.
+    pub lines_total: usize,
+    /// The machine state of the last status report.
+    pub state: Option<MachineState>,
+    /// The work position of the last status report.
+    pub work_position: Option<[f64; 2]>,
+}
+
+/// A GRBL laser on a link.
+pub struct GrblCutter<L: Link> {
+    link: L,
+    options: GrblOptions,
+    machine: Machine,
+    pending: Vec<u8>,
+    bytes_sent: u64,
+    last_rx: Instant,
+}
+
+/// How a job's line loop ended early.
+enum Stop {
+    Error(usize, u16),
+    Alarm(u16),
+    Reset,
+}
+
+impl<L: Link> GrblCutter<L> {
+    /// Connects: waits for the banner or probes, then reads `$I`, `$$`, `$G` and the status.
+    pub fn connect(link: L, options: GrblOptions) -> Result<Self, CutError> {
+        let mut c = GrblCutter {
+            link,
+            options,
+            machine: Machine::default(),
+            pending: Vec::new(),
+            bytes_sent: 0,
+            last_rx: Instant::now(),
+        };
+        c.wake()?;
+        c.handshake()?;
+        Ok(c)
+    }
+
+    /// What the driver knows of the machine.
+    pub fn machine(&self) -> &Machine {
+        &self.machine
+    }
+
+    /// The driver settings.
+    pub fn options(&self) -> &GrblOptions {
+        &self.options
+    }
+
+    /// Gives the link back.
+    pub fn into_link(self) -> L {
+        self.link
+    }
+
+    // ---- bytes and lines ----
+
+    fn write(&mut self, bytes: &[u8]) -> Result<(), CutError> {
+        self.link
+            .write_all(bytes, Duration::from_secs(2))
+            .map_err(|e| self.link_error(e))?;
+        self.bytes_sent += bytes.len() as u64;
+        Ok(())
+    }
+
+    fn link_error(&self, e: LinkError) -> CutError {
+        match e {
+            LinkError::Disconnected(m) => CutError::Link(LinkError::Disconnected(format!(
+                "{m}; the serial port of {} vanished (cable, power or another program): reconnect and check the machine",
+                self.options.id
+            ))),
+            other => CutError::Link(other),
+        }
+    }
+
+    /// The next line from the controller, waiting at most `timeout`.
+    fn next_line(&mut self, timeout: Duration) -> Result<Option<Response>, CutError> {
+        let end = Instant::now() + timeout;
+        loop {
+            if let Some(at) = self.pending.iter().position(|&b| b == b'\n') {
+                let raw: Vec<u8> = self.pending.drain(..=at).collect();
+                let text = String::from_utf8_lossy(&raw);
+                let text = text.trim_matches(|c: char| c.is_whitespace() || c == '\0');
+                if text.is_empty() {
+                    continue;
+                }
+                tracing::trace!(line = text, "grbl <");
+                return Ok(Some(parse_line(text)));
+            }
+            if self.pending.len() > 4096 {
+                // A line this long is not GRBL talking; keep the tail only.
+                self.pending.drain(..self.pending.len() - 256);
+            }
+            let left = end.saturating_duration_since(Instant::now());
+            let mut buf = [0u8; 1024];
+            let n = self
+                .link
+                .read(&mut buf, left)
+                .map_err(|e| self.link_error(e))?;
+            if n > 0 {
+                self.last_rx = Instant::now();
+                self.pending.extend_from_slice(&buf[..n]);
+            } else if Instant::now() >= end {
+                return Ok(None);
+            }
+        }
+    }
+
+    /// Notes what pushes (status, alarm, messages) say about the machine.
+    fn note(&mut self, r: &Response) {
+        match r {
+            Response::Status(s) => {
+                if let Some(w) = s.wco {
+                    self.machine.wco = Some(w);
+                }
+                if s.state != MachineState::Alarm {
+                    self.machine.alarm = None;
+                }
+                self.machine.status = Some(s.clone());
+            }
+            Response::Alarm(n) => self.machine.alarm = Some(*n),
+            Response::Message(m) => {
+                tracing::info!(message = m.as_str(), "grbl");
+                if m.contains("'$X' to unlock") && self.machine.alarm.is_none() {
+                    // Power-up homing lock or the alarm before a reset.
+                    self.machine.alarm = Some(0);
+                }
+            }
+            Response::Banner(v) => self.machine.version = v.clone(),
+            _ => {}
+        }
+    }
+
+    // ---- connect ----
+
+    fn wake(&mut self) -> Result<(), CutError> {
+        let end = Instant::now() + self.options.banner_wait;
+        while let Some(wait) = end.checked_duration_since(Instant::now()) {
+            match self.next_line(wait)? {
+                Some(r @ Response::Banner(_)) => {
+                    self.note(&r);
+                    self.drain_quiet(Duration::from_millis(50))?;
+                    return Ok(());
+                }
+                Some(r @ Response::Status(_)) => {
+                    self.note(&r);
+                    return Ok(());
+                }
+                Some(other) => tracing::debug!(?other, "boot noise ignored"),
+                None => break,
+            }
+        }
+        // No banner: a board that does not reboot on open. Ask for a status.
+        self.write(b"?")?;
+        let end = Instant::now() + Duration::from_secs(1);
+        while let Some(wait) = end.checked_duration_since(Instant::now()) {
+            match self.next_line(wait)? {
+                Some(r @ Response::Status(_)) => {
+                    self.note(&r);
+                    return Ok(());
+                }
+                Some(r @ Response::Banner(_)) => {
+                    self.note(&r);
+                    return Ok(());
+                }
+                Some(_) => {}
+                None => break,
+            }
+        }
+        // Still nothing: a soft reset makes any GRBL print its banner.
+        self.reset_and_wait().map_err(|_| {
+            CutError::NotReady(format!(
+                "no GRBL controller answered on {} (no banner, no status, nothing after a reset): check the port, \
+                 the baud rate (GRBL 1.1 uses 115200) and that the controller is powered",
+                self.options.id
+            ))
+        })
+    }
+
+    /// Reads and notes whatever arrives within `quiet` of silence.
+    fn drain_quiet(&mut self, quiet: Duration) -> Result<(), CutError> {
+        while let Some(r) = self.next_line(quiet)? {
+            self.note(&r);
+        }
+        Ok(())
+    }
+
+    /// Soft reset: forget everything in flight and discard all up to the banner.
+    fn reset_and_wait(&mut self) -> Result<(), CutError> {
+        self.write(&[0x18])?;
+        self.wait_banner()
+    }
+
+    fn wait_banner(&mut self) -> Result<(), CutError> {
+        let end = Instant::now() + self.options.reply_timeout;
+        while let Some(wait) = end.checked_duration_since(Instant::now()) {
+            match self.next_line(wait)? {
+                Some(r @ Response::Banner(_)) => {
+                    self.note(&r);
+                    self.drain_quiet(Duration::from_millis(30))?;
+                    return Ok(());
+                }
+                Some(Response::Alarm(n)) => self.machine.alarm = Some(n),
+                Some(_) => {} // stale `ok`s and anything else before the banner belong to the old session
+                None => break,
+            }
+        }
+        Err(CutError::Protocol(format!(
+            "{} did not print its banner within {:?} after a soft reset",
+            self.options.id, self.options.reply_timeout
+        )))
+    }
+
+    /// Sends one line and waits for its `ok`, collecting what comes before it.
+    fn command(&mut self, line: &str) -> Result<Vec<Response>, CutError> {
+        self.write(format!("{line}\n").as_bytes())?;
+        let mut got = Vec::new();
+        let end = Instant::now() + self.options.reply_timeout;
+        while let Some(wait) = end.checked_duration_since(Instant::now()) {
+            match self.next_line(wait)? {
+                Some(Response::Ok) => return Ok(got),
+                Some(Response::Error(n)) => {
+                    return Err(CutError::Device(format!(
+                        "`{line}` was refused: error:{n} ({})",
+                        error_meaning(n)
+                    )))
+                }
+                Some(Response::Banner(_)) => {
+                    return Err(CutError::Device(format!(
+                        "the controller restarted while answering `{line}`"
+                    )))
+                }
+                Some(r) => {
+                    self.note(&r);
+                    got.push(r);
+                }
+                None => break,
+            }
+        }
+        Err(CutError::Protocol(format!(
+            "no answer to `{line}` within {:?}",
+            self.options.reply_timeout
+        )))
+    }
+
+    fn handshake(&mut self) -> Result<(), CutError> {
+        for r in self.command("$I")? {
+            if let Response::Feedback { name, value } = r {
+                match name.as_str() {
+                    "VER" => self.machine.build.version = value,
+                    "OPT" => {
+                        if !self.machine.build.apply_opt(&value) {
+                            tracing::warn!(
+                                value = value.as_str(),
+                                "unreadable [OPT:], assuming 15 blocks, 128 bytes"
+                            );
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        let mut settings = GrblSettings::default();
+        for r in self.command("$$")? {
+            if let Response::Setting(n, v) = r {
+                if !settings.apply(n, &v) {
+                    tracing::warn!(setting = n, value = v.as_str(), "setting is not a number");
+                }
+            }
+        }
+        self.machine.settings = settings;
+        for r in self.command("$G")? {
+            if let Response::Feedback { name, value } = r {
+                if name == "GC" {
+                    self.machine.parser_state = value;
+                }
+            }
+        }
+        self.status_now()?;
+        Ok(())
+    }
+
+    /// Asks for a status report and waits for it.
+    fn status_now(&mut self) -> Result<Status, CutError> {
+        self.write(b"?")?;
+        let end = Instant::now() + self.options.reply_timeout;
+        while let Some(wait) = end.checked_duration_since(Instant::now()) {
+            match self.next_line(wait)? {
+                Some(Response::Status(s)) => {
+                    self.note(&Response::Status(s.clone()));
+                    return Ok(s);
+                }
+                Some(r) => self.note(&r),
+                None => break,
+            }
+        }
+        if self.machine.alarm.is_some() {
+            // A controller locked by a limit alarm does not answer `?` until it is reset.
+            return Err(self.alarm_not_ready());
+        }
+        Err(CutError::Protocol(format!(
+            "{} sent no status report within {:?}",
+            self.options.id, self.options.reply_timeout
+        )))
+    }
+
+    fn alarm_not_ready(&self) -> CutError {
+        let what = match self.machine.alarm {
+            Some(n) if n > 0 => format!("ALARM:{n}, {}", alarm_meaning(n)),
+            _ => "locked after power-up or a reset".into(),
+        };
+        CutError::NotReady(format!(
+            "the laser is in alarm ({what}); home it with `$H` or unlock it with `$X`, check the machine, then start again"
+        ))
+    }
+
+    // ---- checks ----
+
+    fn program_for(&self, job: &CutJob) -> Result<Program, CutError> {
+        let s_max = self.machine.settings.s_max().unwrap_or_else(|| {
+            tracing::warn!("the machine did not report $30; assuming S max 1000");
+            1000.0
+        });
+        gcode::program(
+            job,
+            &GcodeOptions {
+                s_max,
+                ..self.options.gcode.clone()
+            },
+        )
+    }
+
+    fn preflight(&mut self, program: &Program, needs_laser: bool) -> Result<(), CutError> {
+        let status = self.status_now()?;
+        if status.state == MachineState::Alarm || self.machine.alarm.is_some() {
+            return Err(self.alarm_not_ready());
+        }
+        if status.state != MachineState::Idle {
+            return Err(CutError::NotReady(format!(
+                "the laser is {} and must be Idle to start a job: let it finish, or resume or reset it",
+                status.state.as_text()
+            )));
+        }
+        if needs_laser && self.machine.settings.laser_mode() != Some(true) {
+            if !self.options.allow_enable_laser_mode {
+                return Err(CutError::NotReady(
+                    "laser mode is off ($32=0): the beam would stay on between strokes and at every stop; set `$32=1` \
+                     on the machine or let FoldMold switch it on"
+                        .into(),
+                ));
+            }
+            self.command("$32=1")?;
+            self.machine.settings.0.insert(32, 1.0);
+            tracing::info!("switched laser mode on ($32=1)");
+        }
+        self.check_fit(program)?;
+        if let Some(rate) = self.machine.settings.max_rate_xy() {
+            let top = rate[0].min(rate[1]);
+            for l in &program.lines {
+                if let Some(f) = l.text.split_whitespace().find_map(|w| w.strip_prefix('F')) {
+                    if f.parse::<f64>().is_ok_and(|f| f > top) {
+                        tracing::warn!(
+                            feed = f,
+                            max = top,
+                            "feed above the machine's max rate; GRBL will clamp it"
+                        );
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn check_fit(&self, program: &Program) -> Result<(), CutError> {
+        let Some(b) = program.bounds else {
+            return Ok(());
+        };
+        let s = &self.machine.settings;
+        let Some(travel) = s.travel_xy() else {
+            tracing::warn!("the machine did not report $130/$131; the job's size is not checked");
+            return Ok(());
+        };
+        let size = program.size_mm();
+        if size[0] > travel[0] + 1e-6 || size[1] > travel[1] + 1e-6 {
+            return Err(CutError::TooLarge(format!(
+                "the job is {} × {} mm (with the travel from and back to the work origin) but the bed is {} × {} mm \
+                 ($130 × $131): use a smaller sheet or split the pattern",
+                gcode::num(size[0]),
+                gcode::num(size[1]),
+                gcode::num(travel[0]),
+                gcode::num(travel[1])
+            )));
+        }
+        let Some(wco) = self.machine.wco.filter(|_| s.soft_limits() && s.homing()) else {
+            tracing::warn!(
+                "soft limits or homing are off: only the job's size was checked, not its position"
+            );
+            return Ok(());
+        };
+        let force = self.machine.build.options.contains('Z');
+        let mask = s.homing_dir_mask();
+        for axis in 0..2 {
+            let r = machine_range(travel[axis], force, mask & (1 << axis) != 0);
+            let (lo, hi) = (b[axis] + wco[axis], b[axis + 2] + wco[axis]);
+            if lo < r[0] - 1e-6 || hi > r[1] + 1e-6 {
+                let name = ["x", "y"][axis];
+                return Err(CutError::TooLarge(format!(
+                    "the job reaches machine {name} {}..{} mm but the travel is {}..{} mm: move the work origin \
+                     (G54 offset {name} = {}) so the sheet lies on the bed",
+                    gcode::num(lo),
+                    gcode::num(hi),
+                    gcode::num(r[0]),
+                    gcode::num(r[1]),
+                    gcode::num(wco[axis])
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    // ---- jobs ----
+
+    /// Runs a job with GRBL progress details.
+    pub fn run_with(
+        &mut self,
+        job: &CutJob,
+        control: &CutControl,
+        progress: &mut dyn FnMut(&GrblProgress),
+    ) -> Result<CutReport, CutError> {
+        let started = Instant::now();
+        let program = self.program_for(job)?;
+        self.preflight(&program, true)?;
+        let sent_before = self.bytes_sent;
+        self.stream(&program, control, progress)?;
+        Ok(CutReport {
+            bytes_sent: self.bytes_sent - sent_before,
+            strokes: program.strokes,
+            seconds: started.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// Traces the box around the job's strokes at `speed` mm/min with the laser off, or at `power_pct` (at most
+    /// 5 %) when given.
+    pub fn frame(
+        &mut self,
+        job: &CutJob,
+        power_pct: Option<f64>,
+        speed: f64,
+    ) -> Result<(), CutError> {
+        let Some(b) = job.plan.bounds() else {
+            return Err(CutError::Setting("the job has no strokes to frame".into()));
+        };
+        let h = job.plan.sheet_mm[1];
+        let p0 = gcode::to_work([b[0], b[1]], h, &self.options.gcode);
+        let p1 = gcode::to_work([b[2], b[3]], h, &self.options.gcode);
+        let bounds = [
+            p0[0].min(p1[0]),
+            p0[1].min(p1[1]),
+            p0[0].max(p1[0]),
+            p0[1].max(p1[1]),
+        ];
+        let s = match power_pct {
+            None => 0.0,
+            Some(p) if p.is_finite() && p > 0.0 && p <= 5.0 => {
+                gcode::s_value(p, self.machine.settings.s_max().unwrap_or(1000.0))
+            }
+            Some(p) => {
+                return Err(CutError::Setting(format!(
+                    "frame power {p} % must be above 0 and at most 5 %"
+                )))
+            }
+        };
+        let program = gcode::frame_program(bounds, speed, s)?;
+        self.preflight(&program, s > 0.0)?;
+        self.stream(&program, &CutControl::new(), &mut |_| {})
+    }
+
+    fn stream(
+        &mut self,
+        program: &Program,
+        control: &CutControl,
+        progress: &mut dyn FnMut(&GrblProgress),
+    ) -> Result<(), CutError> {
+        let lines = &program.lines;
+        let total = lines.len();
+        let limit = (self.machine.build.rx_bytes as usize)
+            .saturating_sub(1)
+            .max(1);
+        let estimate_total = program.estimate_s();
+        let mut in_flight: VecDeque<(usize, usize)> = VecDeque::new();
+        let mut bytes_in_flight = 0usize;
+        let (mut next, mut acked, mut strokes_done) = (0usize, 0usize, 0usize);
+        let mut estimate_done = 0.0;
+        let mut paused = false;
+        let mut last_poll: Option<Instant> = None;
+        let mut idle_reports = 0u32;
+        let sent_at_start = self.bytes_sent;
+        self.last_rx = Instant::now();
+        let mut report =
+            |me: &Self, acked: usize, strokes_done: usize, estimate_done: f64, paused: bool| {
+                let p = GrblProgress {
+                    progress: Progress {
+                        fraction: if total == 0 {
+                            1.0
+                        } else {
+                            acked as f64 / total as f64
+                        },
+                        strokes_done,
+                        strokes_total: program.strokes,
+                        bytes_sent: me.bytes_sent - sent_at_start,
+                        seconds_left: (estimate_total - estimate_done).max(0.0),
+                        paused: paused || matches!(me.machine.state(), Some(MachineState::Hold(_))),
+                    },
+                    lines_acked: acked,
+                    lines_total: total,
+                    state: me.machine.state(),
+                    work_position: me.machine.work_position(),
+                };
+                progress(&p);
+            };
+        report(self, 0, 0, 0.0, false);
+        let stop = loop {
+            if control.is_cancelled() {
+                self.abort()?;
+                return Err(CutError::Cancelled);
+            }
+            if control.is_paused() != paused {
+                paused = !paused;
+                self.write(if paused { b"!" } else { b"~" })?;
+                report(self, acked, strokes_done, estimate_done, paused);
+            }
+            if !paused && next < total {
+                let mut batch = Vec::new();
+                while next < total {
+                    let len = lines[next].text.len() + 1;
+                    let fits = match self.options.stream {
+                        StreamMode::CharacterCounting => bytes_in_flight + len <= limit,
+                        StreamMode::SendAndWait => in_flight.is_empty(),
+                    };
+                    if !fits {
+                        break;
+                    }
+                    batch.extend_from_slice(lines[next].text.as_bytes());
+                    batch.push(b'\n');
+                    in_flight.push_back((next, len));
+                    bytes_in_flight += len;
+                    next += 1;
+                }
+                if !batch.is_empty() {
+                    self.write(&batch)?;
+                }
+            }
+            let now = Instant::now();
+            if last_poll.is_none_or(|t| now.duration_since(t) >= self.options.poll_interval) {
+                // `?` is never buffered and duplicates are ignored, so one per interval keeps one outstanding.
+                self.write(b"?")?;
+                last_poll = Some(now);
+            }
+            if now.duration_since(self.last_rx) > self.options.silence_timeout {
+                return Err(CutError::Protocol(format!(
+                    "{} sent nothing for {:?} (no acknowledgement, no status) after {acked} of {total} lines: check \
+                     the machine and the cable",
+                    self.options.id, self.options.silence_timeout
+                )));
+            }
+            let wait = last_poll
+                .map(|t| (t + self.options.poll_interval).saturating_duration_since(Instant::now()))
+                .unwrap_or(Duration::ZERO)
+                .min(Duration::from_millis(20));
+            let Some(r) = self.next_line(wait)? else {
+                continue;
+            };
+            match r {
+                Response::Ok => {
+                    let Some((i, len)) = in_flight.pop_front() else {
+                        tracing::warn!("an `ok` with no line in flight ignored");
+                        continue;
+                    };
+                    bytes_in_flight -= len;
+                    acked += 1;
+                    estimate_done += lines[i].estimate_s;
+                    if let Some(s) = lines[i].ends_stroke {
+                        strokes_done = s + 1;
+                    }
+                    idle_reports = 0;
+                    report(self, acked, strokes_done, estimate_done, paused);
+                }
+                Response::Error(n) => {
+                    let i = in_flight
+                        .pop_front()
+                        .map_or(next.saturating_sub(1), |(i, _)| i);
+                    break Stop::Error(i, n);
+                }
+                Response::Alarm(n) => {
+                    self.machine.alarm = Some(n);
+                    break Stop::Alarm(n);
+                }
+                Response::Banner(v) => {
+                    self.machine.version = v;
+                    break Stop::Reset;
+                }
+                Response::Status(s) => {
+                    let idle = s.state == MachineState::Idle;
+                    self.note(&Response::Status(s));
+                    if next == total && in_flight.is_empty() {
+                        idle_reports = if idle { idle_reports + 1 } else { 0 };
+                        // Two idle reports after the last `ok`: the planner has run dry (cncjs waits 500 ms).
+                        if idle_reports >= 2 {
+                            report(self, acked, strokes_done, estimate_total, paused);
+                            return Ok(());
+                        }
+                    }
+                    report(self, acked, strokes_done, estimate_done, paused);
+                }
+                other => self.note(&other),
+            }
+        };
+        match stop {
+            Stop::Error(i, n) => {
+                let text = lines.get(i).map_or("", |l| l.text.as_str());
+                let cleanup = self.hold_and_reset();
+                let mut msg = format!(
+                    "line {} `{text}` was refused with error:{n} ({}); the job stopped after {acked} of {total} lines",
+                    i + 1,
+                    error_meaning(n)
+                );
+                match cleanup {
+                    Ok(()) => msg.push_str(", the machine was held and reset and the laser is off"),
+                    Err(e) => msg.push_str(&format!(
+                        "; stopping the machine failed too ({e}): switch it off by hand"
+                    )),
+                }
+                Err(CutError::Device(msg))
+            }
+            Stop::Alarm(n) => {
+                // GRBL has already stopped motion and switched the laser off; a reset makes it talk again.
+                let reset = self.reset_and_wait();
+                let mut msg = format!(
+                    "ALARM:{n}: {}; the job stopped after {acked} of {total} lines and the laser is off",
+                    alarm_meaning(n)
+                );
+                if let Err(e) = reset {
+                    msg.push_str(&format!(" (the reset after the alarm failed: {e})"));
+                }
+                Err(CutError::Device(msg))
+            }
+            Stop::Reset => {
+                self.drain_quiet(Duration::from_millis(30))?;
+                Err(CutError::Device(format!(
+                    "the controller restarted during the job after {acked} of {total} lines (power, USB or its reset \
+                     button); the lines in flight were lost and the laser is off: check the machine, home it and \
+                     start the job again"
+                )))
+            }
+        }
+    }
+
+    /// Feed hold, wait until the machine is at rest, soft reset, laser off.
+    fn hold_and_reset(&mut self) -> Result<(), CutError> {
+        self.write(b"!")?;
+        let end = Instant::now() + self.options.hold_timeout;
+        let mut at_rest = false;
+        while Instant::now() < end {
+            self.write(b"?")?;
+            let until = Instant::now() + Duration::from_millis(100);
+            while let Some(wait) = until.checked_duration_since(Instant::now()) {
+                match self.next_line(wait)? {
+                    Some(Response::Status(s)) => {
+                        at_rest |= matches!(
+                            s.state,
+                            MachineState::Hold(0) | MachineState::Idle | MachineState::Alarm
+                        );
+                        self.note(&Response::Status(s));
+                    }
+                    Some(Response::Alarm(n)) => {
+                        self.machine.alarm = Some(n);
+                        at_rest = true;
+                    }
+                    Some(_) => {}
+                    None => break,
+                }
+                if at_rest {
+                    break;
+                }
+            }
+            if at_rest {
+                break;
+            }
+        }
+        if !at_rest {
+            tracing::warn!("the feed hold did not come to rest in time; resetting anyway");
+        }
+        self.reset_and_wait()?;
+        // After a reset GRBL is in M5 with S0; say so explicitly when it takes G-code.
+        if self.machine.alarm.is_none() {
+            self.command("M5 S0")?;
+        }
+        Ok(())
+    }
+
+    /// Stops a running job: feed hold, rest, soft reset, laser off.
+    pub fn abort(&mut self) -> Result<(), CutError> {
+        self.hold_and_reset()
+    }
+}
+
+impl<L: Link> Cutter for GrblCutter<L> {
+    fn info(&self) -> DeviceInfo {
+        DeviceInfo {
+            id: self.options.id.clone(),
+            model: format!(
+                "grbl-{}",
+                if self.machine.version.is_empty() {
+                    "1.1"
+                } else {
+                    &self.machine.version
+                }
+            ),
+            max_mm: self.machine.settings.travel_xy().unwrap_or([0.0, 0.0]),
+        }
+    }
+
+    fn run(
+        &mut self,
+        job: &CutJob,
+        control: &CutControl,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<CutReport, CutError> {
+        self.run_with(job, control, &mut |p| progress(&p.progress))
+    }
+}

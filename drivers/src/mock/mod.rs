@@ -1,0 +1,3 @@
+//! Strict mock devices that behave like the real machines, for tests and benches.
+
+pub mod grbl;
