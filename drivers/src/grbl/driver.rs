@@ -48,6 +48,9 @@ pub struct GrblOptions {
     pub hold_timeout: Duration,
     /// A job fails when the controller sends nothing at all (not even status reports) for this long.
     pub silence_timeout: Duration,
+    /// A job fails when the controller reports Idle while lines are unacknowledged and no `ok` came for this
+    /// long: bytes were lost on the way (a full RX buffer, a noisy link).
+    pub lost_ack_timeout: Duration,
 }
 
 impl Default for GrblOptions {
@@ -62,6 +65,7 @@ impl Default for GrblOptions {
             gcode: GcodeOptions::default(),
             hold_timeout: Duration::from_secs(10),
             silence_timeout: Duration::from_secs(10),
+            lost_ack_timeout: Duration::from_secs(2),
         }
     }
 }
@@ -131,6 +135,7 @@ enum Stop {
     Error(usize, u16),
     Alarm(u16),
     Reset,
+    Lost(usize),
 }
 
 impl<L: Link> GrblCutter<L> {
@@ -359,13 +364,11 @@ impl<L: Link> GrblCutter<L> {
             if let Response::Feedback { name, value } = r {
                 match name.as_str() {
                     "VER" => self.machine.build.version = value,
-                    "OPT" => {
-                        if !self.machine.build.apply_opt(&value) {
-                            tracing::warn!(
-                                value = value.as_str(),
-                                "unreadable [OPT:], assuming 15 blocks, 128 bytes"
-                            );
-                        }
+                    "OPT" if !self.machine.build.apply_opt(&value) => {
+                        tracing::warn!(
+                            value = value.as_str(),
+                            "unreadable [OPT:], assuming 15 blocks, 128 bytes"
+                        );
                     }
                     _ => {}
                 }
@@ -605,6 +608,7 @@ impl<L: Link> GrblCutter<L> {
         let mut paused = false;
         let mut last_poll: Option<Instant> = None;
         let mut idle_reports = 0u32;
+        let mut last_ack = Instant::now();
         let sent_at_start = self.bytes_sent;
         self.last_rx = Instant::now();
         let mut report =
@@ -689,6 +693,7 @@ impl<L: Link> GrblCutter<L> {
                     };
                     bytes_in_flight -= len;
                     acked += 1;
+                    last_ack = Instant::now();
                     estimate_done += lines[i].estimate_s;
                     if let Some(s) = lines[i].ends_stroke {
                         strokes_done = s + 1;
@@ -713,6 +718,13 @@ impl<L: Link> GrblCutter<L> {
                 Response::Status(s) => {
                     let idle = s.state == MachineState::Idle;
                     self.note(&Response::Status(s));
+                    if idle
+                        && !paused
+                        && !in_flight.is_empty()
+                        && last_ack.elapsed() > self.options.lost_ack_timeout
+                    {
+                        break Stop::Lost(in_flight.len());
+                    }
                     if next == total && in_flight.is_empty() {
                         idle_reports = if idle { idle_reports + 1 } else { 0 };
                         // Two idle reports after the last `ok`: the planner has run dry (cncjs waits 500 ms).
@@ -754,6 +766,19 @@ impl<L: Link> GrblCutter<L> {
                     msg.push_str(&format!(" (the reset after the alarm failed: {e})"));
                 }
                 Err(CutError::Device(msg))
+            }
+            Stop::Lost(n) => {
+                let cleanup = self.hold_and_reset();
+                let mut msg = format!(
+                    "the controller is idle but {n} sent lines were never acknowledged after {acked} of {total}: bytes \
+                     were lost on the link (noise, a wrong baud rate or an overfull buffer); the job was stopped"
+                );
+                if let Err(e) = cleanup {
+                    msg.push_str(&format!(
+                        "; stopping the machine failed too ({e}): switch it off by hand"
+                    ));
+                }
+                Err(CutError::Protocol(msg))
             }
             Stop::Reset => {
                 self.drain_quiet(Duration::from_millis(30))?;

@@ -437,7 +437,7 @@ impl Sim {
             0.0
         };
         r.push_str(&format!("|FS:{},{}", feed.round(), s.round()));
-        if self.reports % 10 == 0 {
+        if self.reports.is_multiple_of(10) {
             let w = self.cfg.wco;
             r.push_str(&format!(
                 "|WCO:{},{},{}",
@@ -596,6 +596,12 @@ impl Sim {
                 break;
             }
         }
+    }
+
+    fn advance_to(&mut self, now: Instant) {
+        let dt = now.saturating_duration_since(self.last_tick).as_secs_f64();
+        self.last_tick = now;
+        self.advance(dt);
     }
 
     fn advance(&mut self, dt: f64) {
@@ -1028,7 +1034,7 @@ fn parse_gcode(line: &str, modal: &Modal) -> Result<Cmd, u16> {
                     return Err(20);
                 }
                 match value as i64 {
-                    3 | 4 | 5 => {
+                    3..=5 => {
                         if spindle.is_some() {
                             return Err(21);
                         }
@@ -1310,7 +1316,10 @@ impl MockGrbl {
                     sim.feed(&buf[..n], now);
                     sim.tick(now);
                     if sim.closed {
-                        break;
+                        drop(sim);
+                        drop(port);
+                        run_out(&s2, &stop2);
+                        return;
                     }
                     sim.take_due(now)
                 };
@@ -1362,6 +1371,11 @@ impl MockGrbl {
     /// The G-code lines accepted by the parser (cleaned: no spaces, upper case), in order.
     pub fn gcode_lines(&self) -> Vec<String> {
         self.sim().lines.clone()
+    }
+
+    /// G-code lines received so far (accepted or refused; `$` commands and empty lines not counted).
+    pub fn lines_received(&self) -> usize {
+        self.sim().gcode_count
     }
 
     /// Whether the laser is emitting now.
@@ -1438,6 +1452,22 @@ impl MockGrbl {
     /// Reboots the controller now (banner, laser off, planner lost).
     pub fn reboot(&self) {
         self.sim().reboot(Instant::now());
+    }
+}
+
+/// With the port gone the controller still runs the moves it had queued, then stands still.
+fn run_out(sim: &Mutex<Sim>, stop: &AtomicBool) {
+    let end = Instant::now() + Duration::from_secs(30);
+    while Instant::now() < end && !stop.load(Ordering::SeqCst) {
+        {
+            let mut s = lock(sim);
+            s.pending = None;
+            s.advance_to(Instant::now());
+            if s.current.is_none() && s.planner.is_empty() {
+                return;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(1));
     }
 }
 
