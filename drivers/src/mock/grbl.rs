@@ -130,9 +130,10 @@ impl Default for MockConfig {
             planner_blocks: 15,
             settings: MockConfig::default_settings(),
             options: "V".into(),
-            // Homed at machine (0, 0); the work origin is the bed's front-left corner.
+            // Homed machine (0, 0) is the back-right corner; the work origin is the bed's front-left corner,
+            // where the head starts.
             wco: [-400.0, -300.0, 0.0],
-            start_mpos: [0.0, 0.0, 0.0],
+            start_mpos: [-400.0, -300.0, 0.0],
             motion_speedup: 1.0,
             ack_delay: Duration::ZERO,
             banner_on_open: true,

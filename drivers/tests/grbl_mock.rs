@@ -1,0 +1,271 @@
+//! The mock GRBL itself, driven by raw bytes over its in-process link: it must behave like Grbl 1.1h.
+
+use foldmold_drivers::mock::grbl::{MockConfig, MockGrbl, MockLink};
+use foldmold_drivers::Link;
+use std::time::{Duration, Instant};
+
+struct Raw {
+    link: MockLink,
+    buf: Vec<u8>,
+}
+
+impl Raw {
+    fn start(cfg: MockConfig) -> (MockGrbl, Raw) {
+        let (mock, link) = MockGrbl::in_process(cfg);
+        let mut raw = Raw { link, buf: Vec::new() };
+        let banner = raw.until(|l| l.starts_with("Grbl "));
+        assert!(banner.last().unwrap().starts_with("Grbl 1.1h"));
+        (mock, raw)
+    }
+    fn send(&mut self, bytes: &[u8]) {
+        self.link.write_all(bytes, Duration::from_secs(1)).unwrap();
+    }
+    /// Lines up to and including the first that satisfies `stop`.
+    fn until(&mut self, stop: impl Fn(&str) -> bool) -> Vec<String> {
+        let end = Instant::now() + Duration::from_secs(5);
+        let mut lines = Vec::new();
+        while Instant::now() < end {
+            while let Some(at) = self.buf.iter().position(|&b| b == b'\n') {
+                let raw: Vec<u8> = self.buf.drain(..=at).collect();
+                let l = String::from_utf8_lossy(&raw).trim().to_string();
+                if l.is_empty() {
+                    continue;
+                }
+                let done = stop(&l);
+                lines.push(l);
+                if done {
+                    return lines;
+                }
+            }
+            let mut b = [0u8; 512];
+            let n = self.link.read(&mut b, Duration::from_millis(20)).unwrap();
+            self.buf.extend_from_slice(&b[..n]);
+        }
+        panic!("timed out; got {lines:?}");
+    }
+    /// Sends a line and returns its answer (`ok`, `error:N` or `ALARM:N`) after any pushes.
+    fn answer(&mut self, line: &str) -> String {
+        self.send(format!("{line}\n").as_bytes());
+        let got = self.until(|l| l == "ok" || l.starts_with("error:") || l.starts_with("ALARM:"));
+        got.last().unwrap().clone()
+    }
+}
+
+fn instant() -> MockConfig {
+    MockConfig { motion_speedup: f64::INFINITY, ..MockConfig::default() }
+}
+
+#[test]
+fn bad_gcode_gets_the_real_error_codes() {
+    let (_mock, mut g) = Raw::start(instant());
+    assert_eq!(g.answer("G1 X1 F0"), "error:22");
+    assert_eq!(g.answer("G1 G0 X1"), "error:24");
+    assert_eq!(g.answer("Q1"), "error:20");
+    assert_eq!(g.answer("M7"), "error:20");
+    assert_eq!(g.answer("G2 X1 Y1 I1"), "error:20");
+    assert_eq!(g.answer("G20 G21"), "error:21");
+    assert_eq!(g.answer("G0 X1 X2"), "error:25");
+    assert_eq!(g.answer("G4"), "error:28");
+    assert_eq!(g.answer("G1 X1 F-5"), "error:4");
+    assert_eq!(g.answer("G0 X"), "error:2");
+    assert_eq!(g.answer("1G0"), "error:1");
+    assert_eq!(g.answer(&format!("G0 X{}", "1".repeat(80))), "error:11");
+    assert_eq!(g.answer("$99=1"), "error:3");
+    assert_eq!(g.answer("$Q"), "error:3");
+    assert_eq!(g.answer("G0 X1 F1000"), "ok");
+    assert_eq!(g.answer("g1 x2 f500 (comment) ; more"), "ok");
+}
+
+#[test]
+fn crlf_line_endings_give_two_oks() {
+    let (_mock, mut g) = Raw::start(instant());
+    g.send(b"G21\r\n");
+    let first = g.until(|l| l == "ok");
+    assert_eq!(first, vec!["ok"]);
+    assert_eq!(g.until(|l| l == "ok"), vec!["ok"]);
+}
+
+#[test]
+fn realtime_characters_act_even_inside_a_comment() {
+    let (_mock, mut g) = Raw::start(instant());
+    g.send(b"G21 (what?)\n");
+    let got = g.until(|l| l == "ok");
+    assert!(got[0].starts_with("<Idle|MPos:-400.000,-300.000,0.000|FS:0,0|WCO:-400.000,-300.000,0.000"), "{got:?}");
+}
+
+#[test]
+fn settings_build_info_and_parser_state_are_reported() {
+    let (_mock, mut g) = Raw::start(MockConfig::default());
+    g.send(b"$$\n");
+    let dump = g.until(|l| l == "ok");
+    assert!(dump.contains(&"$32=1".to_string()) && dump.contains(&"$130=400.000".to_string()), "{dump:?}");
+    g.send(b"$I\n");
+    let info = g.until(|l| l == "ok");
+    assert_eq!(info, vec!["[VER:1.1h.20190830:]", "[OPT:V,15,128]", "ok"]);
+    g.send(b"$G\n");
+    assert_eq!(g.until(|l| l == "ok")[0], "[GC:G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0]");
+    assert_eq!(g.answer("$30=255"), "ok");
+    assert_eq!(g.answer("$20=1"), "ok");
+}
+
+#[test]
+fn a_move_beyond_the_travel_is_a_soft_limit_alarm_whose_ok_follows_the_reset() {
+    let (mock, mut g) = Raw::start(instant());
+    assert_eq!(g.answer("G0 X10 Y10"), "ok");
+    g.send(b"G0 X500\n");
+    let got = g.until(|l| l == "[MSG:Reset to continue]");
+    assert_eq!(got, vec!["ALARM:2", "[MSG:Reset to continue]"]);
+    assert_eq!(mock.work_position(), [10.0, 10.0], "the position is kept");
+    g.send(b"?");
+    g.send(&[0x18]);
+    let after = g.until(|l| l.starts_with("[MSG:'$H'"));
+    assert_eq!(after, vec!["ok", "Grbl 1.1h ['$' for help]", "[MSG:'$H'|'$X' to unlock]"], "no status while locked");
+    assert_eq!(g.answer("G0 X1"), "error:9");
+    g.send(b"$X\n");
+    assert_eq!(g.until(|l| l == "ok"), vec!["[MSG:Caution: Unlocked]", "ok"]);
+    assert_eq!(g.answer("G0 X1"), "ok");
+}
+
+#[test]
+fn reset_while_moving_is_alarm_3_and_clears_the_planner() {
+    let (mock, mut g) = Raw::start(MockConfig { motion_speedup: 1.0, ..MockConfig::default() });
+    assert_eq!(g.answer("G1 X100 F600"), "ok");
+    std::thread::sleep(Duration::from_millis(100));
+    g.send(&[0x18]);
+    let got = g.until(|l| l.starts_with("[MSG:'$H'"));
+    assert_eq!(got[0], "ALARM:3");
+    assert!(mock.is_still());
+    let x = mock.work_position()[0];
+    assert!(x > 0.2 && x < 5.0, "stopped part way: x = {x}");
+}
+
+#[test]
+fn feed_hold_stops_and_switches_the_laser_off_until_resumed() {
+    let (mock, mut g) = Raw::start(MockConfig { motion_speedup: 1.0, ..MockConfig::default() });
+    assert_eq!(g.answer("M4 S500"), "ok");
+    assert_eq!(g.answer("G1 X20 F1200"), "ok");
+    std::thread::sleep(Duration::from_millis(50));
+    assert!(mock.laser_firing());
+    g.send(b"!");
+    std::thread::sleep(Duration::from_millis(120));
+    g.send(b"?");
+    let st = g.until(|l| l.starts_with('<'));
+    assert!(st[0].starts_with("<Hold:0|"), "{st:?}");
+    assert!(st[0].contains("|FS:0,0"), "no power in a hold: {st:?}");
+    assert!(!mock.laser_firing());
+    let x = mock.work_position()[0];
+    g.send(b"~");
+    assert_eq!(g.until(|l| l.starts_with("[MSG:")), vec!["[MSG:Restoring spindle]"]);
+    assert!(mock.wait_still(Duration::from_secs(3)));
+    assert_eq!(mock.work_position(), [20.0, 0.0]);
+    let burns = mock.burn_paths();
+    assert_eq!(burns.len(), 1, "{burns:?}");
+    assert_eq!(burns[0].points, vec![[0.0, 0.0], [x, 0.0], [20.0, 0.0]]);
+    assert_eq!(burns[0].s, 500.0);
+}
+
+#[test]
+fn laser_mode_decides_whether_travel_burns() {
+    let (mock, mut g) = Raw::start(instant());
+    for l in ["M4 S300", "G0 X10", "G1 X20 F1000", "S0", "G0 X0"] {
+        assert_eq!(g.answer(l), "ok", "{l}");
+    }
+    assert!(mock.wait_still(Duration::from_secs(2)));
+    assert_eq!(mock.burn_paths().len(), 1);
+    assert_eq!(mock.burn_paths()[0].points, vec![[10.0, 0.0], [20.0, 0.0]]);
+    let mut off = instant();
+    off.settings.insert(32, 0.0);
+    let (mock, mut g) = Raw::start(off);
+    for l in ["M4 S300", "G0 X10", "G1 X20 F1000"] {
+        assert_eq!(g.answer(l), "ok");
+    }
+    assert!(mock.wait_still(Duration::from_secs(2)));
+    let b = mock.burns();
+    assert_eq!(b.len(), 2, "without laser mode the beam stays on during G0: {b:?}");
+    assert!(b[0].rapid && !b[1].rapid);
+}
+
+#[test]
+fn s_is_clamped_to_the_machine_range() {
+    let (mock, mut g) = Raw::start(instant());
+    for l in ["M3 S5000", "G1 X5 F1000"] {
+        assert_eq!(g.answer(l), "ok");
+    }
+    assert!(mock.wait_still(Duration::from_secs(2)));
+    let b = mock.burns();
+    assert_eq!((b[0].s, b[0].constant), (1000.0, true));
+}
+
+#[test]
+fn spindle_changes_wait_for_the_planner_to_empty() {
+    let (mock, mut g) = Raw::start(MockConfig { motion_speedup: 1.0, ..MockConfig::default() });
+    assert_eq!(g.answer("G1 X6 F1200"), "ok");
+    let t = Instant::now();
+    assert_eq!(g.answer("M4"), "ok");
+    let waited = t.elapsed();
+    assert!(mock.is_still());
+    assert!(waited >= Duration::from_millis(200), "M5 acknowledged after {waited:?}, before the move ended");
+}
+
+#[test]
+fn an_overfilling_sender_loses_bytes() {
+    let (mock, mut g) = Raw::start(MockConfig { motion_speedup: 1.0, ..MockConfig::default() });
+    // A long move keeps the planner busy; 20 more moves in one burst are far more than 128 bytes.
+    let mut burst = String::from("G1 X100 F100\n");
+    for i in 0..20 {
+        burst.push_str(&format!("G1 X{} Y{}\n", 100 + i, i));
+    }
+    g.send(burst.as_bytes());
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(mock.overrun_bytes() > 0);
+    assert_eq!(mock.max_rx_used(), 128);
+}
+
+#[test]
+fn in_alarm_at_power_up_gcode_is_locked_until_unlocked() {
+    let (_mock, mut g) = {
+        let (mock, link) = MockGrbl::in_process(MockConfig { start_in_alarm: true, ..instant() });
+        let mut raw = Raw { link, buf: Vec::new() };
+        let got = raw.until(|l| l.starts_with("[MSG:"));
+        assert_eq!(got, vec!["Grbl 1.1h ['$' for help]", "[MSG:'$H'|'$X' to unlock]"]);
+        (mock, raw)
+    };
+    assert_eq!(g.answer("G0 X1"), "error:9");
+    assert_eq!(g.answer("$H"), "ok");
+    assert_eq!(g.answer("G0 X1"), "ok");
+}
+
+#[test]
+fn the_driver_runs_a_job_over_the_in_process_link_too() {
+    use foldmold_core::pattern::PathKind;
+    use foldmold_core::plan::{Pass, Plan, Stroke};
+    use foldmold_drivers::grbl::{GrblCutter, GrblOptions};
+    use foldmold_drivers::{CutControl, CutJob, Cutter, ToolSettings};
+    let (mock, link) = MockGrbl::in_process(MockConfig { motion_speedup: 500.0, ..MockConfig::default() });
+    let opts = GrblOptions { poll_interval: Duration::from_millis(30), ..GrblOptions::default() };
+    let mut cutter = GrblCutter::connect(link, opts).unwrap();
+    let tool = |p: f64| ToolSettings {
+        holder: 1,
+        speed: 1200.0,
+        force: None,
+        depth: None,
+        power_pct: Some(p),
+        passes: 1,
+        air_assist: true,
+    };
+    let square = vec![[10.0, 10.0], [30.0, 10.0], [30.0, 30.0], [10.0, 30.0], [10.0, 10.0]];
+    let plan = Plan {
+        page: 0,
+        sheet_mm: [100.0, 100.0],
+        passes: vec![Pass { kind: PathKind::Cut, strokes: vec![Stroke { points: square, piece: None }] }],
+    };
+    let job = CutJob { plan, draw: tool(5.0), score: tool(10.0), cut: tool(60.0) };
+    let report = cutter.run(&job, &CutControl::new(), &mut |_| {}).unwrap();
+    assert_eq!(report.strokes, 1);
+    let b = mock.burn_paths();
+    assert_eq!(b.len(), 1);
+    assert_eq!(b[0].s, 600.0);
+    assert_eq!(b[0].points, vec![[10.0, 90.0], [30.0, 90.0], [30.0, 70.0], [10.0, 70.0], [10.0, 90.0]]);
+    assert!(!mock.air_assist(), "M9 at the end");
+    assert!(mock.gcode_lines().contains(&"M8".to_string()));
+}
