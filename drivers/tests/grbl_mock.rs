@@ -12,7 +12,10 @@ struct Raw {
 impl Raw {
     fn start(cfg: MockConfig) -> (MockGrbl, Raw) {
         let (mock, link) = MockGrbl::in_process(cfg);
-        let mut raw = Raw { link, buf: Vec::new() };
+        let mut raw = Raw {
+            link,
+            buf: Vec::new(),
+        };
         let banner = raw.until(|l| l.starts_with("Grbl "));
         assert!(banner.last().unwrap().starts_with("Grbl 1.1h"));
         (mock, raw)
@@ -52,7 +55,10 @@ impl Raw {
 }
 
 fn instant() -> MockConfig {
-    MockConfig { motion_speedup: f64::INFINITY, ..MockConfig::default() }
+    MockConfig {
+        motion_speedup: f64::INFINITY,
+        ..MockConfig::default()
+    }
 }
 
 #[test]
@@ -90,7 +96,10 @@ fn realtime_characters_act_even_inside_a_comment() {
     let (_mock, mut g) = Raw::start(instant());
     g.send(b"G21 (what?)\n");
     let got = g.until(|l| l == "ok");
-    assert!(got[0].starts_with("<Idle|MPos:-400.000,-300.000,0.000|FS:0,0|WCO:-400.000,-300.000,0.000"), "{got:?}");
+    assert!(
+        got[0].starts_with("<Idle|MPos:-400.000,-300.000,0.000|FS:0,0|WCO:-400.000,-300.000,0.000"),
+        "{got:?}"
+    );
 }
 
 #[test]
@@ -98,12 +107,18 @@ fn settings_build_info_and_parser_state_are_reported() {
     let (_mock, mut g) = Raw::start(MockConfig::default());
     g.send(b"$$\n");
     let dump = g.until(|l| l == "ok");
-    assert!(dump.contains(&"$32=1".to_string()) && dump.contains(&"$130=400.000".to_string()), "{dump:?}");
+    assert!(
+        dump.contains(&"$32=1".to_string()) && dump.contains(&"$130=400.000".to_string()),
+        "{dump:?}"
+    );
     g.send(b"$I\n");
     let info = g.until(|l| l == "ok");
     assert_eq!(info, vec!["[VER:1.1h.20190830:]", "[OPT:V,15,128]", "ok"]);
     g.send(b"$G\n");
-    assert_eq!(g.until(|l| l == "ok")[0], "[GC:G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0]");
+    assert_eq!(
+        g.until(|l| l == "ok")[0],
+        "[GC:G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0]"
+    );
     assert_eq!(g.answer("$30=255"), "ok");
     assert_eq!(g.answer("$20=1"), "ok");
 }
@@ -119,16 +134,30 @@ fn a_move_beyond_the_travel_is_a_soft_limit_alarm_whose_ok_follows_the_reset() {
     g.send(b"?");
     g.send(&[0x18]);
     let after = g.until(|l| l.starts_with("[MSG:'$H'"));
-    assert_eq!(after, vec!["ok", "Grbl 1.1h ['$' for help]", "[MSG:'$H'|'$X' to unlock]"], "no status while locked");
+    assert_eq!(
+        after,
+        vec![
+            "ok",
+            "Grbl 1.1h ['$' for help]",
+            "[MSG:'$H'|'$X' to unlock]"
+        ],
+        "no status while locked"
+    );
     assert_eq!(g.answer("G0 X1"), "error:9");
     g.send(b"$X\n");
-    assert_eq!(g.until(|l| l == "ok"), vec!["[MSG:Caution: Unlocked]", "ok"]);
+    assert_eq!(
+        g.until(|l| l == "ok"),
+        vec!["[MSG:Caution: Unlocked]", "ok"]
+    );
     assert_eq!(g.answer("G0 X1"), "ok");
 }
 
 #[test]
 fn reset_while_moving_is_alarm_3_and_clears_the_planner() {
-    let (mock, mut g) = Raw::start(MockConfig { motion_speedup: 1.0, ..MockConfig::default() });
+    let (mock, mut g) = Raw::start(MockConfig {
+        motion_speedup: 1.0,
+        ..MockConfig::default()
+    });
     assert_eq!(g.answer("G1 X100 F600"), "ok");
     std::thread::sleep(Duration::from_millis(100));
     g.send(&[0x18]);
@@ -141,7 +170,10 @@ fn reset_while_moving_is_alarm_3_and_clears_the_planner() {
 
 #[test]
 fn feed_hold_stops_and_switches_the_laser_off_until_resumed() {
-    let (mock, mut g) = Raw::start(MockConfig { motion_speedup: 1.0, ..MockConfig::default() });
+    let (mock, mut g) = Raw::start(MockConfig {
+        motion_speedup: 1.0,
+        ..MockConfig::default()
+    });
     assert_eq!(g.answer("M4 S500"), "ok");
     assert_eq!(g.answer("G1 X20 F1200"), "ok");
     std::thread::sleep(Duration::from_millis(50));
@@ -155,7 +187,10 @@ fn feed_hold_stops_and_switches_the_laser_off_until_resumed() {
     assert!(!mock.laser_firing());
     let x = mock.work_position()[0];
     g.send(b"~");
-    assert_eq!(g.until(|l| l.starts_with("[MSG:")), vec!["[MSG:Restoring spindle]"]);
+    assert_eq!(
+        g.until(|l| l.starts_with("[MSG:")),
+        vec!["[MSG:Restoring spindle]"]
+    );
     assert!(mock.wait_still(Duration::from_secs(3)));
     assert_eq!(mock.work_position(), [20.0, 0.0]);
     let burns = mock.burn_paths();
@@ -181,7 +216,11 @@ fn laser_mode_decides_whether_travel_burns() {
     }
     assert!(mock.wait_still(Duration::from_secs(2)));
     let b = mock.burns();
-    assert_eq!(b.len(), 2, "without laser mode the beam stays on during G0: {b:?}");
+    assert_eq!(
+        b.len(),
+        2,
+        "without laser mode the beam stays on during G0: {b:?}"
+    );
     assert!(b[0].rapid && !b[1].rapid);
 }
 
@@ -198,18 +237,27 @@ fn s_is_clamped_to_the_machine_range() {
 
 #[test]
 fn spindle_changes_wait_for_the_planner_to_empty() {
-    let (mock, mut g) = Raw::start(MockConfig { motion_speedup: 1.0, ..MockConfig::default() });
+    let (mock, mut g) = Raw::start(MockConfig {
+        motion_speedup: 1.0,
+        ..MockConfig::default()
+    });
     assert_eq!(g.answer("G1 X6 F1200"), "ok");
     let t = Instant::now();
     assert_eq!(g.answer("M4"), "ok");
     let waited = t.elapsed();
     assert!(mock.is_still());
-    assert!(waited >= Duration::from_millis(200), "M5 acknowledged after {waited:?}, before the move ended");
+    assert!(
+        waited >= Duration::from_millis(200),
+        "M5 acknowledged after {waited:?}, before the move ended"
+    );
 }
 
 #[test]
 fn an_overfilling_sender_loses_bytes() {
-    let (mock, mut g) = Raw::start(MockConfig { motion_speedup: 1.0, ..MockConfig::default() });
+    let (mock, mut g) = Raw::start(MockConfig {
+        motion_speedup: 1.0,
+        ..MockConfig::default()
+    });
     // A long move keeps the planner busy; 20 more moves in one burst are far more than 128 bytes.
     let mut burst = String::from("G1 X100 F100\n");
     for i in 0..20 {
@@ -224,10 +272,19 @@ fn an_overfilling_sender_loses_bytes() {
 #[test]
 fn in_alarm_at_power_up_gcode_is_locked_until_unlocked() {
     let (_mock, mut g) = {
-        let (mock, link) = MockGrbl::in_process(MockConfig { start_in_alarm: true, ..instant() });
-        let mut raw = Raw { link, buf: Vec::new() };
+        let (mock, link) = MockGrbl::in_process(MockConfig {
+            start_in_alarm: true,
+            ..instant()
+        });
+        let mut raw = Raw {
+            link,
+            buf: Vec::new(),
+        };
         let got = raw.until(|l| l.starts_with("[MSG:"));
-        assert_eq!(got, vec!["Grbl 1.1h ['$' for help]", "[MSG:'$H'|'$X' to unlock]"]);
+        assert_eq!(
+            got,
+            vec!["Grbl 1.1h ['$' for help]", "[MSG:'$H'|'$X' to unlock]"]
+        );
         (mock, raw)
     };
     assert_eq!(g.answer("G0 X1"), "error:9");
@@ -241,8 +298,14 @@ fn the_driver_runs_a_job_over_the_in_process_link_too() {
     use foldmold_core::plan::{Pass, Plan, Stroke};
     use foldmold_drivers::grbl::{GrblCutter, GrblOptions};
     use foldmold_drivers::{CutControl, CutJob, Cutter, ToolSettings};
-    let (mock, link) = MockGrbl::in_process(MockConfig { motion_speedup: 500.0, ..MockConfig::default() });
-    let opts = GrblOptions { poll_interval: Duration::from_millis(30), ..GrblOptions::default() };
+    let (mock, link) = MockGrbl::in_process(MockConfig {
+        motion_speedup: 500.0,
+        ..MockConfig::default()
+    });
+    let opts = GrblOptions {
+        poll_interval: Duration::from_millis(30),
+        ..GrblOptions::default()
+    };
     let mut cutter = GrblCutter::connect(link, opts).unwrap();
     let tool = |p: f64| ToolSettings {
         holder: 1,
@@ -253,19 +316,45 @@ fn the_driver_runs_a_job_over_the_in_process_link_too() {
         passes: 1,
         air_assist: true,
     };
-    let square = vec![[10.0, 10.0], [30.0, 10.0], [30.0, 30.0], [10.0, 30.0], [10.0, 10.0]];
+    let square = vec![
+        [10.0, 10.0],
+        [30.0, 10.0],
+        [30.0, 30.0],
+        [10.0, 30.0],
+        [10.0, 10.0],
+    ];
     let plan = Plan {
         page: 0,
         sheet_mm: [100.0, 100.0],
-        passes: vec![Pass { kind: PathKind::Cut, strokes: vec![Stroke { points: square, piece: None }] }],
+        passes: vec![Pass {
+            kind: PathKind::Cut,
+            strokes: vec![Stroke {
+                points: square,
+                piece: None,
+            }],
+        }],
     };
-    let job = CutJob { plan, draw: tool(5.0), score: tool(10.0), cut: tool(60.0) };
+    let job = CutJob {
+        plan,
+        draw: tool(5.0),
+        score: tool(10.0),
+        cut: tool(60.0),
+    };
     let report = cutter.run(&job, &CutControl::new(), &mut |_| {}).unwrap();
     assert_eq!(report.strokes, 1);
     let b = mock.burn_paths();
     assert_eq!(b.len(), 1);
     assert_eq!(b[0].s, 600.0);
-    assert_eq!(b[0].points, vec![[10.0, 90.0], [30.0, 90.0], [30.0, 70.0], [10.0, 70.0], [10.0, 90.0]]);
+    assert_eq!(
+        b[0].points,
+        vec![
+            [10.0, 90.0],
+            [30.0, 90.0],
+            [30.0, 70.0],
+            [10.0, 70.0],
+            [10.0, 90.0]
+        ]
+    );
     assert!(!mock.air_assist(), "M9 at the end");
     assert!(mock.gcode_lines().contains(&"M8".to_string()));
 }
