@@ -158,15 +158,11 @@ impl CutControl {
     }
     /// Ask the job to pause (stop sending and hold).
     pub fn pause(&self) {
-        let _ = self
-            .0
-            .compare_exchange(RUN, PAUSE, Ordering::SeqCst, Ordering::SeqCst);
+        let _ = self.0.compare_exchange(RUN, PAUSE, Ordering::SeqCst, Ordering::SeqCst);
     }
     /// Ask a paused job to go on.
     pub fn resume(&self) {
-        let _ = self
-            .0
-            .compare_exchange(PAUSE, RUN, Ordering::SeqCst, Ordering::SeqCst);
+        let _ = self.0.compare_exchange(PAUSE, RUN, Ordering::SeqCst, Ordering::SeqCst);
     }
     /// Ask the job to stop, leave the machine safe and return [`CutError::Cancelled`].
     pub fn cancel(&self) {

@@ -6,13 +6,10 @@
 #![deny(missing_docs)]
 
 pub mod cutter;
-pub mod link;
-
-pub use cutter::{
-    CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress,
-    ToolSettings,
-};
-pub use link::{Link, LinkError};
 pub mod grbl;
+pub mod link;
 pub mod mock;
 pub mod serial;
+
+pub use cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress, ToolSettings};
+pub use link::{Link, LinkError};
