@@ -10,6 +10,10 @@ pub mod grbl;
 pub mod link;
 pub mod mock;
 pub mod serial;
+pub mod sim;
 
-pub use cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress, ToolSettings};
+pub use cutter::{
+    CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress,
+    ToolSettings,
+};
 pub use link::{Link, LinkError};
