@@ -67,13 +67,15 @@ fn machine_s_max_scales_the_power() {
 fn long_jobs_fill_a_full_planner_without_overrunning_the_buffer() {
     // Real-time-ish motion makes the planner fill up, so the RX buffer backs up: character counting must hold.
     let mock = MockGrbl::pty(MockConfig {
-        motion_speedup: 20.0,
+        motion_speedup: 5.0,
         ..MockConfig::default()
     })
     .unwrap();
     let mut cutter = connect_pty(&mock, options("grbl:pty"));
-    let job = zigzag(150);
+    let job = zigzag(80);
     cutter.run(&job, &CutControl::new(), &mut |_| {}).unwrap();
+    assert_eq!(mock.max_planner_used(), 15, "the planner was full");
+    assert!(mock.max_rx_used() > 100, "the RX buffer backed up: {}", mock.max_rx_used());
     assert_eq!(mock.overrun_bytes(), 0);
     assert_burns_match(&mock.burn_paths(), &expected_burns(&job, 1000.0));
 }

@@ -248,6 +248,7 @@ struct Sim {
     rx: VecDeque<u8>,
     overrun: usize,
     max_rx: usize,
+    max_planner: usize,
     out: VecDeque<(Instant, Vec<u8>)>,
     state: St,
     critical: bool,
@@ -285,6 +286,7 @@ impl Sim {
             rx: VecDeque::new(),
             overrun: 0,
             max_rx: 0,
+            max_planner: 0,
             out: VecDeque::new(),
             state: if cfg.start_in_alarm {
                 St::Alarm
@@ -760,6 +762,7 @@ impl Sim {
                 cmd.modal.feed
             };
             self.plan_pos = m;
+            self.max_planner = self.max_planner.max(self.planner.len() + 1);
             self.planner.push_back(Block {
                 target: m,
                 feed,
@@ -1367,6 +1370,11 @@ impl MockGrbl {
     /// The most bytes the RX buffer ever held.
     pub fn max_rx_used(&self) -> usize {
         self.sim().max_rx
+    }
+
+    /// The most blocks the planner ever held (it holds [`MockConfig::planner_blocks`] at most).
+    pub fn max_planner_used(&self) -> usize {
+        self.sim().max_planner
     }
 
     /// The G-code lines accepted by the parser (cleaned: no spaces, upper case), in order.
