@@ -248,9 +248,15 @@ fn spindle_changes_wait_for_the_planner_to_empty() {
         ..MockConfig::default()
     });
     assert_eq!(g.answer("G1 X6 F1200"), "ok");
-    assert!(!mock.is_still(), "G1 is acknowledged when queued, while it moves");
+    assert!(
+        !mock.is_still(),
+        "G1 is acknowledged when queued, while it moves"
+    );
     assert_eq!(g.answer("M4"), "ok");
-    assert!(mock.is_still(), "M4 is acknowledged only after the move ended");
+    assert!(
+        mock.is_still(),
+        "M4 is acknowledged only after the move ended"
+    );
     assert_eq!(mock.work_position(), [6.0, 0.0]);
 }
 

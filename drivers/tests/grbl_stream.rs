@@ -75,7 +75,11 @@ fn long_jobs_fill_a_full_planner_without_overrunning_the_buffer() {
     let job = zigzag(80);
     cutter.run(&job, &CutControl::new(), &mut |_| {}).unwrap();
     assert_eq!(mock.max_planner_used(), 15, "the planner was full");
-    assert!(mock.max_rx_used() > 100, "the RX buffer backed up: {}", mock.max_rx_used());
+    assert!(
+        mock.max_rx_used() > 100,
+        "the RX buffer backed up: {}",
+        mock.max_rx_used()
+    );
     assert_eq!(mock.overrun_bytes(), 0);
     assert_burns_match(&mock.burn_paths(), &expected_burns(&job, 1000.0));
 }
