@@ -103,6 +103,26 @@ pub fn cut_grbl(
     }
 }
 
+/// Reads a `--device` value `grbl:PORT[@BAUD]` (the `grbl:` prefix is optional): the port and the baud rate,
+/// 115200 when none is given.
+#[cfg_attr(not(test), allow(dead_code))]
+pub fn parse_grbl_device(spec: &str) -> anyhow::Result<(String, u32)> {
+    let rest = spec.strip_prefix("grbl:").unwrap_or(spec);
+    let (port, baud) = match rest.rsplit_once('@') {
+        Some((port, baud)) => {
+            let baud: u32 = baud.parse().ok().filter(|b| *b > 0).ok_or_else(|| {
+                anyhow::anyhow!("{spec:?}: the baud rate after `@` must be a positive number, e.g. grbl:/dev/ttyUSB0@115200")
+            })?;
+            (port, baud)
+        }
+        None => (rest, 115_200),
+    };
+    if port.is_empty() {
+        anyhow::bail!("{spec:?} names no serial port: use grbl:PORT[@BAUD], e.g. grbl:/dev/ttyUSB0 or grbl:COM3@115200");
+    }
+    Ok((port.to_string(), baud))
+}
+
 fn progress_message(p: &GrblProgress) -> String {
     let state = p.state.map_or("?".to_string(), |s| s.as_text());
     let pos = p.work_position.map_or(String::new(), |w| {
@@ -216,6 +236,26 @@ mod tests {
             burns.iter().map(|b| b.s).collect::<Vec<_>>(),
             vec![200.0, 800.0]
         );
+    }
+
+    #[test]
+    fn device_specs_give_port_and_baud() {
+        assert_eq!(
+            parse_grbl_device("grbl:/dev/ttyUSB0").unwrap(),
+            ("/dev/ttyUSB0".into(), 115_200)
+        );
+        assert_eq!(
+            parse_grbl_device("grbl:COM3@9600").unwrap(),
+            ("COM3".into(), 9600)
+        );
+        assert!(parse_grbl_device("grbl:/dev/ttyACM0@fast")
+            .unwrap_err()
+            .to_string()
+            .contains("baud"));
+        assert!(parse_grbl_device("grbl:")
+            .unwrap_err()
+            .to_string()
+            .contains("no serial port"));
     }
 
     #[test]
