@@ -47,13 +47,13 @@ impl std::fmt::Debug for SerialLink {
 fn open_error(path: &str, e: serialport::Error) -> LinkError {
     match e.kind() {
         serialport::ErrorKind::NoDevice => {
-            LinkError::Disconnected(format!("{path}: no such serial port ({e}); check the cable and `foldmold devices`"))
+            LinkError::Io(format!("cannot open {path}: no such serial port ({e}); check the cable and `foldmold devices`"))
         }
         serialport::ErrorKind::Io(ErrorKind::PermissionDenied) => LinkError::Permission(format!(
             "{path}: {e}; add yourself to the group that owns the port (often `dialout`) and log in again"
         )),
         serialport::ErrorKind::Io(ErrorKind::NotFound) => {
-            LinkError::Disconnected(format!("{path}: no such serial port; check the cable and `foldmold devices`"))
+            LinkError::Io(format!("cannot open {path}: no such serial port; check the cable and `foldmold devices`"))
         }
         _ => LinkError::Io(format!("{path}: cannot open the serial port: {e}")),
     }
