@@ -48,7 +48,15 @@ fn whole_job_burns_match_the_plan_with_the_power_of_each_kind() {
 fn scores_and_draws_burn_before_any_cut() {
     let mock = MockGrbl::pty(fast_mock()).unwrap();
     let mut cutter = connect_pty(&mock, options("grbl:pty"));
-    cutter.run(&job(), &CutControl::new(), &mut |_| {}).unwrap();
+    let mut states = Vec::new();
+    cutter
+        .run_with(&job(), &CutControl::new(), &mut |p| states.push(p.state))
+        .unwrap();
+    assert!(
+        states.contains(&Some(MachineState::Run)),
+        "status polled while running"
+    );
+    assert_eq!(states.last(), Some(&Some(MachineState::Idle)));
     let s: Vec<f64> = mock.burn_paths().iter().map(|b| b.s).collect();
     assert_eq!(s, vec![50.0, 250.0, 250.0, 900.0, 900.0, 900.0, 900.0]);
 }
@@ -462,4 +470,21 @@ fn frame_traces_the_job_box_with_the_laser_off_or_at_a_tiny_power() {
         Err(CutError::Setting(_))
     ));
     assert!(!mock.laser_enabled());
+}
+
+#[test]
+fn an_old_grbl_is_refused_with_what_to_do() {
+    let mock = MockGrbl::pty(MockConfig {
+        banner: "Grbl 0.9j ['$' for help]".into(),
+        ..fast_mock()
+    })
+    .unwrap();
+    let link = SerialLink::open(mock.port_name().unwrap(), &SerialConfig::default()).unwrap();
+    let e = GrblCutter::connect(link, options("grbl:old"))
+        .err()
+        .unwrap();
+    assert!(
+        matches!(&e, CutError::NotReady(m) if m.contains("0.9j") && m.contains("update")),
+        "{e:?}"
+    );
 }

@@ -360,6 +360,14 @@ impl<L: Link> GrblCutter<L> {
     }
 
     fn handshake(&mut self) -> Result<(), CutError> {
+        let v = &self.machine.version;
+        if !v.is_empty() && !v.starts_with("1.") {
+            return Err(CutError::NotReady(format!(
+                "{} runs GRBL {v}; FoldMold speaks the GRBL 1.1 protocol (laser mode, 1.1 status reports): \
+                 update the controller's firmware",
+                self.options.id
+            )));
+        }
         for r in self.command("$I")? {
             if let Response::Feedback { name, value } = r {
                 match name.as_str() {

@@ -60,6 +60,8 @@ pub struct MockConfig {
     pub boot_noise: bool,
     /// Start in alarm, as after power-up with the homing lock.
     pub start_in_alarm: bool,
+    /// The banner line (`Grbl 1.1h ['$' for help]`).
+    pub banner: String,
     /// Faults on demand.
     pub faults: Faults,
 }
@@ -139,6 +141,7 @@ impl Default for MockConfig {
             banner_on_open: true,
             boot_noise: false,
             start_in_alarm: false,
+            banner: BANNER.into(),
             faults: Faults::default(),
         }
     }
@@ -341,7 +344,8 @@ impl Sim {
 
     fn banner(&mut self, now: Instant) {
         self.say("", now);
-        self.say(BANNER, now);
+        let banner = self.cfg.banner.clone();
+        self.say(&banner, now);
         if self.state == St::Alarm {
             self.say("[MSG:'$H'|'$X' to unlock]", now);
         }
