@@ -7,6 +7,83 @@ use foldmold_drivers::serial::{SerialConfig, SerialLink};
 use foldmold_drivers::{CutControl, CutJob};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::Path;
+use std::sync::Mutex;
+
+/// The job Ctrl-C stops: the first press cancels it (feed hold, reset, laser off), a second one exits at once.
+static RUNNING: Mutex<Option<CutControl>> = Mutex::new(None);
+
+fn install_ctrl_c() {
+    static INSTALLED: std::sync::Once = std::sync::Once::new();
+    INSTALLED.call_once(|| {
+        let result = ctrlc::set_handler(|| {
+            let current = RUNNING.lock().ok().and_then(|mut r| r.take());
+            match current {
+                Some(control) => {
+                    eprintln!(
+                        "\nstopping: feed hold, reset, laser off (Ctrl-C again to quit at once)"
+                    );
+                    control.cancel();
+                }
+                None => std::process::exit(130),
+            }
+        });
+        if let Err(e) = result {
+            eprintln!("warning: Ctrl-C will not stop the laser cleanly: {e}");
+        }
+    });
+}
+
+/// Connects to the GRBL laser at `port`.
+fn connect(port: &str, baud: u32) -> anyhow::Result<GrblCutter<SerialLink>> {
+    let link = SerialLink::open(
+        port,
+        &SerialConfig {
+            baud,
+            ..SerialConfig::default()
+        },
+    )?;
+    let options = GrblOptions {
+        id: format!("grbl:{port}"),
+        ..GrblOptions::default()
+    };
+    let cutter =
+        GrblCutter::connect(link, options).with_context(|| format!("connecting to grbl:{port}"))?;
+    let m = cutter.machine();
+    eprintln!(
+        "GRBL {} on {port}: bed {}, S max {}, laser mode {}",
+        m.version,
+        m.settings.travel_xy().map_or("unknown".into(), |t| format!(
+            "{} × {} mm",
+            gcode::num(t[0]),
+            gcode::num(t[1])
+        )),
+        m.settings.s_max().map_or("unknown".into(), gcode::num),
+        match m.settings.laser_mode() {
+            Some(true) => "on",
+            Some(false) => "off",
+            None => "unknown",
+        }
+    );
+    Ok(cutter)
+}
+
+/// Traces the box around `job`'s strokes on the laser at `port` at `speed` mm/min, with the laser off, or at
+/// `power_pct` (at most 5 %) so the box shows on the material.
+#[cfg_attr(not(test), allow(dead_code))]
+pub fn frame_grbl(
+    job: &CutJob,
+    port: &str,
+    baud: u32,
+    power_pct: Option<f64>,
+    speed: f64,
+) -> anyhow::Result<()> {
+    let mut cutter = connect(port, baud)?;
+    cutter
+        .frame(job, power_pct, speed)
+        .with_context(|| format!("framing on grbl:{port}"))?;
+    eprintln!("framed the job's box");
+    Ok(())
+}
 
 /// Cuts `job` on the GRBL laser at `port` (`baud` 8N1), showing a progress bar; or, with `dry_run_output`,
 /// writes the G-code it would stream to that file without a device, for a machine with `$30 = s_max` and a
@@ -48,46 +125,25 @@ pub fn cut_grbl(
         let program = gcode::program(job, &GcodeOptions::default())?;
         gcode::check_bed(&program, bed)?;
     }
-    let link = SerialLink::open(
-        port,
-        &SerialConfig {
-            baud,
-            ..SerialConfig::default()
-        },
-    )?;
-    let options = GrblOptions {
-        id: format!("grbl:{port}"),
-        ..GrblOptions::default()
-    };
-    let mut cutter =
-        GrblCutter::connect(link, options).with_context(|| format!("connecting to grbl:{port}"))?;
-    let m = cutter.machine();
-    eprintln!(
-        "GRBL {} on {port}: bed {}, S max {}, laser mode {}",
-        m.version,
-        m.settings.travel_xy().map_or("unknown".into(), |t| format!(
-            "{} × {} mm",
-            gcode::num(t[0]),
-            gcode::num(t[1])
-        )),
-        m.settings.s_max().map_or("unknown".into(), gcode::num),
-        match m.settings.laser_mode() {
-            Some(true) => "on",
-            Some(false) => "off",
-            None => "unknown",
-        }
-    );
+    let mut cutter = connect(port, baud)?;
     let bar = ProgressBar::new(1);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} lines  {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let control = CutControl::new();
+    install_ctrl_c();
+    if let Ok(mut r) = RUNNING.lock() {
+        *r = Some(control.clone());
+    }
     let result = cutter.run_with(job, &control, &mut |p: &GrblProgress| {
         bar.set_length(p.lines_total as u64);
         bar.set_position(p.lines_acked as u64);
         bar.set_message(progress_message(p));
     });
+    if let Ok(mut r) = RUNNING.lock() {
+        *r = None;
+    }
     match result {
         Ok(report) => {
             bar.finish_with_message(format!(
@@ -256,6 +312,22 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("no serial port"));
+    }
+
+    #[test]
+    fn frame_traces_the_box_without_burning() {
+        let mock = MockGrbl::pty(MockConfig {
+            motion_speedup: 500.0,
+            ..MockConfig::default()
+        })
+        .unwrap();
+        frame_grbl(&job(), mock.port_name().unwrap(), 115_200, None, 3000.0).unwrap();
+        assert!(mock.burns().is_empty());
+        assert!(
+            mock.gcode_lines().contains(&"G1X95Y5F3000S0".to_string()),
+            "{:?}",
+            mock.gcode_lines()
+        );
     }
 
     #[test]
