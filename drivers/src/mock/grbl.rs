@@ -1179,30 +1179,32 @@ impl SimPort for PtyPort {
 struct ChannelPort {
     rx: Receiver<Vec<u8>>,
     tx: Sender<Vec<u8>>,
+    spill: VecDeque<u8>,
 }
 
 impl SimPort for ChannelPort {
     fn read(&mut self, buf: &mut [u8], timeout: Duration) -> io::Result<usize> {
-        match self.rx.recv_timeout(timeout) {
-            Ok(bytes) => {
-                // The link sends whole writes; a write larger than `buf` is split over reads.
-                let n = bytes.len().min(buf.len());
-                buf[..n].copy_from_slice(&bytes[..n]);
-                if n < bytes.len() {
-                    // Put the rest back in front by re-reading it next time: simplest is to keep a spill.
-                    return Err(io::Error::other(format!(
-                        "write of {} bytes larger than the read buffer",
-                        bytes.len()
-                    )));
+        if self.spill.is_empty() {
+            match self.rx.recv_timeout(timeout) {
+                Ok(bytes) => self.spill.extend(bytes),
+                Err(RecvTimeoutError::Timeout) => return Ok(0),
+                Err(RecvTimeoutError::Disconnected) => {
+                    return Err(io::Error::new(
+                        io::ErrorKind::BrokenPipe,
+                        "the driver closed",
+                    ))
                 }
-                Ok(n)
             }
-            Err(RecvTimeoutError::Timeout) => Ok(0),
-            Err(RecvTimeoutError::Disconnected) => Err(io::Error::new(
-                io::ErrorKind::BrokenPipe,
-                "the driver closed",
-            )),
         }
+        // Everything waiting arrives together, as on a serial line read after a pause.
+        while let Ok(more) = self.rx.try_recv() {
+            self.spill.extend(more);
+        }
+        let n = self.spill.len().min(buf.len());
+        for (slot, b) in buf.iter_mut().zip(self.spill.drain(..n)) {
+            *slot = b;
+        }
+        Ok(n)
     }
     fn write(&mut self, bytes: &[u8]) -> io::Result<()> {
         self.tx
@@ -1287,6 +1289,7 @@ impl MockGrbl {
             Box::new(ChannelPort {
                 rx: sim_rx,
                 tx: sim_tx,
+                spill: VecDeque::new(),
             }),
         );
         (
