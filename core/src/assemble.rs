@@ -1,5 +1,6 @@
 //! The whole run: bytes and settings in, a placed [`Pattern`] and a report out.
 
+use crate::joinery::TileSet;
 use crate::layout::{pack, LayoutError, LayoutOptions};
 use crate::mesh::{import, ImportOptions, Mesh, MeshError};
 use crate::pattern::{
@@ -26,6 +27,9 @@ pub enum Error {
     /// A piece does not fit the sheet.
     #[error(transparent)]
     Layout(#[from] LayoutError),
+    /// The joinery tiles are broken.
+    #[error(transparent)]
+    Tiles(#[from] crate::joinery::TileError),
 }
 
 /// What a run found, for people.
@@ -64,22 +68,47 @@ pub struct Generated {
     pub report: Report,
 }
 
-/// Makes a pattern from a mesh file's bytes (`file_name` picks the format by its extension).
+/// Makes a pattern from a mesh file's bytes (`file_name` picks the format by its extension), with the built-in
+/// joinery tiles.
 pub fn generate(file_name: &str, bytes: &[u8], settings: &Settings) -> Result<Generated, Error> {
+    generate_with_tiles(file_name, bytes, settings, &builtin_tiles()?)
+}
+
+/// Like [`generate`], with a tile set of your own (see [`crate::joinery::TileSet::from_sources`]).
+pub fn generate_with_tiles(
+    file_name: &str,
+    bytes: &[u8],
+    settings: &Settings,
+    tiles: &TileSet,
+) -> Result<Generated, Error> {
     settings.validate()?;
     let t0 = Instant::now();
     let (mesh, warnings) = import(file_name, bytes, &ImportOptions::from_settings(settings))?;
     let import_s = t0.elapsed().as_secs_f64();
-    let mut out = generate_from_mesh(&mesh, settings, warnings)?;
+    let mut out = generate_from_mesh_with(&mesh, settings, warnings, tiles)?;
     out.report.import_s = import_s;
     Ok(out)
+}
+
+fn builtin_tiles() -> Result<TileSet, Error> {
+    Ok(TileSet::builtin()?)
 }
 
 /// Makes a pattern from an imported mesh; `warnings` are the import's.
 pub fn generate_from_mesh(
     mesh: &Mesh,
     settings: &Settings,
+    warnings: Vec<Warning>,
+) -> Result<Generated, Error> {
+    generate_from_mesh_with(mesh, settings, warnings, &builtin_tiles()?)
+}
+
+/// Like [`generate_from_mesh`], with a tile set of your own.
+pub fn generate_from_mesh_with(
+    mesh: &Mesh,
+    settings: &Settings,
     mut warnings: Vec<Warning>,
+    tiles: &TileSet,
 ) -> Result<Generated, Error> {
     settings.validate()?;
     let sheet = settings.sheet_size()?;
@@ -121,13 +150,7 @@ pub fn generate_from_mesh(
     let t1 = Instant::now();
     let (unfolding, w) = unfold(mesh, &options)?;
     warnings.extend(w);
-    let (mut shapes, w) = shape::build(
-        mesh,
-        &unfolding,
-        &ShapeOptions {
-            tab_height: settings.tab_height,
-        },
-    );
+    let (mut shapes, w) = shape::build(mesh, &unfolding, &shape_options(settings, mesh, tiles)?);
     warnings.extend(w);
     let unfold_s = t1.elapsed().as_secs_f64();
 
@@ -168,6 +191,67 @@ pub fn generate_from_mesh(
         layout_s,
     };
     Ok(Generated { pattern, report })
+}
+
+/// The shape options of a job: tab height, joints and tiles.
+fn shape_options(settings: &Settings, mesh: &Mesh, tiles: &TileSet) -> Result<ShapeOptions, Error> {
+    let known =
+        |k: &str| matches!(k, "glue_tab" | "plain" | "auto") || tiles.joints.contains_key(k);
+    let names = || {
+        let mut n: Vec<String> = ["glue_tab", "plain", "auto"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+        n.extend(tiles.joints.keys().cloned());
+        n.join(", ")
+    };
+    if !known(&settings.joint) {
+        return Err(SettingsError {
+            field: "joint".into(),
+            message: format!(
+                "{:?} is not a joint: use one of {}",
+                settings.joint,
+                names()
+            ),
+        }
+        .into());
+    }
+    let mut joint_edges = Vec::new();
+    for je in &settings.joint_edges {
+        if !known(&je.joint) || je.joint == "auto" {
+            return Err(SettingsError {
+                field: "joint_edges".into(),
+                message: format!("{:?} is not a joint: use one of {}", je.joint, names()),
+            }
+            .into());
+        }
+        let get = |v: usize| {
+            mesh.input_vertex
+                .get(v)
+                .copied()
+                .ok_or_else(|| SettingsError {
+                    field: "joint_edges".into(),
+                    message: format!(
+                        "vertex {v} does not exist: the mesh has {} vertices (0-based)",
+                        mesh.input_vertex.len()
+                    ),
+                })
+        };
+        let (a, b) = (get(je.edge[0])?, get(je.edge[1])?);
+        joint_edges.push(([a.min(b), a.max(b)], je.joint.clone()));
+    }
+    Ok(ShapeOptions {
+        tab_height: settings.tab_height,
+        joint: settings.joint.clone(),
+        joint_edges,
+        tiles: Some(tiles.clone()),
+        fit: crate::joinery::Fit {
+            pitch: settings.tile_pitch.unwrap_or(0.0),
+            interference: settings.fit_interference,
+            slot_width: settings.thickness + 0.2,
+            every: settings.joint_every.max(1),
+        },
+    })
 }
 
 /// Largest first, or islands that join each other one after the other (breadth first from the largest).

@@ -470,6 +470,7 @@ mod tests {
             edges: vec![],
             neighbours: vec![],
             tabs: vec![],
+            edge_labels: vec![],
         }
     }
 

@@ -8,6 +8,7 @@
 
 pub mod export;
 pub mod geom;
+pub mod joinery;
 pub mod layout;
 pub mod mesh;
 pub mod pattern;
@@ -22,4 +23,7 @@ pub mod validate;
 
 mod assemble;
 
-pub use assemble::{generate, generate_from_mesh, Error, Generated, Report};
+pub use assemble::{
+    generate, generate_from_mesh, generate_from_mesh_with, generate_with_tiles, Error, Generated,
+    Report,
+};

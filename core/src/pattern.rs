@@ -194,9 +194,9 @@ pub struct Edge {
     /// Dihedral fold angle in degrees, positive = mountain as seen from the printed side (folds only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angle: Option<f64>,
-    /// The joinery (joints only).
+    /// The joinery (joints only): `glue_tab`, `sawtooth`, `pin`, `plain`, or another joint kind of the tile set.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub joint: Option<JointKind>,
+    pub joint: Option<String>,
     /// The piece on the other side of the seam (joints only; absent on a free border).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mate: Option<String>,

@@ -92,6 +92,26 @@ pub struct Settings {
     pub thickness: f64,
     /// Print seam numbers (`true`) or not.
     pub labels: bool,
+    /// The joint on every seam: `glue_tab`, `sawtooth`, `pin`, `plain`, `auto`, or a joint kind of the tiles.
+    pub joint: String,
+    /// Joints for chosen edges (file vertex indices), overriding `joint`.
+    pub joint_edges: Vec<JointEdge>,
+    /// Along a run of seam edges, only every Nth edge gets joint features (1 = every edge).
+    pub joint_every: usize,
+    /// Length of one joint tile, mm (default: the joint kind's own pitch).
+    pub tile_pitch: Option<f64>,
+    /// Teeth are this much wider than their gaps, slots this much shorter than their pins' flanges, mm.
+    pub fit_interference: f64,
+}
+
+/// A joint chosen for one edge.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointEdge {
+    /// The edge's two vertex indices in the file (0-based).
+    pub edge: [usize; 2],
+    /// The joint kind.
+    pub joint: String,
 }
 
 impl Default for Settings {
@@ -114,6 +134,11 @@ impl Default for Settings {
             material: "chipboard".into(),
             thickness: 0.6,
             labels: true,
+            joint: "glue_tab".into(),
+            joint_edges: Vec::new(),
+            joint_every: 1,
+            tile_pitch: None,
+            fit_interference: 0.15,
         }
     }
 }
@@ -243,6 +268,18 @@ impl Settings {
             }
         }
         positive("thickness", self.thickness, 20.0)?;
+        if self.joint_every == 0 || self.joint_every > 1000 {
+            return Err(bad(
+                "joint_every",
+                format!("{} must be from 1 to 1000", self.joint_every),
+            ));
+        }
+        if let Some(p) = self.tile_pitch {
+            if !p.is_finite() || !(2.0..=200.0).contains(&p) {
+                return Err(bad("tile_pitch", format!("{p} must be from 2 to 200 mm")));
+            }
+        }
+        non_negative("fit_interference", self.fit_interference, 2.0)?;
         if self.material.trim().is_empty() || self.material.len() > 64 {
             return Err(bad(
                 "material",

@@ -2,8 +2,9 @@
 //! face and edge records, in an island's own page frame (y down, before placement on a sheet).
 
 use crate::geom::{signed_area2, Aabb, Rigid};
+use crate::joinery::{self, Fit, Role, TileSet};
 use crate::mesh::Mesh;
-use crate::pattern::{Edge, EdgeKind, JointKind, Warning};
+use crate::pattern::{Edge, EdgeKind, Warning};
 use crate::tabs::{fit_tab, Obstacles, TabFit};
 use crate::unfold::{EdgeClass, FlatIsland, HalfEdge, Unfolding};
 use glam::DVec2;
@@ -33,6 +34,8 @@ pub struct Shape {
     pub neighbours: Vec<(usize, f64)>,
     /// Glue tabs placed, with the seam label they carry.
     pub tabs: Vec<TabMark>,
+    /// Seams with tiled joints: the face along the edge, the edge's ends and the seam label (printed in the face).
+    pub edge_labels: Vec<(Vec<DVec2>, DVec2, DVec2, String)>,
 }
 
 impl Shape {
@@ -51,6 +54,11 @@ impl Shape {
             .iter_mut()
             .flat_map(|x| x.polygon.iter_mut())
             .for_each(f);
+        for (face, a, b, _) in &mut self.edge_labels {
+            face.iter_mut().for_each(f);
+            f(a);
+            f(b);
+        }
     }
 
     /// Adds the labels (seam numbers on the tabs, the piece's name on its largest face) as draw paths, upright
@@ -100,6 +108,31 @@ pub fn piece_name(mut i: usize) -> String {
 pub struct ShapeOptions {
     /// Glue tab height, mm (0 = no tabs).
     pub tab_height: f64,
+    /// The joint of every seam by rule: `glue_tab`, `plain`, `auto`, or a joint kind of `tiles`.
+    pub joint: String,
+    /// Per-edge choices (sorted vertex pairs) that override `joint`.
+    pub joint_edges: Vec<([u32; 2], String)>,
+    /// The tiles and joint kinds.
+    pub tiles: Option<TileSet>,
+    /// Feature sizes.
+    pub fit: Fit,
+}
+
+impl Default for ShapeOptions {
+    fn default() -> Self {
+        ShapeOptions {
+            tab_height: 6.0,
+            joint: "glue_tab".into(),
+            joint_edges: Vec::new(),
+            tiles: None,
+            fit: Fit {
+                pitch: 0.0,
+                interference: 0.15,
+                slot_width: 0.8,
+                every: 1,
+            },
+        }
+    }
 }
 
 /// Consecutive seam edges along a boundary join one tab run (and one seam label) while they turn less than this.
@@ -112,6 +145,10 @@ struct Boundaries<'a> {
     edge_of: HashMap<(u32, u32), usize>,
     /// Island, loop and index of every boundary half-edge.
     pos: HashMap<(u32, u32), (usize, usize, usize)>,
+    /// The joint of every edge (meaningful on seams).
+    joint: Vec<String>,
+    /// Per seam label, the cells (along the 3D edge) whose features are left out for lack of room.
+    skip: HashMap<usize, std::collections::BTreeSet<usize>>,
 }
 
 impl<'a> Boundaries<'a> {
@@ -130,11 +167,14 @@ impl<'a> Boundaries<'a> {
                 }
             }
         }
+        let joint = vec!["glue_tab".to_string(); unfolding.edges.len()];
         Boundaries {
             unfolding,
             mesh,
             edge_of,
             pos,
+            joint,
+            skip: HashMap::new(),
         }
     }
 
@@ -204,8 +244,11 @@ impl<'a> Boundaries<'a> {
             .unwrap_or(0)
     }
 
-    /// Seam labels per edge: one number for each smooth run of seam edges between the same two pieces.
-    fn labels(&self) -> Vec<usize> {
+    /// Seam labels per edge (one number for each smooth run of seam edges between the same two pieces), and each
+    /// edge's place in its run.
+    fn labels(&self) -> (Vec<usize>, Vec<usize>) {
+        let mut order = vec![0usize; self.unfolding.edges.len()];
+        let mut run_len: HashMap<usize, usize> = HashMap::new();
         let mut label = vec![0usize; self.unfolding.edges.len()];
         let mut next = 0;
         for isl in &self.unfolding.islands {
@@ -226,12 +269,207 @@ impl<'a> Boundaries<'a> {
                             next += 1;
                             label[e] = next;
                         }
+                        let count = run_len.entry(label[e]).or_insert(0);
+                        order[e] = *count;
+                        *count += 1;
                     }
                     current = label[e];
                 }
             }
         }
+        (label, order)
+    }
+
+    /// Runs of consecutive seam half-edges of one loop with the same label and a tiled joint: (start, count),
+    /// starting from the loop's `start_of`.
+    fn tiled_runs(&self, lp: &[HalfEdge], label: &[usize], tiles: &TileSet) -> Vec<(usize, usize)> {
+        let (n, k0) = (lp.len(), self.start_of(lp));
+        let tiled =
+            |h: &HalfEdge| self.is_seam(h) && tiles.joints.contains_key(&self.joint[self.edge(h)]);
+        let mut runs = Vec::new();
+        let mut k = k0;
+        while k < k0 + n {
+            let h = &lp[k % n];
+            if !tiled(h) {
+                k += 1;
+                continue;
+            }
+            let l = label[self.edge(h)];
+            let mut count = 1;
+            while count < n && k + count < k0 + n {
+                let (prev, next) = (&lp[(k + count - 1) % n], &lp[(k + count) % n]);
+                if !tiled(next) || label[self.edge(next)] != l || !self.continues(prev, next) {
+                    break;
+                }
+                count += 1;
+            }
+            runs.push((k % n, count));
+            k += count;
+        }
+        runs
+    }
+
+    /// The base polyline of a run and its role: the side whose run starts earlier (by island, loop, position)
+    /// than its mate's carries the sequence.
+    fn run_base(&self, lp: &[HalfEdge], start: usize, count: usize) -> (Vec<DVec2>, Role) {
+        let n = lp.len();
+        let mut base = vec![self.ends(&lp[start]).0];
+        for i in 0..count {
+            base.push(self.ends(&lp[(start + i) % n]).1);
+        }
+        let first = &lp[start];
+        let last = &lp[(start + count - 1) % n];
+        let mine = self.pos.get(&(first.face, first.corner));
+        let theirs = self
+            .other(last)
+            .and_then(|o| self.pos.get(&(o.face, o.corner)));
+        let role = if mine <= theirs {
+            Role::Sequence
+        } else {
+            Role::Mate
+        };
+        (base, role)
+    }
+
+    /// Whether a run of seam edges curves (its edges turn in the model): pins suit it best.
+    fn curved(&self, label: &[usize]) -> Vec<bool> {
+        let mut dirs: HashMap<usize, Vec<glam::DVec3>> = HashMap::new();
+        for (i, e) in self.unfolding.edges.iter().enumerate() {
+            if label[i] != 0 {
+                let d =
+                    self.mesh.positions[e.key[1] as usize] - self.mesh.positions[e.key[0] as usize];
+                dirs.entry(label[i])
+                    .or_default()
+                    .push(d.normalize_or_zero());
+            }
+        }
+        let curved_run: HashMap<usize, bool> = dirs
+            .into_iter()
+            .map(|(l, ds)| {
+                let turn = ds
+                    .iter()
+                    .map(|d| d.abs().angle_between(ds[0].abs()).to_degrees())
+                    .fold(0.0, f64::max);
+                (l, ds.len() >= 3 && turn > 3.0)
+            })
+            .collect();
         label
+            .iter()
+            .map(|l| *l != 0 && curved_run.get(l).copied().unwrap_or(false))
+            .collect()
+    }
+
+    /// Decides the joint of every seam, and places the tiled ones on both sides in a first pass: a seam whose
+    /// features do not fit (too short, or overlapping the piece) falls back to glue tabs on both sides.
+    fn choose_joints(
+        &mut self,
+        options: &ShapeOptions,
+        label: &[usize],
+        warnings: &mut Vec<Warning>,
+    ) {
+        let curved = self.curved(label);
+        let tiles = options.tiles.as_ref();
+        let known = |k: &str| tiles.is_some_and(|t| t.joints.contains_key(k));
+        let pitch_of = |k: &str| {
+            if options.fit.pitch > 0.0 {
+                options.fit.pitch
+            } else {
+                tiles
+                    .and_then(|t| t.joints.get(k))
+                    .map_or(10.0, |j| j.pitch)
+            }
+        };
+        for (i, e) in self.unfolding.edges.iter().enumerate() {
+            if e.class != EdgeClass::Seam {
+                continue;
+            }
+            let len = self.mesh.positions[e.key[0] as usize]
+                .distance(self.mesh.positions[e.key[1] as usize]);
+            let mut j = options.joint.clone();
+            if let Some((_, k)) = options.joint_edges.iter().find(|(k, _)| *k == e.key) {
+                j = k.clone();
+            }
+            if j == "auto" {
+                j = if curved[i] && known("pin") {
+                    "pin".into()
+                } else if !curved[i] && len >= 3.0 * pitch_of("sawtooth") && known("sawtooth") {
+                    "sawtooth".into()
+                } else {
+                    "glue_tab".into()
+                };
+            }
+            self.joint[i] = j;
+        }
+        let Some(tiles) = tiles else { return };
+        let (mut short, mut blocked) = (0usize, 0usize);
+        let mut failed_labels = std::collections::BTreeSet::new();
+        let none = std::collections::BTreeSet::new();
+        for isl in &self.unfolding.islands {
+            let mut obstacles = Obstacles::new(5.0);
+            for c in &isl.corners {
+                obstacles.add(c);
+            }
+            for lp in &isl.loops {
+                for (start, count) in self.tiled_runs(lp, label, tiles) {
+                    let e = self.edge(&lp[start]);
+                    if failed_labels.contains(&label[e]) {
+                        continue;
+                    }
+                    let (base, role) = self.run_base(lp, start, count);
+                    match joinery::place(tiles, &self.joint[e], role, &base, &options.fit, &none) {
+                        None => {
+                            failed_labels.insert(label[e]);
+                            short += count;
+                        }
+                        Some(placed) => {
+                            // A feature with no room is left out on both sides; the rest stay.
+                            let skip = self.skip.entry(label[e]).or_default();
+                            for (j, poly) in &placed.features {
+                                if obstacles.hits(poly) {
+                                    skip.insert(*j);
+                                } else {
+                                    obstacles.add(poly);
+                                }
+                            }
+                            if !placed.features.is_empty()
+                                && placed.features.iter().all(|(j, _)| skip.contains(j))
+                            {
+                                failed_labels.insert(label[e]);
+                                blocked += count;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let skipped: usize = self.skip.values().map(|s| s.len()).sum();
+        if skipped > 0 {
+            warnings.push(Warning::new(
+                "joint-features-left-out",
+                format!("{skipped} joint feature(s) had no room and were left out (their seams keep the others)"),
+            ));
+        }
+        let fallback: Vec<bool> = label
+            .iter()
+            .map(|l| *l != 0 && failed_labels.contains(l))
+            .collect();
+        for (i, f) in fallback.iter().enumerate() {
+            if *f {
+                self.joint[i] = "glue_tab".into();
+            }
+        }
+        if short > 0 {
+            warnings.push(Warning::new(
+                "joint-too-short",
+                format!("{short} seam edge(s) are too short for one joint feature; they have glue tabs instead"),
+            ));
+        }
+        if blocked > 0 {
+            warnings.push(Warning::new(
+                "joint-fallback",
+                format!("{blocked} seam edge(s) had no room for their joint features; they have glue tabs instead"),
+            ));
+        }
     }
 }
 
@@ -242,8 +480,9 @@ pub fn build(
     options: &ShapeOptions,
 ) -> (Vec<Shape>, Vec<Warning>) {
     let mut warnings = Vec::new();
-    let bounds = Boundaries::new(mesh, unfolding);
-    let seam_label = bounds.labels();
+    let mut bounds = Boundaries::new(mesh, unfolding);
+    let (seam_label, _order) = bounds.labels();
+    bounds.choose_joints(options, &seam_label, &mut warnings);
     let names: Vec<String> = (0..unfolding.islands.len()).map(piece_name).collect();
     let mut shapes = Vec::with_capacity(unfolding.islands.len());
     for (ii, isl) in unfolding.islands.iter().enumerate() {
@@ -272,6 +511,11 @@ pub fn build(
             .iter_mut()
             .flat_map(|t| t.polygon.iter_mut())
             .for_each(flip);
+        for (face, a, b, _) in &mut shape.edge_labels {
+            face.iter_mut().for_each(flip);
+            flip(a);
+            flip(b);
+        }
         shapes.push(shape);
     }
     (shapes, warnings)
@@ -314,6 +558,31 @@ fn island_shape(
     let mut tabs = Vec::new();
     let mut rings: Vec<Vec<DVec2>> = Vec::new();
     let run_limit = 4.0 * options.tab_height;
+    // Tiled joint features first, so the glue tabs keep clear of them: by the run's first half-edge.
+    let mut features: HashMap<(u32, u32), (joinery::Placed, usize)> = HashMap::new();
+    if let Some(tiles) = options.tiles.as_ref() {
+        for lp in &isl.loops {
+            for (start, count) in bd.tiled_runs(lp, seam_label, tiles) {
+                let h = &lp[start];
+                let (base, role) = bd.run_base(lp, start, count);
+                let label = seam_label[bd.edge(h)];
+                let skip = bd.skip.get(&label).cloned().unwrap_or_default();
+                if let Some(placed) = joinery::place(
+                    tiles,
+                    &bd.joint[bd.edge(h)],
+                    role,
+                    &base,
+                    &options.fit,
+                    &skip,
+                ) {
+                    obstacles.add(&placed.line);
+                    features.insert((h.face, h.corner), (placed, count));
+                }
+            }
+        }
+    }
+    let mut holes_from_joints: Vec<Vec<DVec2>> = Vec::new();
+    let mut edge_labels: Vec<(Vec<DVec2>, DVec2, DVec2, String)> = Vec::new();
     for lp in &isl.loops {
         let n = lp.len();
         let k0 = bd.start_of(lp);
@@ -321,7 +590,23 @@ fn island_shape(
         let mut k = k0;
         while k < k0 + n {
             let h = &lp[k % n];
-            if !bd.is_seam(h) || options.tab_height <= 0.0 {
+            if let Some((placed, count)) = features.get(&(h.face, h.corner)) {
+                ring.extend(placed.line[..placed.line.len() - 1].iter().copied());
+                holes_from_joints.extend(placed.holes.iter().cloned());
+                scores.extend(placed.scores.iter().map(|s| s.to_vec()));
+                // The seam number beside the run's middle edge.
+                let mid = &lp[(k + count / 2) % n];
+                let face = isl.corners[local(mid.face)].clone();
+                edge_labels.push((
+                    face,
+                    point(mid),
+                    end(mid),
+                    seam_label[bd.edge(mid)].to_string(),
+                ));
+                k += count;
+                continue;
+            }
+            if !bd.is_seam(h) || options.tab_height <= 0.0 || bd.joint[bd.edge(h)] != "glue_tab" {
                 ring.push(point(h));
                 k += 1;
                 continue;
@@ -333,7 +618,10 @@ fn island_shape(
             let mut count = 1;
             while k + count < k0 + n && len < run_limit {
                 let (prev, next) = (&lp[(k + count - 1) % n], &lp[(k + count) % n]);
-                if !bd.continues(prev, next) || seam_label[bd.edge(next)] != label {
+                if !bd.continues(prev, next)
+                    || seam_label[bd.edge(next)] != label
+                    || bd.joint[bd.edge(next)] != "glue_tab"
+                {
                     break;
                 }
                 base.push(end(next));
@@ -380,7 +668,8 @@ fn island_shape(
     }
     let mut rings = rings.into_iter();
     let outline = rings.next().unwrap_or_default();
-    let holes: Vec<Vec<DVec2>> = rings.collect();
+    let mut holes: Vec<Vec<DVec2>> = rings.collect();
+    holes.extend(holes_from_joints);
 
     // Faces and edges.
     let faces = isl
@@ -443,7 +732,7 @@ fn island_shape(
                         b,
                         kind: EdgeKind::Joint,
                         angle: Some(round(me.angle, 3)),
-                        joint: Some(JointKind::GlueTab),
+                        joint: Some(bd.joint[e].clone()),
                         mate: Some(names[mate_island].clone()),
                         label: Some(seam_label[e].to_string()),
                     });
@@ -454,7 +743,7 @@ fn island_shape(
                         b,
                         kind: EdgeKind::Joint,
                         angle: None,
-                        joint: Some(JointKind::Plain),
+                        joint: Some("plain".into()),
                         mate: None,
                         label: None,
                     });
@@ -473,6 +762,7 @@ fn island_shape(
         edges,
         neighbours,
         tabs,
+        edge_labels,
     }
 }
 
@@ -520,6 +810,18 @@ fn labels(shape: &Shape) -> Vec<Vec<DVec2>> {
             (0.6 * height).min(LABEL_MAX_MM),
             t,
         );
+    }
+    // Seam numbers of tiled joints inside the face, beside the edge.
+    for (face, a, b, label) in &shape.edge_labels {
+        let d = (*b - *a).normalize_or_zero();
+        let centroid = face.iter().copied().sum::<DVec2>() / face.len() as f64;
+        let mut inward = DVec2::new(-d.y, d.x);
+        if inward.dot(centroid - *a) < 0.0 {
+            inward = -inward;
+        }
+        let h = LABEL_MAX_MM;
+        let centre = (*a + *b) * 0.5 + inward * (1.0 + h);
+        place(label, centre, d.y.atan2(d.x), h, face);
     }
     // The piece's name on its largest face.
     let largest = shape.faces.iter().max_by(|a, b| {

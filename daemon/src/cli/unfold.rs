@@ -68,9 +68,74 @@ pub struct Args {
     /// Seam numbers and piece names: all or none.
     #[arg(long, value_parser = ["all", "none"])]
     pub labels: Option<String>,
+    /// The joint on every seam: glue_tab, sawtooth, pin, plain, auto (pins on curved seams, sawtooth on long
+    /// straight ones, glue tabs elsewhere), or a joint kind of the tiles.
+    #[arg(long)]
+    pub joint: Option<String>,
+    /// A joint for one edge: `--joint-edge 3,7=pin` (file vertex indices, 0-based). Repeatable.
+    #[arg(long = "joint-edge", value_parser = parse_joint_edge)]
+    pub joint_edges: Vec<foldmold_core::settings::JointEdge>,
+    /// Only every Nth tile of a seam carries its feature (thins joints along a curve).
+    #[arg(long)]
+    pub joint_every: Option<usize>,
+    /// Length of one joint tile, mm.
+    #[arg(long)]
+    pub tile_pitch: Option<f64>,
+    /// How much wider teeth are than their gaps (and slots shorter than pin flanges), mm.
+    #[arg(long)]
+    pub fit_interference: Option<f64>,
+    /// A folder of tile SVG files and a joints.toml that replace or add to the built-in ones.
+    #[arg(long)]
+    pub tiles: Option<PathBuf>,
     /// Resolution of a PNG preview.
     #[arg(long, default_value_t = 150.0)]
     pub dpi: f64,
+}
+
+fn parse_joint_edge(s: &str) -> Result<foldmold_core::settings::JointEdge, String> {
+    let (edge, joint) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?}: give A,B=JOINT, e.g. 3,7=pin"))?;
+    Ok(foldmold_core::settings::JointEdge {
+        edge: parse_pair(edge)?,
+        joint: joint.trim().to_string(),
+    })
+}
+
+/// The built-in tiles, with the files of `dir` (its `*.svg` and `joints.toml`) replacing or adding to them.
+fn tiles_from(dir: &Path) -> anyhow::Result<foldmold_core::joinery::TileSet> {
+    let mut files: std::collections::BTreeMap<String, String> = foldmold_tiles::TILES
+        .iter()
+        .map(|(n, t)| (n.to_string(), t.to_string()))
+        .collect();
+    let mut joints = foldmold_tiles::JOINTS.to_string();
+    for entry in
+        std::fs::read_dir(dir).with_context(|| format!("reading tiles from {}", dir.display()))?
+    {
+        let path = entry?.path();
+        let name = path
+            .file_stem()
+            .and_then(|n| n.to_str())
+            .unwrap_or_default()
+            .to_string();
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("svg") => {
+                files.insert(
+                    name,
+                    std::fs::read_to_string(&path)
+                        .with_context(|| format!("reading {}", path.display()))?,
+                );
+            }
+            Some("toml") if name == "joints" => {
+                joints = std::fs::read_to_string(&path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+            }
+            _ => {}
+        }
+    }
+    Ok(foldmold_core::joinery::TileSet::from_sources(
+        files, &joints,
+    )?)
 }
 
 fn parse_pair(s: &str) -> Result<[usize; 2], String> {
@@ -139,6 +204,19 @@ impl Args {
         if let Some(l) = &self.labels {
             s.labels = l == "all";
         }
+        if let Some(j) = &self.joint {
+            s.joint = j.clone();
+        }
+        s.joint_edges.extend(self.joint_edges.iter().cloned());
+        if let Some(n) = self.joint_every {
+            s.joint_every = n;
+        }
+        if self.tile_pitch.is_some() {
+            s.tile_pitch = self.tile_pitch;
+        }
+        if let Some(f) = self.fit_interference {
+            s.fit_interference = f;
+        }
         s.validate()
             .map_err(|e| anyhow::anyhow!("--{}: {}", e.field.replace('_', "-"), e.message))?;
         Ok(s)
@@ -190,7 +268,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .to_string();
     let spinner = progress(&format!("unfolding {name}"));
     let start = Instant::now();
-    let generated = foldmold_core::generate(&name, &bytes, &settings);
+    let tiles = match &args.tiles {
+        Some(dir) => tiles_from(dir)?,
+        None => foldmold_core::joinery::TileSet::builtin()?,
+    };
+    let generated = foldmold_core::generate_with_tiles(&name, &bytes, &settings, &tiles);
     spinner.finish_and_clear();
     let generated =
         generated.with_context(|| format!("cannot make a pattern of {}", args.mesh.display()))?;
