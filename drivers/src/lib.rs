@@ -6,8 +6,11 @@
 #![deny(missing_docs)]
 
 pub mod cutter;
+pub mod gpgl;
 pub mod link;
+pub mod mock;
 pub mod sim;
+pub mod usb;
 
 pub use cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress, ToolSettings};
 pub use link::{Link, LinkError};
