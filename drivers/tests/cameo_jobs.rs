@@ -387,13 +387,40 @@ fn a_machine_that_stops_taking_data_times_out_with_a_clear_error() {
     let err = c
         .run(&job, &CutControl::new(), &mut |p| {
             if p.strokes_done >= 1 && !jammed {
-                // Paused on the panel with a full buffer: the device takes nothing more.
-                m.set_panel_paused(true);
+                // Jammed: still "busy", but it works off nothing, so the full buffer takes no more data.
+                m.set_time_scale(0.0);
                 jammed = true;
             }
         })
         .unwrap_err();
     assert!(matches!(err, CutError::Device(ref msg) if msg.contains("took no data")), "{err}");
+}
+
+#[test]
+fn a_pause_on_the_panel_can_be_cancelled_from_the_host() {
+    let mock = mock("cameo4", MockConfig { buffer_bytes: 256, time_scale: 400.0, ..MockConfig::default() });
+    let job = job_for(&discs(), 7, 21);
+    let (m, control) = (mock.clone(), CutControl::new());
+    let c = control.clone();
+    let mut paused_seen = 0;
+    let err = cutter(&mock)
+        .run(&job, &control, &mut |p| {
+            if p.strokes_done >= 1 && paused_seen == 0 {
+                m.set_panel_paused(true);
+            }
+            if p.paused {
+                paused_seen += 1;
+                if paused_seen == 3 {
+                    // Cancelled while paused; the machine is resumed so it can park.
+                    c.cancel();
+                    m.set_panel_paused(false);
+                }
+            }
+        })
+        .unwrap_err();
+    assert_eq!(err, CutError::Cancelled);
+    assert_eq!(mock.position_mm(), [0.0, 0.0]);
+    assert_eq!(mock.violations(), vec![]);
 }
 
 #[test]

@@ -321,6 +321,13 @@ impl MockCameo {
         g.panel_paused = paused;
     }
 
+    /// Changes the simulated speed (0 = the machine stops working off its buffer: a jam that still says busy).
+    pub fn set_time_scale(&self, scale: f64) {
+        let mut g = self.inner();
+        g.advance();
+        g.config.time_scale = scale.max(0.0);
+    }
+
     /// Unplugs the cutter once it has taken `n` more bytes (0 = at the next write).
     pub fn unplug_after(&self, n: u64) {
         let mut g = self.inner();
