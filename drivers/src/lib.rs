@@ -12,5 +12,8 @@ pub mod mock;
 pub mod sim;
 pub mod usb;
 
-pub use cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress, ToolSettings};
+pub use cutter::{
+    CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress,
+    ToolSettings,
+};
 pub use link::{Link, LinkError};
