@@ -58,9 +58,19 @@ pub trait BulkDevice: Send {
     /// Detaches any kernel driver from `interface` and claims it.
     fn claim(&mut self, interface: u8) -> Result<(), BulkError>;
     /// One bulk OUT transfer; returns the bytes taken.
-    fn write_bulk(&mut self, endpoint: u8, data: &[u8], timeout: Duration) -> Result<usize, BulkError>;
+    fn write_bulk(
+        &mut self,
+        endpoint: u8,
+        data: &[u8],
+        timeout: Duration,
+    ) -> Result<usize, BulkError>;
     /// One bulk IN transfer; returns the bytes read.
-    fn read_bulk(&mut self, endpoint: u8, buf: &mut [u8], timeout: Duration) -> Result<usize, BulkError>;
+    fn read_bulk(
+        &mut self,
+        endpoint: u8,
+        buf: &mut [u8],
+        timeout: Duration,
+    ) -> Result<usize, BulkError>;
 }
 
 /// A claimed Silhouette: bulk OUT 0x01, bulk IN 0x82, as a [`Link`].
@@ -79,7 +89,9 @@ impl<D: BulkDevice> UsbLink<D> {
                 d.vendor, d.product
             )));
         }
-        device.claim(0).map_err(|e| link_error(e, "claiming interface 0"))?;
+        device
+            .claim(0)
+            .map_err(|e| link_error(e, "claiming interface 0"))?;
         Ok(UsbLink { device })
     }
 
@@ -96,7 +108,9 @@ impl<D: BulkDevice> UsbLink<D> {
 
 fn link_error(e: BulkError, doing: &str) -> LinkError {
     match e {
-        BulkError::NoDevice => LinkError::Disconnected(format!("the cutter went away while {doing}")),
+        BulkError::NoDevice => {
+            LinkError::Disconnected(format!("the cutter went away while {doing}"))
+        }
         BulkError::Access => LinkError::Permission(permission_hint()),
         BulkError::Timeout => LinkError::Io(format!("timed out while {doing}")),
         BulkError::Other(m) => LinkError::Io(format!("{m} while {doing}")),
@@ -153,7 +167,9 @@ pub struct RusbDevice {
 
 impl std::fmt::Debug for RusbDevice {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("RusbDevice").field("descriptor", &self.descriptor).finish()
+        f.debug_struct("RusbDevice")
+            .field("descriptor", &self.descriptor)
+            .finish()
     }
 }
 
@@ -175,7 +191,9 @@ impl BulkDevice for RusbDevice {
         // usblp (or CUPS) may hold the printer interface; take it over. Errors from the optional steps are
         // ignored, as IS does (gpgl.md §1.3).
         if self.handle.kernel_driver_active(interface).unwrap_or(false) {
-            self.handle.detach_kernel_driver(interface).map_err(bulk_error)?;
+            self.handle
+                .detach_kernel_driver(interface)
+                .map_err(bulk_error)?;
         }
         let _ = self.handle.set_active_configuration(1);
         self.handle.claim_interface(interface).map_err(bulk_error)?;
@@ -183,12 +201,26 @@ impl BulkDevice for RusbDevice {
         Ok(())
     }
 
-    fn write_bulk(&mut self, endpoint: u8, data: &[u8], timeout: Duration) -> Result<usize, BulkError> {
-        self.handle.write_bulk(endpoint, data, timeout.max(Duration::from_millis(1))).map_err(bulk_error)
+    fn write_bulk(
+        &mut self,
+        endpoint: u8,
+        data: &[u8],
+        timeout: Duration,
+    ) -> Result<usize, BulkError> {
+        self.handle
+            .write_bulk(endpoint, data, timeout.max(Duration::from_millis(1)))
+            .map_err(bulk_error)
     }
 
-    fn read_bulk(&mut self, endpoint: u8, buf: &mut [u8], timeout: Duration) -> Result<usize, BulkError> {
-        self.handle.read_bulk(endpoint, buf, timeout.max(Duration::from_millis(1))).map_err(bulk_error)
+    fn read_bulk(
+        &mut self,
+        endpoint: u8,
+        buf: &mut [u8],
+        timeout: Duration,
+    ) -> Result<usize, BulkError> {
+        self.handle
+            .read_bulk(endpoint, buf, timeout.max(Duration::from_millis(1)))
+            .map_err(bulk_error)
     }
 }
 
@@ -231,13 +263,23 @@ fn is_silhouette_vendor(vendor: u16) -> bool {
     vendor == VENDOR_GRAPHTEC || vendor == VENDOR_SILHOUETTE
 }
 
+fn context() -> Result<rusb::Context, LinkError> {
+    rusb::Context::new().map_err(|e| {
+        LinkError::Io(format!("USB is not usable here (libusb: {e}); on Linux it needs /dev/bus/usb (in a container, pass it in)"))
+    })
+}
+
 /// Every Silhouette (or other Graphtec device) on the USB buses.
 pub fn list_cutters() -> Result<Vec<FoundCutter>, LinkError> {
-    let ctx = rusb::Context::new().map_err(|e| LinkError::Io(format!("cannot start libusb: {e}")))?;
-    let devices = ctx.devices().map_err(|e| LinkError::Io(format!("cannot list USB devices: {e}")))?;
+    let ctx = context()?;
+    let devices = ctx
+        .devices()
+        .map_err(|e| LinkError::Io(format!("cannot list USB devices: {e}")))?;
     let mut out = Vec::new();
     for dev in devices.iter() {
-        let Ok(desc) = dev.device_descriptor() else { continue };
+        let Ok(desc) = dev.device_descriptor() else {
+            continue;
+        };
         if !is_silhouette_vendor(desc.vendor_id()) {
             continue;
         }
@@ -262,12 +304,18 @@ pub fn list_cutters() -> Result<Vec<FoundCutter>, LinkError> {
 
 /// Opens a Silhouette: the one whose serial (or `BUS-ADDRESS`) is `which`, or the only/first one when `None`.
 /// Returns the link (interface 0 claimed) and the model its product id names, if known.
-pub fn open_cutter(which: Option<&str>) -> Result<(UsbLink<RusbDevice>, Option<&'static Model>), LinkError> {
-    let ctx = rusb::Context::new().map_err(|e| LinkError::Io(format!("cannot start libusb: {e}")))?;
-    let devices = ctx.devices().map_err(|e| LinkError::Io(format!("cannot list USB devices: {e}")))?;
+pub fn open_cutter(
+    which: Option<&str>,
+) -> Result<(UsbLink<RusbDevice>, Option<&'static Model>), LinkError> {
+    let ctx = context()?;
+    let devices = ctx
+        .devices()
+        .map_err(|e| LinkError::Io(format!("cannot list USB devices: {e}")))?;
     let mut seen = Vec::new();
     for dev in devices.iter() {
-        let Ok(desc) = dev.device_descriptor() else { continue };
+        let Ok(desc) = dev.device_descriptor() else {
+            continue;
+        };
         if !is_silhouette_vendor(desc.vendor_id()) {
             continue;
         }
@@ -275,7 +323,11 @@ pub fn open_cutter(which: Option<&str>) -> Result<(UsbLink<RusbDevice>, Option<&
         let handle = match dev.open() {
             Ok(h) => h,
             Err(rusb::Error::Access) => return Err(LinkError::Permission(permission_hint())),
-            Err(e) => return Err(LinkError::Io(format!("cannot open the cutter at USB {place}: {e}"))),
+            Err(e) => {
+                return Err(LinkError::Io(format!(
+                    "cannot open the cutter at USB {place}: {e}"
+                )))
+            }
         };
         let serial = handle.read_serial_number_string_ascii(&desc).ok();
         if let Some(w) = which {
@@ -286,7 +338,10 @@ pub fn open_cutter(which: Option<&str>) -> Result<(UsbLink<RusbDevice>, Option<&
         }
         let mut bulk_endpoints = Vec::new();
         let mut interface0 = (0, 0, 0);
-        if let Ok(cfg) = dev.active_config_descriptor().or_else(|_| dev.config_descriptor(0)) {
+        if let Ok(cfg) = dev
+            .active_config_descriptor()
+            .or_else(|_| dev.config_descriptor(0))
+        {
             for iface in cfg.interfaces().filter(|i| i.number() == 0) {
                 for alt in iface.descriptors() {
                     interface0 = (alt.class_code(), alt.sub_class_code(), alt.protocol_code());
@@ -298,15 +353,53 @@ pub fn open_cutter(which: Option<&str>) -> Result<(UsbLink<RusbDevice>, Option<&
                 }
             }
         }
-        let descriptor =
-            UsbDescriptor { vendor: desc.vendor_id(), product: desc.product_id(), serial, interface0, bulk_endpoints };
+        let descriptor = UsbDescriptor {
+            vendor: desc.vendor_id(),
+            product: desc.product_id(),
+            serial,
+            interface0,
+            bulk_endpoints,
+        };
         let model = model::by_usb_id(descriptor.vendor, descriptor.product);
         let link = UsbLink::open(RusbDevice { handle, descriptor })?;
         return Ok((link, model));
     }
     Err(LinkError::Disconnected(match which {
-        Some(w) if !seen.is_empty() => format!("no Silhouette cutter with serial {w} (found: {})", seen.join(", ")),
+        Some(w) if !seen.is_empty() => format!(
+            "no Silhouette cutter with serial {w} (found: {})",
+            seen.join(", ")
+        ),
         Some(w) => format!("no Silhouette cutter with serial {w} is connected"),
         None => "no Silhouette cutter is connected (USB vendor 0b4d or 3844)".into(),
     }))
+}
+
+/// A [`crate::gpgl::GpglCutter`] for a Silhouette on USB: the one with serial (or `BUS-ADDRESS`) `which`, or
+/// the first one found. Opens it once to learn its model (product id, then `FG`), then opens a new session
+/// for every job.
+pub fn cameo_cutter(
+    which: Option<&str>,
+    options: crate::gpgl::GpglOptions,
+) -> Result<crate::gpgl::GpglCutter<UsbLink<RusbDevice>>, crate::CutError> {
+    let (link, by_product) = open_cutter(which)?;
+    let serial = link.descriptor().serial;
+    let d = link.descriptor();
+    let pid_model = by_product;
+    let session =
+        crate::gpgl::Session::start(link, pid_model, options.clone()).map_err(|e| {
+            match (e, pid_model) {
+                (crate::CutError::Protocol(m), None) => crate::CutError::Protocol(format!(
+                    "USB device {:04x}:{:04x} is not in FoldMold's model table and {m}",
+                    d.vendor, d.product
+                )),
+                (e, _) => e,
+            }
+        })?;
+    let model = session.model;
+    drop(session);
+    let key = serial.clone().or_else(|| which.map(str::to_string));
+    let id = format!("cameo:{}", key.clone().unwrap_or_else(|| "usb".into()));
+    let open: crate::gpgl::Opener<UsbLink<RusbDevice>> =
+        Box::new(move || open_cutter(key.as_deref()));
+    Ok(crate::gpgl::GpglCutter::new(id, model, open, options))
 }

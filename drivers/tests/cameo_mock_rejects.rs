@@ -13,7 +13,10 @@ fn mock(name: &str) -> MockCameo {
     MockCameo::new(model::by_name(name).unwrap(), MockConfig::default())
 }
 
-fn send(link: &mut UsbLink<MockUsbDevice>, bytes: &[u8]) -> Result<(), foldmold_drivers::LinkError> {
+fn send(
+    link: &mut UsbLink<MockUsbDevice>,
+    bytes: &[u8],
+) -> Result<(), foldmold_drivers::LinkError> {
     link.write_all(bytes, T)
 }
 
@@ -24,7 +27,8 @@ fn reply(link: &mut UsbLink<MockUsbDevice>) -> Vec<u8> {
 }
 
 /// A correct setup and tool block for a Cameo 4.
-const SETUP_C4: &[u8] = b"\x1b\x04TG1\x03FN0\x03TB50,0\x03\\0,0\x03Z6096,6096\x03J1\x03FX10,1\x03TJ0\x03!5,1\x03";
+const SETUP_C4: &[u8] =
+    b"\x1b\x04TG1\x03FN0\x03TB50,0\x03\\0,0\x03Z6096,6096\x03J1\x03FX10,1\x03TJ0\x03!5,1\x03";
 const END_C4: &[u8] = b"L0\x03\\0,0\x03M0,0\x03J0\x03FN0\x03TB50,0\x03";
 
 /// Sends `bad` after a correct setup and returns the violations.
@@ -34,7 +38,11 @@ fn rejects(name: &str, setup: &[u8], bad: &[u8]) -> Vec<Violation> {
     send(&mut link, setup).unwrap();
     assert_eq!(m.violations(), vec![], "the setup itself is fine");
     let r = send(&mut link, bad);
-    assert!(r.is_err(), "{:?} must fail the transfer", String::from_utf8_lossy(bad));
+    assert!(
+        r.is_err(),
+        "{:?} must fail the transfer",
+        String::from_utf8_lossy(bad)
+    );
     m.violations()
 }
 
@@ -46,7 +54,12 @@ fn presents_a_silhouette_s_descriptors() {
     assert_eq!(d.interface0, (7, 1, 2));
     assert_eq!(d.bulk_endpoints, vec![0x01, 0x82]);
     assert_eq!(d.serial.as_deref(), Some("MOCK0001"));
-    let a = MockCameo::new(model::by_name("cameo5-alpha").unwrap(), MockConfig::default()).device().descriptor();
+    let a = MockCameo::new(
+        model::by_name("cameo5-alpha").unwrap(),
+        MockConfig::default(),
+    )
+    .device()
+    .descriptor();
     assert_eq!((a.vendor, a.product), (0x3844, 0x0001));
 }
 
@@ -54,9 +67,15 @@ fn presents_a_silhouette_s_descriptors() {
 fn io_before_claiming_interface_0_is_rejected() {
     let m = mock("cameo4");
     let mut dev = m.device();
-    assert!(matches!(dev.write_bulk(EP_OUT, b"\x1b\x05", T), Err(BulkError::Other(_))));
+    assert!(matches!(
+        dev.write_bulk(EP_OUT, b"\x1b\x05", T),
+        Err(BulkError::Other(_))
+    ));
     assert!(dev.read_bulk(EP_IN, &mut [0u8; 64], T).is_err());
-    assert_eq!(m.violations(), vec![Violation::NotClaimed, Violation::NotClaimed]);
+    assert_eq!(
+        m.violations(),
+        vec![Violation::NotClaimed, Violation::NotClaimed]
+    );
     dev.claim(0).unwrap();
     assert_eq!(dev.write_bulk(EP_OUT, b"\x1b\x05", T), Ok(2));
 }
@@ -71,27 +90,58 @@ fn transfers_to_other_endpoints_are_rejected() {
     assert!(dev.write_bulk(EP_IN, b"\x1b\x05", T).is_err());
     assert_eq!(
         m.violations(),
-        vec![Violation::WrongEndpoint(0x02), Violation::WrongEndpoint(0x81), Violation::WrongEndpoint(0x82)]
+        vec![
+            Violation::WrongEndpoint(0x02),
+            Violation::WrongEndpoint(0x81),
+            Violation::WrongEndpoint(0x82)
+        ]
     );
 }
 
 #[test]
 fn non_ascii_bytes_are_rejected() {
     let v = rejects("cameo4", SETUP_C4, b"M100,\xc3\xa9200\x03");
-    assert_eq!(v, vec![Violation::NonAscii { byte: 0xc3, command: "M100,".into() }]);
+    assert_eq!(
+        v,
+        vec![Violation::NonAscii {
+            byte: 0xc3,
+            command: "M100,".into()
+        }]
+    );
 }
 
 #[test]
 fn unknown_commands_and_escapes_are_rejected() {
-    assert_eq!(rejects("cameo4", b"", b"XY12\x03"), vec![Violation::UnknownCommand("XY12".into())]);
-    assert_eq!(rejects("cameo4", b"", b"TB999\x03"), vec![Violation::UnknownCommand("TB999".into())]);
-    assert_eq!(rejects("cameo4", b"", b"\x1b\x07"), vec![Violation::UnknownEscape(0x07)]);
+    assert_eq!(
+        rejects("cameo4", b"", b"XY12\x03"),
+        vec![Violation::UnknownCommand("XY12".into())]
+    );
+    assert_eq!(
+        rejects("cameo4", b"", b"TB999\x03"),
+        vec![Violation::UnknownCommand("TB999".into())]
+    );
+    assert_eq!(
+        rejects("cameo4", b"", b"\x1b\x07"),
+        vec![Violation::UnknownEscape(0x07)]
+    );
     // ESC NAK (tool query) exists only on the Cameo 4 line; TJ likewise.
-    assert_eq!(rejects("cameo3", b"", b"\x1b\x15"), vec![Violation::NotForModel("ESC 0x15".into())]);
-    assert_eq!(rejects("cameo3", b"", b"TJ0\x03"), vec![Violation::NotForModel("TJ0".into())]);
-    assert_eq!(rejects("cameo2", b"", b"J1\x03"), vec![Violation::NotForModel("J1".into())]);
+    assert_eq!(
+        rejects("cameo3", b"", b"\x1b\x15"),
+        vec![Violation::NotForModel("ESC 0x15".into())]
+    );
+    assert_eq!(
+        rejects("cameo3", b"", b"TJ0\x03"),
+        vec![Violation::NotForModel("TJ0".into())]
+    );
+    assert_eq!(
+        rejects("cameo2", b"", b"J1\x03"),
+        vec![Violation::NotForModel("J1".into())]
+    );
     // An escape in the middle of a command is not framing any machine understands.
-    assert_eq!(rejects("cameo4", b"", b"M10\x1b\x05,10\x03"), vec![Violation::EscapeInCommand("M10".into())]);
+    assert_eq!(
+        rejects("cameo4", b"", b"M10\x1b\x05,10\x03"),
+        vec![Violation::EscapeInCommand("M10".into())]
+    );
 }
 
 #[test]
@@ -112,7 +162,9 @@ fn malformed_numbers_are_rejected() {
 
 #[test]
 fn values_outside_the_model_s_ranges_are_rejected() {
-    let range = |name: &str, cmd: &[u8], what: &str| match rejects(name, SETUP_C4_OR_C3(name), cmd).as_slice() {
+    let range = |name: &str, cmd: &[u8], what: &str| match rejects(name, SETUP_C4_OR_C3(name), cmd)
+        .as_slice()
+    {
         [Violation::OutOfRange { what: w, .. }] => assert_eq!(w, what),
         other => panic!("{:?} on {name}: {other:?}", String::from_utf8_lossy(cmd)),
     };
@@ -146,14 +198,27 @@ fn SETUP_C4_OR_C3(name: &str) -> &'static [u8] {
 #[test]
 fn moves_outside_the_clip_window_are_rejected() {
     let v = rejects("cameo4", SETUP_C4, b"M100,7000\x03");
-    assert_eq!(v, vec![Violation::OutsideWindow { command: "M100,7000".into(), window_y: 6096, window_x: 6096 }]);
+    assert_eq!(
+        v,
+        vec![Violation::OutsideWindow {
+            command: "M100,7000".into(),
+            window_y: 6096,
+            window_x: 6096
+        }]
+    );
 }
 
 #[test]
 fn holder_2_on_a_one_holder_model_is_rejected() {
     let setup = b"\x1b\x04TG3\x03FN0\x03TB50,0\x03\\0,0\x03Z6096,4064\x03FX10,1\x03!5,1\x03";
-    assert_eq!(rejects("portrait3", setup, b"J2\x03"), vec![Violation::SecondHolder("J2".into())]);
-    assert_eq!(rejects("portrait3", setup, b"FX10,2\x03"), vec![Violation::SecondHolder("FX10,2".into())]);
+    assert_eq!(
+        rejects("portrait3", setup, b"J2\x03"),
+        vec![Violation::SecondHolder("J2".into())]
+    );
+    assert_eq!(
+        rejects("portrait3", setup, b"FX10,2\x03"),
+        vec![Violation::SecondHolder("FX10,2".into())]
+    );
     // Holder 2 is fine on a Cameo 4, and holder 0 (as PY sends) everywhere.
     let m = mock("cameo4");
     send(&mut m.connect().unwrap(), b"J2\x03FX10,2\x03!5,0\x03").unwrap();
@@ -162,26 +227,48 @@ fn holder_2_on_a_one_holder_model_is_rejected() {
 
 #[test]
 fn autoblade_depth_on_holder_2_is_rejected() {
-    assert_eq!(rejects("cameo4", SETUP_C4, b"TF3,2\x03"), vec![Violation::DepthOnHolder2("TF3,2".into())]);
+    assert_eq!(
+        rejects("cameo4", SETUP_C4, b"TF3,2\x03"),
+        vec![Violation::DepthOnHolder2("TF3,2".into())]
+    );
 }
 
 #[test]
 fn permanent_calibration_writes_are_rejected() {
-    assert_eq!(rejects("cameo4", b"", b"FB10,20\x03"), vec![Violation::Calibration("FB10,20".into())]);
-    assert_eq!(rejects("cameo3", b"", b"TB72,0,0\x03"), vec![Violation::Calibration("TB72,0,0".into())]);
+    assert_eq!(
+        rejects("cameo4", b"", b"FB10,20\x03"),
+        vec![Violation::Calibration("FB10,20".into())]
+    );
+    assert_eq!(
+        rejects("cameo3", b"", b"TB72,0,0\x03"),
+        vec![Violation::Calibration("TB72,0,0".into())]
+    );
 }
 
 #[test]
 fn data_before_the_setup_is_rejected() {
     match rejects("cameo4", b"", b"M100,100\x03").as_slice() {
         [Violation::DataBeforeSetup { missing, .. }] => {
-            assert!(missing.contains("FN0") && missing.contains("clip window") && missing.contains("J1"), "{missing}")
+            assert!(
+                missing.contains("FN0")
+                    && missing.contains("clip window")
+                    && missing.contains("J1"),
+                "{missing}"
+            )
         }
         other => panic!("{other:?}"),
     }
     // Orientation and window, but no speed or force for the selected holder.
-    match rejects("cameo4", b"TG1\x03FN0\x03TB50,0\x03\\0,0\x03Z6096,6096\x03J2\x03", b"D100,100\x03").as_slice() {
-        [Violation::DataBeforeSetup { missing, .. }] => assert_eq!(missing, "the speed (!), the force (FX)"),
+    match rejects(
+        "cameo4",
+        b"TG1\x03FN0\x03TB50,0\x03\\0,0\x03Z6096,6096\x03J2\x03",
+        b"D100,100\x03",
+    )
+    .as_slice()
+    {
+        [Violation::DataBeforeSetup { missing, .. }] => {
+            assert_eq!(missing, "the speed (!), the force (FX)")
+        }
         other => panic!("{other:?}"),
     }
 }
@@ -200,7 +287,10 @@ fn a_job_without_its_end_sequence_is_rejected() {
     send(&mut link, SETUP_C4).unwrap();
     send(&mut link, b"M100,100\x03D100,200\x03").unwrap();
     assert!(send(&mut link, b"TG1\x03").is_err());
-    assert_eq!(m.violations(), vec![Violation::MissingEnd, Violation::MissingEnd]);
+    assert_eq!(
+        m.violations(),
+        vec![Violation::MissingEnd, Violation::MissingEnd]
+    );
     // With the end sequence (or M… SO0) it is clean.
     let m = mock("cameo4");
     let mut link = m.connect().unwrap();
@@ -222,7 +312,13 @@ fn the_stream_is_parsed_across_transfers_with_two_byte_escapes() {
     let mut job = SETUP_C4.to_vec();
     job.extend_from_slice(b"M100,100\x03D100,300\x03\x1b\x05D300,300\x03");
     job.extend_from_slice(END_C4);
-    for piece in [&job[..3], &job[3..17], &job[17..60], &job[60..75], &job[75..]] {
+    for piece in [
+        &job[..3],
+        &job[3..17],
+        &job[17..60],
+        &job[60..75],
+        &job[75..],
+    ] {
         send(&mut link, piece).unwrap();
     }
     let mut cuts = Vec::new();
@@ -263,12 +359,21 @@ fn the_last_command_is_held_until_another_arrives() {
     assert_eq!(m.cuts()[0].points, vec![[5.0, 5.0], [15.0, 5.0]]);
     send(&mut link, b"L0\x03").unwrap();
     std::thread::sleep(Duration::from_millis(50));
-    assert_eq!(m.cuts()[0].points, vec![[5.0, 5.0], [15.0, 5.0], [15.0, 15.0]]);
+    assert_eq!(
+        m.cuts()[0].points,
+        vec![[5.0, 5.0], [15.0, 5.0], [15.0, 15.0]]
+    );
 }
 
 #[test]
 fn status_reports_busy_no_media_and_paused() {
-    let m = MockCameo::new(model::by_name("cameo4").unwrap(), MockConfig { time_scale: 1.0, ..MockConfig::default() });
+    let m = MockCameo::new(
+        model::by_name("cameo4").unwrap(),
+        MockConfig {
+            time_scale: 1.0,
+            ..MockConfig::default()
+        },
+    );
     let mut link = m.connect().unwrap();
     let status = |link: &mut UsbLink<MockUsbDevice>| {
         send(link, b"\x1b\x05").unwrap();
@@ -284,7 +389,13 @@ fn status_reports_busy_no_media_and_paused() {
     m.set_media(false);
     assert_eq!(status(&mut link), b"2\x03");
     // An AutoBlade depth change is busy time too.
-    let m = MockCameo::new(model::by_name("cameo4").unwrap(), MockConfig { time_scale: 1.0, ..MockConfig::default() });
+    let m = MockCameo::new(
+        model::by_name("cameo4").unwrap(),
+        MockConfig {
+            time_scale: 1.0,
+            ..MockConfig::default()
+        },
+    );
     let mut link = m.connect().unwrap();
     send(&mut link, b"TF1,1\x03FN0\x03").unwrap();
     assert_eq!(status(&mut link), b"1\x03");
@@ -294,7 +405,11 @@ fn status_reports_busy_no_media_and_paused() {
 fn a_full_buffer_stalls_the_transfer_until_the_timeout() {
     let m = MockCameo::new(
         model::by_name("cameo4").unwrap(),
-        MockConfig { time_scale: 1.0, buffer_bytes: 64, ..MockConfig::default() },
+        MockConfig {
+            time_scale: 1.0,
+            buffer_bytes: 64,
+            ..MockConfig::default()
+        },
     );
     let mut link = m.connect().unwrap();
     send(&mut link, SETUP_C4).unwrap_or(());
@@ -302,7 +417,10 @@ fn a_full_buffer_stalls_the_transfer_until_the_timeout() {
         b"M6000,6000\x03D0,0\x03D6000,6000\x03D0,0\x03D6000,6000\x03D0,0\x03D6000,6000\x03",
         Duration::from_millis(30),
     );
-    assert!(matches!(r, Err(foldmold_drivers::LinkError::WriteTimeout(_))), "{r:?}");
+    assert!(
+        matches!(r, Err(foldmold_drivers::LinkError::WriteTimeout(_))),
+        "{r:?}"
+    );
     assert!(m.stalls() >= 1);
 }
 
@@ -312,9 +430,19 @@ fn unplugging_at_a_chosen_byte_ends_the_session() {
     let mut link = m.connect().unwrap();
     m.unplug_after(10);
     let r = send(&mut link, SETUP_C4);
-    assert!(matches!(r, Err(foldmold_drivers::LinkError::Disconnected(_))), "{r:?}");
-    assert!(matches!(link.read(&mut [0u8; 64], T), Err(foldmold_drivers::LinkError::Disconnected(_))));
-    assert_eq!(m.received().len(), 3, "ESC EOT, TG1 and FN0 arrived before the plug was pulled");
+    assert!(
+        matches!(r, Err(foldmold_drivers::LinkError::Disconnected(_))),
+        "{r:?}"
+    );
+    assert!(matches!(
+        link.read(&mut [0u8; 64], T),
+        Err(foldmold_drivers::LinkError::Disconnected(_))
+    ));
+    assert_eq!(
+        m.received().len(),
+        3,
+        "ESC EOT, TG1 and FN0 arrived before the plug was pulled"
+    );
     assert!(m.connect().is_err());
     m.replug();
     assert!(m.connect().is_ok());

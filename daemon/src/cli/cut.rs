@@ -1,10 +1,594 @@
-//! `foldmold cut` (being built; see the open issue).
+//! `foldmold cut PATTERN.json|MESH --device cameo[:SERIAL]|sim`: plan the tool paths and cut them, with a
+//! progress bar; or `--dry-run --output job.gpgl --model cameo4` to write the exact bytes without a device.
+
+use anyhow::{bail, Context};
+use foldmold_core::pattern::Pattern;
+use foldmold_core::plan::{KindPlan, Plan, PlanOptions};
+use foldmold_core::settings::Settings;
+use foldmold_drivers::gpgl::{self, encode, GpglOptions, Model};
+use foldmold_drivers::sim::SimCutter;
+use foldmold_drivers::{CutControl, CutJob, Cutter, Progress, ToolSettings};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
 
 /// Arguments of `foldmold cut`.
-#[derive(clap::Args)]
-pub struct Args {}
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// A pattern (`.json`, foldmold.pattern/1) or a mesh (`.obj`, `.stl`, `.ply`) to unfold first.
+    pub input: PathBuf,
+    /// The cutter: `cameo` (the first Silhouette on USB), `cameo:SERIAL`, `sim` (simulated) or `grbl:PORT`.
+    #[arg(long, default_value = "cameo")]
+    pub device: String,
+    /// Material preset for the tool settings.
+    #[arg(long)]
+    pub material: Option<String>,
+    /// Override one tool setting: `KIND.FIELD=VALUE`, KIND = draw|score|cut, FIELD = holder|speed|force|depth|
+    /// passes|overcut (mm). Repeatable: `--set cut.force=30 --set score.speed=3`.
+    #[arg(long = "set", value_name = "KIND.FIELD=VALUE")]
+    pub set: Vec<String>,
+    /// Dry-run, page, simulator and mesh options.
+    #[command(flatten)]
+    pub more: Box<More>,
+}
+
+/// The less common options of `foldmold cut`.
+#[derive(clap::Args, Debug)]
+pub struct More {
+    /// Write the bytes the job would send to `--output` instead of cutting (needs no device).
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Where a dry run writes its GPGL bytes (further pages get `-page2`, `-page3`, ... in their name).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// The model for a dry run, as in gpgl.md's id table: cameo3, cameo4, cameo4-pro, cameo5, portrait3, ...
+    #[arg(long)]
+    pub model: Option<String>,
+    /// Cut only this page (1-based); all pages in turn when absent.
+    #[arg(long)]
+    pub page: Option<usize>,
+    /// Keep the pattern's path order (within draw → score → cut and holes first) instead of shortening travel.
+    #[arg(long)]
+    pub keep_order: bool,
+    /// Simulator: how many times faster than real time it runs.
+    #[arg(long, default_value_t = 20.0)]
+    pub speedup: f64,
+    /// Simulator: write a picture of what it cut (the last page) to this PNG.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    /// Mesh input: the unfold settings as a JSON file (as for `foldmold unfold --settings`).
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
+    /// Mesh input: the sheet (cameo-12x12, cameo-12x24, a4, ... or WxH in mm).
+    #[arg(long)]
+    pub sheet: Option<String>,
+}
+
+/// Where the job goes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Device {
+    /// A Silhouette on USB, optionally by serial (or `BUS-ADDRESS`).
+    Cameo(Option<String>),
+    /// The simulator.
+    Sim,
+    /// A GRBL laser on a serial port.
+    Grbl(String),
+}
+
+/// Parses `--device`.
+pub fn parse_device(text: &str) -> anyhow::Result<Device> {
+    let (kind, rest) = match text.split_once(':') {
+        Some((k, r)) => (k, Some(r)),
+        None => (text, None),
+    };
+    match (kind, rest) {
+        ("cameo", None) => Ok(Device::Cameo(None)),
+        ("cameo", Some(s)) if !s.is_empty() => Ok(Device::Cameo(Some(s.to_string()))),
+        ("sim", None) => Ok(Device::Sim),
+        ("grbl", Some(p)) if !p.is_empty() => Ok(Device::Grbl(p.to_string())),
+        _ => bail!(
+            "--device {text:?}: use cameo, cameo:SERIAL, sim or grbl:PORT (see `foldmold devices`)"
+        ),
+    }
+}
+
+/// The tool settings of the three kinds, and the planner's passes and overcut.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tools {
+    /// Draw, score and cut settings.
+    pub kinds: [ToolSettings; 3],
+    /// Overcut of closed paths per kind, mm.
+    pub overcut_mm: [f64; 3],
+}
+
+impl Tools {
+    /// The defaults for a model's family.
+    pub fn defaults(model: &Model) -> Tools {
+        Tools {
+            kinds: encode::default_settings(model),
+            overcut_mm: [0.0, 0.0, 0.5],
+        }
+    }
+
+    /// Applies one `KIND.FIELD=VALUE` override.
+    pub fn apply(&mut self, spec: &str) -> anyhow::Result<()> {
+        let err = || {
+            anyhow::anyhow!(
+                "--set {spec:?}: write KIND.FIELD=VALUE with KIND draw, score or cut and FIELD holder, speed, \
+                 force, depth, passes or overcut, e.g. --set cut.force=30"
+            )
+        };
+        let (key, value) = spec.split_once('=').ok_or_else(err)?;
+        let (kind, field) = key.trim().split_once('.').ok_or_else(err)?;
+        let i = match kind {
+            "draw" => 0,
+            "score" => 1,
+            "cut" => 2,
+            _ => return Err(err()),
+        };
+        let value = value.trim();
+        let whole = || -> anyhow::Result<u32> {
+            value
+                .parse()
+                .map_err(|_| anyhow::anyhow!("--set {key}={value}: {field} must be a whole number"))
+        };
+        let number = || -> anyhow::Result<f64> {
+            match value.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => bail!("--set {key}={value}: {field} must be a number"),
+            }
+        };
+        let t = &mut self.kinds[i];
+        match field {
+            "holder" => t.holder = whole()?,
+            "speed" => t.speed = number()?,
+            "force" => t.force = Some(whole()?),
+            "depth" => {
+                t.depth = if value == "none" {
+                    None
+                } else {
+                    Some(whole()?)
+                }
+            }
+            "passes" => {
+                t.passes = whole()?;
+                if !(1..=8).contains(&t.passes) {
+                    bail!("--set {key}={value}: passes must be 1–8");
+                }
+            }
+            "overcut" => {
+                let v = number()?;
+                if !(0.0..=5.0).contains(&v) {
+                    bail!("--set {key}={value}: overcut is 0–5 mm");
+                }
+                self.overcut_mm[i] = v;
+            }
+            _ => return Err(err()),
+        }
+        Ok(())
+    }
+
+    /// Plan options from these settings.
+    pub fn plan_options(&self, optimize: bool) -> PlanOptions {
+        let k = |i: usize| KindPlan {
+            passes: self.kinds[i].passes.max(1),
+            overcut_mm: self.overcut_mm[i],
+        };
+        PlanOptions {
+            draw: k(0),
+            score: k(1),
+            cut: k(2),
+            optimize,
+        }
+    }
+
+    /// The job for one plan.
+    pub fn job(&self, plan: Plan) -> CutJob {
+        let [draw, score, cut] = self.kinds.clone();
+        CutJob {
+            plan,
+            draw,
+            score,
+            cut,
+        }
+    }
+}
+
+/// Reads a pattern, or unfolds a mesh into one.
+pub fn load_input(args: &Args) -> anyhow::Result<Pattern> {
+    let path = &args.input;
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext == "json" {
+        let text = String::from_utf8(bytes)
+            .with_context(|| format!("{} is not UTF-8 text", path.display()))?;
+        return Pattern::from_json(&text).with_context(|| format!("in {}", path.display()));
+    }
+    let mut settings = match &args.more.settings {
+        Some(p) => {
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            Settings::from_json(&text).with_context(|| format!("in {}", p.display()))?
+        }
+        None => Settings::default(),
+    };
+    if let Some(sheet) = &args.more.sheet {
+        settings.sheet = sheet.clone();
+    }
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("mesh");
+    let generated = foldmold_core::generate(name, &bytes, &settings)
+        .with_context(|| format!("unfolding {}", path.display()))?;
+    for w in &generated.pattern.warnings {
+        eprintln!("warning: {}: {}", w.code, w.message);
+    }
+    Ok(generated.pattern)
+}
+
+/// The pages to cut, 0-based.
+fn pages(args: &Args, pattern: &Pattern) -> anyhow::Result<Vec<usize>> {
+    match args.more.page {
+        Some(p) if p >= 1 && p <= pattern.pages => Ok(vec![p - 1]),
+        Some(p) => bail!("--page {p}: the pattern has pages 1–{}", pattern.pages),
+        None => Ok((0..pattern.pages).collect()),
+    }
+}
 
 /// Runs `foldmold cut`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("`foldmold cut` is not built yet")
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(m) = &args.material {
+        bail!(
+            "--material {m:?}: material presets are not in this build yet; give the settings with --set \
+             (e.g. --set cut.force=30 --set cut.speed=3)"
+        );
+    }
+    let device = parse_device(&args.device)?;
+    if args.more.dry_run {
+        return dry_run(&args);
+    }
+    if args.more.output.is_some() || args.more.model.is_some() {
+        bail!("--output and --model are for --dry-run; a real cutter says its model itself");
+    }
+    match device {
+        Device::Grbl(_) => bail!("GRBL: not in this build yet"),
+        Device::Sim => cut_sim(&args),
+        Device::Cameo(serial) => cut_cameo(&args, serial.as_deref()),
+    }
+}
+
+fn model_arg(args: &Args) -> anyhow::Result<&'static Model> {
+    let name = args.more.model.as_deref().unwrap_or("cameo4");
+    gpgl::by_name(name).ok_or_else(|| {
+        anyhow::anyhow!(
+            "--model {name:?} is not a Silhouette model FoldMold knows: use one of {}",
+            gpgl::model::names().join(", ")
+        )
+    })
+}
+
+fn tools_for(args: &Args, model: &Model) -> anyhow::Result<Tools> {
+    let mut tools = Tools::defaults(model);
+    for s in &args.set {
+        tools.apply(s)?;
+    }
+    Ok(tools)
+}
+
+fn summary(plan: &Plan, pattern: &Pattern, options: &PlanOptions, job: &CutJob, pages: usize) {
+    let down = plan.down_length_mm();
+    let naive = Plan::build(
+        pattern,
+        plan.page,
+        &PlanOptions {
+            optimize: false,
+            ..options.clone()
+        },
+    )
+    .travel_mm();
+    let secs = plan.estimate_s(&gpgl::estimate_speeds(job));
+    eprintln!(
+        "page {}/{}: {} strokes; draw {:.0} mm, score {:.0} mm, cut {:.0} mm; travel {:.0} mm (pattern order {:.0} mm); about {}",
+        plan.page + 1,
+        pages,
+        plan.stroke_count(),
+        down[0],
+        down[1],
+        down[2],
+        plan.travel_mm(),
+        naive,
+        duration(secs)
+    );
+}
+
+fn duration(s: f64) -> String {
+    let s = s.max(0.0).round() as u64;
+    if s >= 60 {
+        format!("{} min {:02} s", s / 60, s % 60)
+    } else {
+        format!("{s} s")
+    }
+}
+
+fn dry_run(args: &Args) -> anyhow::Result<()> {
+    let Some(output) = &args.more.output else {
+        bail!("--dry-run needs --output FILE.gpgl for the bytes");
+    };
+    let model = model_arg(args)?;
+    let pattern = load_input(args)?;
+    let tools = tools_for(args, model)?;
+    let options = tools.plan_options(!args.more.keep_order);
+    let pages = pages(args, &pattern)?;
+    for (n, &page) in pages.iter().enumerate() {
+        let plan = Plan::build(&pattern, page, &options);
+        let job = tools.job(plan);
+        summary(&job.plan, &pattern, &options, &job, pattern.pages);
+        let bytes = gpgl::encode(model, &job)?.to_bytes();
+        let path = if n == 0 {
+            output.clone()
+        } else {
+            page_path(output, page + 1)
+        };
+        std::fs::write(&path, &bytes).with_context(|| format!("writing {}", path.display()))?;
+        eprintln!(
+            "wrote {} ({} bytes of GPGL for the {})",
+            path.display(),
+            bytes.len(),
+            model.display
+        );
+    }
+    Ok(())
+}
+
+fn page_path(output: &Path, page: usize) -> PathBuf {
+    let stem = output.file_stem().and_then(|s| s.to_str()).unwrap_or("job");
+    let name = match output.extension().and_then(|e| e.to_str()) {
+        Some(ext) => format!("{stem}-page{page}.{ext}"),
+        None => format!("{stem}-page{page}"),
+    };
+    output.with_file_name(name)
+}
+
+fn bar() -> ProgressBar {
+    let bar = ProgressBar::new(1000);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+fn show(bar: &ProgressBar, p: &Progress) {
+    bar.set_position((p.fraction * 1000.0).round() as u64);
+    let state = if p.paused { " (paused)" } else { "" };
+    bar.set_message(format!(
+        "{}/{} strokes, {} KB sent, {} left{state}",
+        p.strokes_done,
+        p.strokes_total,
+        p.bytes_sent / 1024,
+        duration(p.seconds_left)
+    ));
+}
+
+/// Asks the person to load the next sheet.
+fn wait_for_sheet(page: usize, pages: usize) -> anyhow::Result<()> {
+    eprintln!(
+        "Load sheet {} of {pages} and press Enter (Ctrl-C to stop).",
+        page + 1
+    );
+    let mut line = String::new();
+    let n = std::io::stdin()
+        .lock()
+        .read_line(&mut line)
+        .context("reading the answer")?;
+    if n == 0 {
+        bail!("no answer (standard input is closed): cut one sheet at a time with --page N");
+    }
+    Ok(())
+}
+
+fn cut_pages(
+    args: &Args,
+    pattern: &Pattern,
+    tools: &Tools,
+    cutter: &mut dyn Cutter,
+    ask_for_sheets: bool,
+) -> anyhow::Result<()> {
+    let options = tools.plan_options(!args.more.keep_order);
+    let pages = pages(args, pattern)?;
+    for (n, &page) in pages.iter().enumerate() {
+        if n > 0 && ask_for_sheets {
+            wait_for_sheet(page, pattern.pages)?;
+        }
+        let job = tools.job(Plan::build(pattern, page, &options));
+        summary(&job.plan, pattern, &options, &job, pattern.pages);
+        let bar = bar();
+        let result = cutter.run(&job, &CutControl::new(), &mut |p| show(&bar, p));
+        bar.finish_and_clear();
+        let report =
+            result.with_context(|| format!("cutting page {} on {}", page + 1, cutter.info().id))?;
+        eprintln!(
+            "page {} done: {} strokes, {} bytes, {}",
+            page + 1,
+            report.strokes,
+            report.bytes_sent,
+            duration(report.seconds)
+        );
+    }
+    Ok(())
+}
+
+fn cut_sim(args: &Args) -> anyhow::Result<()> {
+    let pattern = load_input(args)?;
+    // The simulator takes any settings; start from a Cameo 4's.
+    let model = model_arg(args)?;
+    let tools = tools_for(args, model)?;
+    let mut sim = SimCutter::new(args.more.speedup);
+    cut_pages(args, &pattern, &tools, &mut sim, false)?;
+    if let Some(png) = &args.more.png {
+        let cut = sim.last_cut().context("the simulator cut nothing")?;
+        let bytes = cut.render_png(4.0)?;
+        std::fs::write(png, bytes).with_context(|| format!("writing {}", png.display()))?;
+        eprintln!("wrote {}", png.display());
+    }
+    Ok(())
+}
+
+fn cut_cameo(args: &Args, serial: Option<&str>) -> anyhow::Result<()> {
+    let pattern = load_input(args)?;
+    let mut cutter = foldmold_drivers::usb::cameo_cutter(serial, GpglOptions::default())?;
+    let model = cutter.model();
+    eprintln!("cutting on the {} ({})", model.display, cutter.info().id);
+    let tools = tools_for(args, model)?;
+    cut_pages(args, &pattern, &tools, &mut cutter, true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn devices_parse() {
+        assert_eq!(parse_device("cameo").unwrap(), Device::Cameo(None));
+        assert_eq!(
+            parse_device("cameo:51053P").unwrap(),
+            Device::Cameo(Some("51053P".into()))
+        );
+        assert_eq!(parse_device("sim").unwrap(), Device::Sim);
+        assert_eq!(
+            parse_device("grbl:/dev/ttyUSB0").unwrap(),
+            Device::Grbl("/dev/ttyUSB0".into())
+        );
+        assert!(parse_device("cameo:").is_err());
+        assert!(parse_device("plotter").is_err());
+    }
+
+    #[test]
+    fn set_overrides_one_field_of_one_kind() {
+        let c4 = gpgl::by_name("cameo4").unwrap();
+        let mut t = Tools::defaults(c4);
+        t.apply("cut.force=30").unwrap();
+        t.apply("score.speed=3").unwrap();
+        t.apply("cut.passes=2").unwrap();
+        t.apply("cut.overcut=1.5").unwrap();
+        assert_eq!(t.kinds[2].force, Some(30));
+        assert_eq!(t.kinds[1].speed, 3.0);
+        let o = t.plan_options(true);
+        assert_eq!(
+            (o.cut.passes, o.cut.overcut_mm, o.score.passes),
+            (2, 1.5, 1)
+        );
+        assert!(t
+            .apply("cut.force=hard")
+            .unwrap_err()
+            .to_string()
+            .contains("whole number"));
+        assert!(t.apply("knife.force=3").is_err());
+        assert!(t.apply("cut.colour=3").is_err());
+        assert!(t.apply("cut.passes=9").is_err());
+    }
+
+    fn square_pattern() -> String {
+        use foldmold_core::pattern::*;
+        let p = Pattern {
+            schema: SCHEMA.into(),
+            units: "mm".into(),
+            mesh: MeshInfo {
+                file: "t".into(),
+                vertices: 0,
+                faces: 0,
+                scale: 1.0,
+                offset: 0.0,
+                simplified_from: None,
+                deviation: None,
+            },
+            sheet: SheetInfo {
+                name: "custom".into(),
+                width: 200.0,
+                height: 200.0,
+                margin: 5.0,
+            },
+            material: MaterialInfo {
+                name: "card".into(),
+                thickness: 0.3,
+            },
+            pages: 1,
+            pieces: vec![],
+            paths: vec![Path {
+                page: 0,
+                kind: PathKind::Cut,
+                piece: Some("A".into()),
+                closed: true,
+                points: vec![[10.0, 10.0], [20.0, 10.0], [20.0, 20.0], [10.0, 20.0]],
+            }],
+            warnings: vec![],
+        };
+        p.to_json()
+    }
+
+    fn args(input: PathBuf, output: PathBuf, model: &str, set: &[&str]) -> Args {
+        Args {
+            input,
+            device: "cameo".into(),
+            material: None,
+            set: set.iter().map(|s| s.to_string()).collect(),
+            more: Box::new(More {
+                dry_run: true,
+                output: Some(output),
+                model: Some(model.into()),
+                page: None,
+                keep_order: false,
+                speedup: 1.0,
+                png: None,
+                settings: None,
+                sheet: None,
+            }),
+        }
+    }
+
+    #[test]
+    fn dry_run_writes_the_exact_gpgl_for_the_model() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = dir.path().join("p.json");
+        std::fs::write(&input, square_pattern()).unwrap();
+        let out = dir.path().join("job.gpgl");
+        run(args(
+            input.clone(),
+            out.clone(),
+            "cameo3",
+            &["cut.force=25", "cut.overcut=0"],
+        ))
+        .unwrap();
+        let text = String::from_utf8(std::fs::read(&out).unwrap()).unwrap();
+        let cmds: Vec<&str> = text
+            .trim_start_matches("\u{1b}\u{4}")
+            .split('\u{3}')
+            .collect();
+        assert_eq!(
+            cmds[..6],
+            ["TG1", "FN0", "TB50,0", "\\0,0", "Z4000,4000", "J1"]
+        );
+        assert!(cmds.contains(&"FX25,1"));
+        // The square from its corner nearest the origin, 20 units per mm, y first, closed, then the end.
+        let data: Vec<&str> = cmds
+            .iter()
+            .copied()
+            .filter(|c| c.starts_with('M') || c.starts_with('D'))
+            .collect();
+        assert_eq!(
+            data,
+            ["M200,200", "D200,400", "D400,400", "D400,200", "D200,200", "M0,0"]
+        );
+        assert_eq!(
+            cmds[cmds.len() - 6..],
+            ["\\0,0", "M0,0", "J0", "FN0", "TB50,0", ""]
+        );
+        // A speed the Cameo 3 does not have fails before anything is written.
+        let out2 = dir.path().join("no.gpgl");
+        let err = run(args(input, out2.clone(), "cameo3", &["cut.speed=20"])).unwrap_err();
+        assert!(err.to_string().contains("cut.speed = 20"), "{err}");
+        assert!(!out2.exists());
+    }
 }

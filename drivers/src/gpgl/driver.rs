@@ -57,7 +57,11 @@ pub struct Session<L: Link> {
 impl<L: Link> Session<L> {
     /// Starts a session: throws away stale replies, asks the status and `FG`, and settles the model (the
     /// product id's model if known, else the family `FG` names). Sends nothing else.
-    pub fn start(mut link: L, by_product: Option<&'static Model>, options: GpglOptions) -> Result<Self, CutError> {
+    pub fn start(
+        mut link: L,
+        by_product: Option<&'static Model>,
+        options: GpglOptions,
+    ) -> Result<Self, CutError> {
         reply::drain(&mut link)?;
         let mut s = Session {
             link,
@@ -90,7 +94,11 @@ impl<L: Link> Session<L> {
     /// Asks the status (`ESC ENQ`).
     pub fn status(&mut self) -> Result<Status, CutError> {
         self.send(&STATUS)?;
-        let r = reply::read_reply(&mut self.link, self.options.status_timeout, "the status query (ESC ENQ)")?;
+        let r = reply::read_reply(
+            &mut self.link,
+            self.options.status_timeout,
+            "the status query (ESC ENQ)",
+        )?;
         reply::parse_status(&r)
     }
 
@@ -106,7 +114,10 @@ impl<L: Link> Session<L> {
 }
 
 /// The product id's model wins; `FG` decides when the product id is unknown.
-fn resolve_model(by_product: Option<&'static Model>, fw: Option<&Firmware>) -> Result<&'static Model, CutError> {
+fn resolve_model(
+    by_product: Option<&'static Model>,
+    fw: Option<&Firmware>,
+) -> Result<&'static Model, CutError> {
     let family = fw.and_then(Firmware::family);
     if let Some(m) = by_product {
         if let Some(f) = family {
@@ -137,7 +148,11 @@ fn resolve_model(by_product: Option<&'static Model>, fw: Option<&Firmware>) -> R
 pub fn estimate_speeds(job: &CutJob) -> Speeds {
     let mm_s = |s: f64| (s.max(1.0)) * 10.0;
     Speeds {
-        down_mm_s: [mm_s(job.draw.speed), mm_s(job.score.speed), mm_s(job.cut.speed)],
+        down_mm_s: [
+            mm_s(job.draw.speed),
+            mm_s(job.score.speed),
+            mm_s(job.cut.speed),
+        ],
         travel_mm_s: 300.0,
         lift_s: 0.1,
     }
@@ -153,8 +168,18 @@ pub struct GpglCutter<L: Link> {
 
 impl<L: Link> GpglCutter<L> {
     /// A cutter of `model` (as named by its product id or by the user) with the id `id` (`cameo:SERIAL`).
-    pub fn new(id: impl Into<String>, model: &'static Model, open: Opener<L>, options: GpglOptions) -> Self {
-        GpglCutter { open, model, id: id.into(), options }
+    pub fn new(
+        id: impl Into<String>,
+        model: &'static Model,
+        open: Opener<L>,
+        options: GpglOptions,
+    ) -> Self {
+        GpglCutter {
+            open,
+            model,
+            id: id.into(),
+            options,
+        }
     }
 
     /// The model jobs are checked against.
@@ -180,19 +205,28 @@ struct Unit<'a> {
 fn units(e: &Encoded) -> (Vec<Unit<'_>>, Vec<Unit<'_>>) {
     let mut head = Vec::new();
     for c in &e.setup {
-        head.push(Unit { bytes: c, strokes_done: 0 });
+        head.push(Unit {
+            bytes: c,
+            strokes_done: 0,
+        });
     }
     let mut data = Vec::new();
     let mut done = 0;
     for (i, b) in e.blocks.iter().enumerate() {
         let target = if i == 0 { &mut head } else { &mut data };
         for c in &b.setup {
-            target.push(Unit { bytes: c, strokes_done: done });
+            target.push(Unit {
+                bytes: c,
+                strokes_done: done,
+            });
         }
         for s in &b.strokes {
             let n = s.len();
             for (k, c) in s.iter().enumerate() {
-                data.push(Unit { bytes: c, strokes_done: if k + 1 == n { done + 1 } else { done } });
+                data.push(Unit {
+                    bytes: c,
+                    strokes_done: if k + 1 == n { done + 1 } else { done },
+                });
             }
             if n == 0 {
                 // A stroke wholly outside the window: nothing to send, but it counts as done.
@@ -239,8 +273,11 @@ struct Run<'a, L: Link> {
 
 impl<L: Link> Run<'_, L> {
     fn report(&mut self, paused: bool) {
-        let fraction =
-            if self.total_bytes == 0 { 1.0 } else { (self.job_bytes as f64 / self.total_bytes as f64).min(1.0) };
+        let fraction = if self.total_bytes == 0 {
+            1.0
+        } else {
+            (self.job_bytes as f64 / self.total_bytes as f64).min(1.0)
+        };
         (self.progress)(&Progress {
             fraction,
             strokes_done: self.strokes_done,
@@ -274,7 +311,9 @@ impl<L: Link> Run<'_, L> {
         self.last_poll = Instant::now();
         let st = self.s.status()?;
         if st == Status::NoMedia {
-            return Err(CutError::Device("the media was unloaded during the job; load it and start again".into()));
+            return Err(CutError::Device(
+                "the media was unloaded during the job; load it and start again".into(),
+            ));
         }
         Ok(Some(st))
     }
@@ -400,7 +439,11 @@ impl<L: Link> Cutter for GpglCutter<L> {
         }
         if model.family == Family::Cameo4 {
             run.s.send(&TOOL_QUERY)?;
-            let tools = reply::read_reply(&mut run.s.link, run.s.options.query_timeout, "the tool query (ESC NAK)")?;
+            let tools = reply::read_reply(
+                &mut run.s.link,
+                run.s.options.query_timeout,
+                "the tool query (ESC NAK)",
+            )?;
             tracing::debug!(tools = %String::from_utf8_lossy(&tools), "tools reported");
         }
         run.report(false);
@@ -416,7 +459,8 @@ impl<L: Link> Cutter for GpglCutter<L> {
             run.wait_idle("setting up the tool", false)?;
             // The data flows without waiting for idle between chunks, so the head never stops mid-path.
             for (bytes, done) in chunks(&data, max) {
-                let paused = control.is_paused() || matches!(run.poll(false)?, Some(Status::Paused));
+                let paused =
+                    control.is_paused() || matches!(run.poll(false)?, Some(Status::Paused));
                 if paused && !run.hold_while_paused()? {
                     return Ok(false);
                 }

@@ -56,7 +56,11 @@ pub fn default_force(kind: PathKind) -> u32 {
 
 /// Default tool settings per kind (draw, score, cut) for a model, before material presets and overrides.
 pub fn default_settings(model: &Model) -> [ToolSettings; 3] {
-    let fast = if model.family == Family::Cameo4 { 10.0 } else { 8.0 };
+    let fast = if model.family == Family::Cameo4 {
+        10.0
+    } else {
+        8.0
+    };
     let mk = |speed: f64, force: u32| ToolSettings {
         holder: 1,
         speed,
@@ -78,11 +82,23 @@ pub fn check_tool(model: &Model, kind: PathKind, s: &ToolSettings) -> Result<Too
     let k = kind.as_str();
     let on = model.display;
     let bad = |msg: String| Err(CutError::Setting(msg));
-    let max_holder = if model.has_holder_params() { model.holders } else { 1 };
+    let max_holder = if model.has_holder_params() {
+        model.holders
+    } else {
+        1
+    };
     if s.holder < 1 || s.holder > max_holder {
-        return bad(format!("{k}.holder = {} but the {on} has {} (use 1–{max_holder})", s.holder, plural(max_holder)));
+        return bad(format!(
+            "{k}.holder = {} but the {on} has {} (use 1–{max_holder})",
+            s.holder,
+            plural(max_holder)
+        ));
     }
-    if !(s.speed.is_finite() && s.speed.fract() == 0.0 && s.speed >= 1.0 && s.speed <= model.max_speed as f64) {
+    if !(s.speed.is_finite()
+        && s.speed.fract() == 0.0
+        && s.speed >= 1.0
+        && s.speed <= model.max_speed as f64)
+    {
         return bad(format!(
             "{k}.speed = {} is outside the {on}'s range: use a whole number 1–{}",
             s.speed, model.max_speed
@@ -90,24 +106,45 @@ pub fn check_tool(model: &Model, kind: PathKind, s: &ToolSettings) -> Result<Too
     }
     let force = s.force.unwrap_or_else(|| default_force(kind));
     if force < 1 || force > model.max_force {
-        return bad(format!("{k}.force = {force} is outside the {on}'s range: use 1–{}", model.max_force));
+        return bad(format!(
+            "{k}.force = {force} is outside the {on}'s range: use 1–{}",
+            model.max_force
+        ));
     }
     if let Some(d) = s.depth {
         if !model.has_autoblade() {
-            return bad(format!("{k}.depth = {d} but the {on} has no AutoBlade: leave depth unset"));
+            return bad(format!(
+                "{k}.depth = {d} but the {on} has no AutoBlade: leave depth unset"
+            ));
         }
         if s.holder != 1 {
-            return bad(format!("{k}.depth = {d} needs the AutoBlade in holder 1, but {k}.holder = {}", s.holder));
+            return bad(format!(
+                "{k}.depth = {d} needs the AutoBlade in holder 1, but {k}.holder = {}",
+                s.holder
+            ));
         }
         if d > 10 {
-            return bad(format!("{k}.depth = {d} is outside the AutoBlade's range: use 0–10"));
+            return bad(format!(
+                "{k}.depth = {d} is outside the AutoBlade's range: use 0–10"
+            ));
         }
     }
     if s.passes < 1 || s.passes > 8 {
         return bad(format!("{k}.passes = {} is outside 1–8", s.passes));
     }
-    let offset_su = if kind == PathKind::Draw { 0 } else { BLADE_OFFSET_SU };
-    Ok(Tool { kind, holder: s.holder, speed: s.speed as u32, force, offset_su, depth: s.depth })
+    let offset_su = if kind == PathKind::Draw {
+        0
+    } else {
+        BLADE_OFFSET_SU
+    };
+    Ok(Tool {
+        kind,
+        holder: s.holder,
+        speed: s.speed as u32,
+        force,
+        offset_su,
+        depth: s.depth,
+    })
 }
 
 fn plural(n: u32) -> String {
@@ -158,7 +195,11 @@ impl Encoded {
     pub fn commands(&self) -> impl Iterator<Item = &Vec<u8>> {
         self.setup
             .iter()
-            .chain(self.blocks.iter().flat_map(|b| b.setup.iter().chain(b.strokes.iter().flatten())))
+            .chain(
+                self.blocks
+                    .iter()
+                    .flat_map(|b| b.setup.iter().chain(b.strokes.iter().flatten())),
+            )
             .chain(self.end.iter())
     }
 
@@ -173,7 +214,9 @@ pub fn encode(model: &Model, job: &CutJob) -> Result<Encoded, CutError> {
     let plan = &job.plan;
     let [sheet_w, sheet_h] = plan.sheet_mm;
     if !(sheet_w.is_finite() && sheet_h.is_finite() && sheet_w > 0.0 && sheet_h > 0.0) {
-        return Err(CutError::TooLarge(format!("the sheet size {sheet_w} × {sheet_h} mm is not a size")));
+        return Err(CutError::TooLarge(format!(
+            "the sheet size {sheet_w} × {sheet_h} mm is not a size"
+        )));
     }
     if sheet_w > model.width_mm + 0.01 {
         return Err(CutError::TooLarge(format!(
@@ -193,8 +236,10 @@ pub fn encode(model: &Model, job: &CutJob) -> Result<Encoded, CutError> {
     }
     let mat = model.mat_for(sheet_w, sheet_h);
     let [lim_y, lim_x] = model.limits_su();
-    let window_su =
-        [((sheet_h * SU_PER_MM).floor() as i64).min(lim_y), ((sheet_w * SU_PER_MM).floor() as i64).min(lim_x)];
+    let window_su = [
+        ((sheet_h * SU_PER_MM).floor() as i64).min(lim_y),
+        ((sheet_w * SU_PER_MM).floor() as i64).min(lim_x),
+    ];
 
     let mut setup = Vec::new();
     match model.family {
@@ -206,17 +251,34 @@ pub fn encode(model: &Model, job: &CutJob) -> Result<Encoded, CutError> {
     setup.push(cmd("\\0,0"));
     setup.push(cmd(&format!("Z{},{}", window_su[0], window_su[1])));
 
-    let window_mm = [window_su[1] as f64 / SU_PER_MM, window_su[0] as f64 / SU_PER_MM];
+    let window_mm = [
+        window_su[1] as f64 / SU_PER_MM,
+        window_su[0] as f64 / SU_PER_MM,
+    ];
     let mut blocks = Vec::new();
     for (i, (pass, tool)) in plan.passes.iter().zip(&tools).enumerate() {
         let mut b = tool_block(model, tool);
         if i > 0 {
             b.insert(0, cmd("L0"));
         }
-        let strokes = pass.strokes.iter().map(|s| stroke_commands(&s.points, window_mm)).collect();
-        blocks.push(Block { kind: pass.kind, tool: *tool, setup: b, strokes });
+        let strokes = pass
+            .strokes
+            .iter()
+            .map(|s| stroke_commands(&s.points, window_mm))
+            .collect();
+        blocks.push(Block {
+            kind: pass.kind,
+            tool: *tool,
+            setup: b,
+            strokes,
+        });
     }
-    Ok(Encoded { setup, blocks, end: end_sequence(model), window_su })
+    Ok(Encoded {
+        setup,
+        blocks,
+        end: end_sequence(model),
+        window_su,
+    })
 }
 
 /// The tool block of one kind for the model's family (gpgl.md §4).
@@ -288,7 +350,10 @@ pub fn end_sequence(model: &Model) -> Vec<Vec<u8>> {
 
 /// A point in mm as `(y, x)` in SU.
 pub fn to_su(p: Point2) -> (i64, i64) {
-    ((p[1] * SU_PER_MM).round() as i64, (p[0] * SU_PER_MM).round() as i64)
+    (
+        (p[1] * SU_PER_MM).round() as i64,
+        (p[0] * SU_PER_MM).round() as i64,
+    )
 }
 
 /// The `M`/`D` commands of one polyline, clipped to the window `[width, height]` mm from the origin.
@@ -348,8 +413,16 @@ pub fn clip_polyline(points: &[Point2], [w, h]: [f64; 2]) -> Vec<Vec<Point2>> {
             }
             continue;
         }
-        let start = if t0 > 0.0 { [a[0] + dx * t0, a[1] + dy * t0] } else { a };
-        let end = if t1 < 1.0 { [a[0] + dx * t1, a[1] + dy * t1] } else { b };
+        let start = if t0 > 0.0 {
+            [a[0] + dx * t0, a[1] + dy * t0]
+        } else {
+            a
+        };
+        let end = if t1 < 1.0 {
+            [a[0] + dx * t1, a[1] + dy * t1]
+        } else {
+            b
+        };
         if current.is_empty() {
             current.push(start);
         } else if t0 > 0.0 {
@@ -381,10 +454,19 @@ mod tests {
 
     #[test]
     fn strokes_leaving_the_window_are_clipped_into_parts() {
-        let parts = clip_polyline(&[[-10.0, 5.0], [10.0, 5.0], [10.0, 20.0], [20.0, 20.0]], [15.0, 15.0]);
+        let parts = clip_polyline(
+            &[[-10.0, 5.0], [10.0, 5.0], [10.0, 20.0], [20.0, 20.0]],
+            [15.0, 15.0],
+        );
         assert_eq!(parts, vec![vec![[0.0, 5.0], [10.0, 5.0], [10.0, 15.0]]]);
-        let parts = clip_polyline(&[[5.0, 5.0], [5.0, 20.0], [8.0, 20.0], [8.0, 5.0]], [10.0, 10.0]);
-        assert_eq!(parts, vec![vec![[5.0, 5.0], [5.0, 10.0]], vec![[8.0, 10.0], [8.0, 5.0]]]);
+        let parts = clip_polyline(
+            &[[5.0, 5.0], [5.0, 20.0], [8.0, 20.0], [8.0, 5.0]],
+            [10.0, 10.0],
+        );
+        assert_eq!(
+            parts,
+            vec![vec![[5.0, 5.0], [5.0, 10.0]], vec![[8.0, 10.0], [8.0, 5.0]]]
+        );
         assert!(clip_polyline(&[[20.0, 20.0], [30.0, 30.0]], [10.0, 10.0]).is_empty());
     }
 
@@ -401,28 +483,51 @@ mod tests {
         let c4 = by_name("cameo4").unwrap();
         assert_eq!(check_tool(c4, PathKind::Cut, &s).unwrap().speed, 20);
         s.force = Some(34);
-        assert!(check_tool(c4, PathKind::Cut, &s).unwrap_err().to_string().contains("cut.force = 34"));
+        assert!(check_tool(c4, PathKind::Cut, &s)
+            .unwrap_err()
+            .to_string()
+            .contains("cut.force = 34"));
         s.force = Some(40);
-        assert_eq!(check_tool(by_name("cameo5-alpha").unwrap(), PathKind::Cut, &s).unwrap().force, 40);
+        assert_eq!(
+            check_tool(by_name("cameo5-alpha").unwrap(), PathKind::Cut, &s)
+                .unwrap()
+                .force,
+            40
+        );
         s.force = None;
         s.holder = 2;
         let p3 = by_name("portrait3").unwrap();
-        assert!(check_tool(p3, PathKind::Cut, &s).unwrap_err().to_string().contains("cut.holder = 2"));
+        assert!(check_tool(p3, PathKind::Cut, &s)
+            .unwrap_err()
+            .to_string()
+            .contains("cut.holder = 2"));
         s.depth = Some(3);
-        assert!(check_tool(c4, PathKind::Cut, &s).unwrap_err().to_string().contains("holder 1"));
+        assert!(check_tool(c4, PathKind::Cut, &s)
+            .unwrap_err()
+            .to_string()
+            .contains("holder 1"));
     }
 
     #[test]
     fn cameo4_tool_block_matches_the_captured_order() {
         let c4 = by_name("cameo4").unwrap();
-        let t = Tool { kind: PathKind::Cut, holder: 1, speed: 5, force: 20, offset_su: 18, depth: Some(3) };
-        let text: Vec<String> =
-            tool_block(c4, &t).iter().map(|c| String::from_utf8_lossy(&c[..c.len() - 1]).into()).collect();
+        let t = Tool {
+            kind: PathKind::Cut,
+            holder: 1,
+            speed: 5,
+            force: 20,
+            offset_su: 18,
+            depth: Some(3),
+        };
+        let text: Vec<String> = tool_block(c4, &t)
+            .iter()
+            .map(|c| String::from_utf8_lossy(&c[..c.len() - 1]).into())
+            .collect();
         assert_eq!(
             text,
             [
-                "J1", "FX20,1", "TJ0", "!5,1", "FC0,1,1", "FE0,1", "FF1,0,1", "FF1,1,1", "FX20,1", "TJ3", "FC18,1,1",
-                "TF3,1"
+                "J1", "FX20,1", "TJ0", "!5,1", "FC0,1,1", "FE0,1", "FF1,0,1", "FF1,1,1", "FX20,1",
+                "TJ3", "FC18,1,1", "TF3,1"
             ]
         );
         let p3 = by_name("portrait3").unwrap();

@@ -8,6 +8,6 @@ pub mod encode;
 pub mod model;
 pub mod reply;
 
-pub use driver::{GpglCutter, GpglOptions, Opener, Session};
+pub use driver::{estimate_speeds, GpglCutter, GpglOptions, Opener, Session};
 pub use encode::{encode, Encoded};
 pub use model::{by_name, by_usb_id, Family, Firmware, Model, MODELS};

@@ -37,14 +37,20 @@ pub fn parse_status(reply: &[u8]) -> Result<Status, CutError> {
 
 /// Parses a reply of two right-aligned numbers, e.g. `"    0,    0"` (ETX optional).
 pub fn parse_pair(reply: &[u8]) -> Option<(i64, i64)> {
-    let text = std::str::from_utf8(reply).ok()?.trim_end_matches(ETX as char);
+    let text = std::str::from_utf8(reply)
+        .ok()?
+        .trim_end_matches(ETX as char);
     let (a, b) = text.split_once(',')?;
     Some((a.trim().parse().ok()?, b.trim().parse().ok()?))
 }
 
 /// Reads one reply (up to and including its ETX), waiting at most `timeout` in all. `what` names the question
 /// for the error when nothing (or no ETX) comes back.
-pub fn read_reply<L: Link + ?Sized>(link: &mut L, timeout: Duration, what: &str) -> Result<Vec<u8>, CutError> {
+pub fn read_reply<L: Link + ?Sized>(
+    link: &mut L,
+    timeout: Duration,
+    what: &str,
+) -> Result<Vec<u8>, CutError> {
     let deadline = Instant::now() + timeout;
     let mut out = Vec::new();
     let mut buf = [0u8; 64];
@@ -62,13 +68,18 @@ pub fn read_reply<L: Link + ?Sized>(link: &mut L, timeout: Duration, what: &str)
             return Ok(out);
         }
         if out.len() > 256 {
-            return Err(CutError::Protocol(format!("the answer to {what} is over 256 bytes with no ETX")));
+            return Err(CutError::Protocol(format!(
+                "the answer to {what} is over 256 bytes with no ETX"
+            )));
         }
         if Instant::now() >= deadline {
             return Err(CutError::Protocol(if out.is_empty() {
                 format!("no answer to {what} within {timeout:?}")
             } else {
-                format!("the answer to {what} ({:?}) did not end with ETX", String::from_utf8_lossy(&out))
+                format!(
+                    "the answer to {what} ({:?}) did not end with ETX",
+                    String::from_utf8_lossy(&out)
+                )
             }));
         }
     }

@@ -199,7 +199,10 @@ struct Proto {
 impl Proto {
     fn reset_job(&mut self) {
         let pending = std::mem::take(&mut self.pending);
-        *self = Proto { pending, ..Proto::default() };
+        *self = Proto {
+            pending,
+            ..Proto::default()
+        };
     }
 }
 
@@ -258,7 +261,10 @@ fn lock(m: &Mutex<Inner>) -> MutexGuard<'_, Inner> {
 impl MockCameo {
     /// A mock of `model` with media loaded, not paused, plugged in.
     pub fn new(model: &'static Model, config: MockConfig) -> Self {
-        let config = MockConfig { buffer_bytes: config.buffer_bytes.max(64), ..config };
+        let config = MockConfig {
+            buffer_bytes: config.buffer_bytes.max(64),
+            ..config
+        };
         MockCameo(Arc::new(Mutex::new(Inner {
             model,
             config,
@@ -301,7 +307,10 @@ impl MockCameo {
         g.claimed = false;
         g.proto.pending.clear();
         g.proto.esc = false;
-        MockUsbDevice { mock: self.clone(), session: g.session }
+        MockUsbDevice {
+            mock: self.clone(),
+            session: g.session,
+        }
     }
 
     /// A new session opened as the driver opens a real cutter: a [`UsbLink`] with interface 0 claimed.
@@ -530,7 +539,8 @@ impl Inner {
     /// Runs queued ops for the simulated time since the last call.
     fn advance(&mut self) {
         let now = Instant::now();
-        let mut dt = now.duration_since(self.machine.last_advance).as_secs_f64() * self.config.time_scale;
+        let mut dt =
+            now.duration_since(self.machine.last_advance).as_secs_f64() * self.config.time_scale;
         self.machine.last_advance = now;
         if self.panel_paused || !self.plugged {
             return;
@@ -626,8 +636,13 @@ impl Inner {
                 self.proto.reset_job();
             }
             0x15 if self.model.family == Family::Cameo4 => {
-                let tools: Vec<String> =
-                    self.config.tools.iter().take(self.model.holders as usize).map(|t| t.to_string()).collect();
+                let tools: Vec<String> = self
+                    .config
+                    .tools
+                    .iter()
+                    .take(self.model.holders as usize)
+                    .map(|t| t.to_string())
+                    .collect();
                 let mut r = tools.join(",").into_bytes();
                 r.push(ETX);
                 self.replies.push_back(r);
@@ -670,7 +685,12 @@ impl Inner {
         };
         let nums = match parse_numbers(args, matches!(mn, "M" | "D")) {
             Ok(n) => n,
-            Err(reason) => return self.reject(Violation::Malformed { command: text.into(), reason }),
+            Err(reason) => {
+                return self.reject(Violation::Malformed {
+                    command: text.into(),
+                    reason,
+                })
+            }
         };
         let model = self.model;
         let legacy = model.family == Family::Legacy;
@@ -781,14 +801,22 @@ impl Inner {
                 "!" => {
                     count(if legacy { &[1] } else { &[1, 2] })?;
                     range("speed", int(0), 1, model.max_speed as i64)?;
-                    let n = if nums.len() == 2 { holder(1)? } else { self.proto.holder.unwrap_or(1) };
+                    let n = if nums.len() == 2 {
+                        holder(1)?
+                    } else {
+                        self.proto.holder.unwrap_or(1)
+                    };
                     self.proto.speed[n as usize] = true;
                     op = Op::Speed(int(0) as u32, n);
                 }
                 "FX" => {
                     count(if legacy { &[1] } else { &[1, 2] })?;
                     range("force", int(0), 1, model.max_force as i64)?;
-                    let n = if nums.len() == 2 { holder(1)? } else { self.proto.holder.unwrap_or(1) };
+                    let n = if nums.len() == 2 {
+                        holder(1)?
+                    } else {
+                        self.proto.holder.unwrap_or(1)
+                    };
                     self.proto.force[n as usize] = true;
                     op = Op::Force(int(0) as u32, n);
                 }
@@ -918,14 +946,23 @@ impl Inner {
                     if mn == "M" {
                         count(&[2])?;
                     } else if nums.len() < 2 || nums.len() % 2 != 0 {
-                        return Err(Violation::Malformed { command: text.into(), reason: "takes pairs of y,x".into() });
+                        return Err(Violation::Malformed {
+                            command: text.into(),
+                            reason: "takes pairs of y,x".into(),
+                        });
                     }
                     self.check_setup(text)?;
                     let (wy, wx) = self.proto.window.unwrap_or((0, 0));
-                    let pts: Vec<(i64, i64)> =
-                        nums.chunks(2).map(|c| (c[0].round() as i64, c[1].round() as i64)).collect();
+                    let pts: Vec<(i64, i64)> = nums
+                        .chunks(2)
+                        .map(|c| (c[0].round() as i64, c[1].round() as i64))
+                        .collect();
                     if pts.iter().any(|&(y, x)| y < 0 || x < 0 || y > wy || x > wx) {
-                        return Err(Violation::OutsideWindow { command: text.into(), window_y: wy, window_x: wx });
+                        return Err(Violation::OutsideWindow {
+                            command: text.into(),
+                            window_y: wy,
+                            window_x: wx,
+                        });
                     }
                     if mn == "D" {
                         self.proto.data_since_end = true;
@@ -955,7 +992,11 @@ impl Inner {
         match checked {
             Ok(()) => {
                 if matches!(mn, "FG" | "FA" | "[" | "U" | "TC" | "FQ")
-                    || (mn == "TB" && matches!(nums.first().map(|n| n.round() as i64), Some(71 | 23 | 123 | 124)))
+                    || (mn == "TB"
+                        && matches!(
+                            nums.first().map(|n| n.round() as i64),
+                            Some(71 | 23 | 123 | 124)
+                        ))
                 {
                     // A query releases the held command but is answered at once and holds nothing.
                     self.release_held();
@@ -997,14 +1038,21 @@ impl Inner {
         if missing.is_empty() {
             Ok(())
         } else {
-            Err(Violation::DataBeforeSetup { command: text.into(), missing: missing.join(", ") })
+            Err(Violation::DataBeforeSetup {
+                command: text.into(),
+                missing: missing.join(", "),
+            })
         }
     }
 
     /// Follows the end sequence; when complete, the job is over and a new one needs its setup again.
     fn track_end(&mut self, text: &str, mn: &str) {
         let expected: Vec<Vec<u8>> = end_sequence(self.model);
-        let matches = |i: usize| expected.get(i).is_some_and(|e| &e[..e.len() - 1] == text.as_bytes());
+        let matches = |i: usize| {
+            expected
+                .get(i)
+                .is_some_and(|e| &e[..e.len() - 1] == text.as_bytes())
+        };
         if matches(self.proto.end_idx) {
             self.proto.end_idx += 1;
         } else if matches(0) {
@@ -1021,12 +1069,15 @@ impl Inner {
 }
 
 fn join(v: &[usize]) -> String {
-    v.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(" or ")
+    v.iter()
+        .map(|n| n.to_string())
+        .collect::<Vec<_>>()
+        .join(" or ")
 }
 
 const TWO_LETTER: &[&str] = &[
-    "FG", "FA", "FQ", "FX", "FC", "FE", "FF", "FY", "FU", "FW", "FN", "FM", "FO", "FB", "TB", "TC", "TF", "TG", "TJ",
-    "TI", "TO", "TT", "SO", "BE", "BZ",
+    "FG", "FA", "FQ", "FX", "FC", "FE", "FF", "FY", "FU", "FW", "FN", "FM", "FO", "FB", "TB", "TC",
+    "TF", "TG", "TJ", "TI", "TO", "TT", "SO", "BE", "BZ",
 ];
 const ONE_LETTER: &[&str] = &["!", "\\", "[", "Z", "M", "D", "J", "L", "H", "U", "O", "E"];
 
@@ -1057,11 +1108,14 @@ fn parse_numbers(args: &str, decimals: bool) -> Result<Vec<f64>, String> {
             let ok = !int.is_empty()
                 && int.len() <= 6
                 && int.bytes().all(|b| b.is_ascii_digit())
-                && frac.is_none_or(|f| !f.is_empty() && f.len() <= 2 && f.bytes().all(|b| b.is_ascii_digit()));
+                && frac.is_none_or(|f| {
+                    !f.is_empty() && f.len() <= 2 && f.bytes().all(|b| b.is_ascii_digit())
+                });
             if !ok {
                 return Err(format!("{a:?} is not a number"));
             }
-            a.parse::<f64>().map_err(|_| format!("{a:?} is not a number"))
+            a.parse::<f64>()
+                .map_err(|_| format!("{a:?} is not a number"))
         })
         .collect()
 }
@@ -1073,11 +1127,15 @@ impl MockUsbDevice {
         }
         if !g.claimed {
             g.violations.push(Violation::NotClaimed);
-            return Err(BulkError::Other("mock: I/O before interface 0 was claimed".into()));
+            return Err(BulkError::Other(
+                "mock: I/O before interface 0 was claimed".into(),
+            ));
         }
         if endpoint != want {
             g.violations.push(Violation::WrongEndpoint(endpoint));
-            return Err(BulkError::Other(format!("mock: no endpoint {endpoint:#04x} for this transfer")));
+            return Err(BulkError::Other(format!(
+                "mock: no endpoint {endpoint:#04x} for this transfer"
+            )));
         }
         Ok(())
     }
@@ -1101,13 +1159,20 @@ impl BulkDevice for MockUsbDevice {
             return Err(BulkError::NoDevice);
         }
         if interface != 0 {
-            return Err(BulkError::Other(format!("mock: there is no interface {interface}")));
+            return Err(BulkError::Other(format!(
+                "mock: there is no interface {interface}"
+            )));
         }
         g.claimed = true;
         Ok(())
     }
 
-    fn write_bulk(&mut self, endpoint: u8, data: &[u8], timeout: Duration) -> Result<usize, BulkError> {
+    fn write_bulk(
+        &mut self,
+        endpoint: u8,
+        data: &[u8],
+        timeout: Duration,
+    ) -> Result<usize, BulkError> {
         let deadline = Instant::now() + timeout;
         let mut stalled = false;
         loop {
@@ -1141,7 +1206,12 @@ impl BulkDevice for MockUsbDevice {
         }
     }
 
-    fn read_bulk(&mut self, endpoint: u8, buf: &mut [u8], timeout: Duration) -> Result<usize, BulkError> {
+    fn read_bulk(
+        &mut self,
+        endpoint: u8,
+        buf: &mut [u8],
+        timeout: Duration,
+    ) -> Result<usize, BulkError> {
         let mut g = lock(&self.mock.0);
         self.check(&mut g, endpoint, EP_IN)?;
         g.advance();
