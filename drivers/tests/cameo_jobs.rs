@@ -627,7 +627,7 @@ fn data_flows_in_chunks_of_at_most_1k_without_waiting_for_idle() {
     let mock = mock(
         "cameo4",
         MockConfig {
-            time_scale: 50.0,
+            time_scale: 20.0,
             ..MockConfig::default()
         },
     );
@@ -671,4 +671,64 @@ fn data_flows_in_chunks_of_at_most_1k_without_waiting_for_idle() {
         .copied()
         .collect();
     assert!(sent.ends_with(&encoded.to_bytes()[encoded.to_bytes().len() - 40..]));
+}
+
+#[test]
+fn legacy_cameo2_cuts_exactly_the_plan() {
+    let mock = mock("cameo2", MockConfig::default());
+    let job = job_for(&squares_with_holes(1.0), 7, 21);
+    cutter(&mock)
+        .run(&job, &CutControl::new(), &mut |_| {})
+        .unwrap();
+    assert_cuts_match_plan(&mock.cuts(), &job);
+    assert_in_range(&mock);
+    let rx = mock.received();
+    assert!(
+        rx.contains(&"FW300".to_string())
+            && !rx.iter().any(|c| c.starts_with('J') || c.starts_with("TG"))
+    );
+}
+
+#[test]
+fn the_model_comes_from_fg_when_the_product_id_is_unknown() {
+    for name in ["cameo3", "portrait3", "cameo4-pro"] {
+        let mock = mock(name, MockConfig::default());
+        let s = gpgl::Session::start(mock.connect().unwrap(), None, fast()).unwrap();
+        assert_eq!(s.model.name, name);
+        assert_eq!(
+            s.firmware.as_ref().unwrap().version.as_deref(),
+            Some("1.60")
+        );
+    }
+    // The product id wins over FG when both are known.
+    let mock = mock("cameo4", MockConfig::default());
+    let s = gpgl::Session::start(
+        mock.connect().unwrap(),
+        model::by_name("cameo4-plus"),
+        fast(),
+    )
+    .unwrap();
+    assert_eq!(s.model.name, "cameo4-plus");
+}
+
+#[test]
+fn the_simulated_and_mock_cuts_agree() {
+    // The simulator records the same polylines as the mock for the same job.
+    let job = job_for(&discs(), 7, 21);
+    let mock = mock("cameo4", MockConfig::default());
+    cutter(&mock)
+        .run(&job, &CutControl::new(), &mut |_| {})
+        .unwrap();
+    let mut sim = foldmold_drivers::sim::SimCutter::new(f64::INFINITY);
+    sim.run(&job, &CutControl::new(), &mut |_| {}).unwrap();
+    let simulated = sim.last_cut().unwrap();
+    let cuts = mock.cuts();
+    assert_eq!(simulated.strokes.len(), cuts.len());
+    for (s, c) in simulated.strokes.iter().zip(&cuts) {
+        assert!(s
+            .points
+            .iter()
+            .zip(&c.points)
+            .all(|(a, b)| dist(*a, *b) <= 0.05));
+    }
 }
