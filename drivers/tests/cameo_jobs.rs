@@ -159,7 +159,9 @@ fn opener(mock: &MockCameo) -> Opener<UsbLink<MockUsbDevice>> {
 }
 
 fn cutter(mock: &MockCameo) -> GpglCutter<UsbLink<MockUsbDevice>> {
-    GpglCutter::new("cameo:MOCK0001", mock.model(), opener(mock), fast())
+    let c = mock.cutter(fast());
+    assert_eq!(c.info().id, "cameo:MOCK0001");
+    c
 }
 
 fn mock(name: &str, config: MockConfig) -> MockCameo {

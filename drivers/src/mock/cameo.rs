@@ -318,6 +318,22 @@ impl MockCameo {
         UsbLink::open(self.device())
     }
 
+    /// A [`crate::gpgl::GpglCutter`] driving this mock (id `cameo:SERIAL`), opening a new session per job as
+    /// the USB cutter does: what the daemon's tests attach.
+    pub fn cutter(
+        &self,
+        options: crate::gpgl::GpglOptions,
+    ) -> crate::gpgl::GpglCutter<UsbLink<MockUsbDevice>> {
+        let (model, serial) = {
+            let g = self.inner();
+            (g.model, g.config.serial.clone())
+        };
+        let mock = self.clone();
+        let open: crate::gpgl::Opener<UsbLink<MockUsbDevice>> =
+            Box::new(move || Ok((mock.connect()?, Some(model))));
+        crate::gpgl::GpglCutter::new(format!("cameo:{serial}"), model, open, options)
+    }
+
     /// Loads or removes the media.
     pub fn set_media(&self, loaded: bool) {
         self.inner().media = loaded;
