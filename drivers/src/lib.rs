@@ -7,8 +7,10 @@
 
 pub mod cutter;
 pub mod gpgl;
+pub mod grbl;
 pub mod link;
 pub mod mock;
+pub mod serial;
 pub mod sim;
 pub mod usb;
 
