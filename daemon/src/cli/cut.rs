@@ -11,6 +11,27 @@ use foldmold_drivers::{CutControl, CutJob, Cutter, Progress, ToolSettings};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// The job Ctrl-C stops: the first press cancels it (the cutter finishes what it holds and parks), a second one
+/// exits at once.
+static RUNNING: Mutex<Option<CutControl>> = Mutex::new(None);
+
+fn install_ctrl_c() {
+    static INSTALLED: std::sync::Once = std::sync::Once::new();
+    INSTALLED.call_once(|| {
+        let result = ctrlc::set_handler(|| match RUNNING.lock().ok().and_then(|mut r| r.take()) {
+            Some(control) => {
+                eprintln!("\nstopping: the cutter finishes what it holds and parks (Ctrl-C again to quit at once)");
+                control.cancel();
+            }
+            None => std::process::exit(130),
+        });
+        if let Err(e) = result {
+            eprintln!("warning: Ctrl-C will not stop the cutter cleanly: {e}");
+        }
+    });
+}
 
 /// Arguments of `foldmold cut`.
 #[derive(clap::Args, Debug)]
@@ -405,7 +426,15 @@ fn cut_pages(
         let job = tools.job(Plan::build(pattern, page, &options));
         summary(&job.plan, pattern, &options, &job, pattern.pages);
         let bar = bar();
-        let result = cutter.run(&job, &CutControl::new(), &mut |p| show(&bar, p));
+        let control = CutControl::new();
+        install_ctrl_c();
+        if let Ok(mut r) = RUNNING.lock() {
+            *r = Some(control.clone());
+        }
+        let result = cutter.run(&job, &control, &mut |p| show(&bar, p));
+        if let Ok(mut r) = RUNNING.lock() {
+            *r = None;
+        }
         bar.finish_and_clear();
         let report =
             result.with_context(|| format!("cutting page {} on {}", page + 1, cutter.info().id))?;
