@@ -448,3 +448,19 @@ fn unplugging_at_a_chosen_byte_ends_the_session() {
     assert!(m.connect().is_ok());
     assert_eq!(m.violations(), vec![]);
 }
+
+#[test]
+fn a_later_tool_block_must_start_with_l0() {
+    let v = rejects("cameo4", SETUP_C4, b"M100,100\x03D100,200\x03J2\x03");
+    assert_eq!(v, vec![Violation::ToolBlockWithoutL0("J2".into())]);
+    let m = mock("cameo4");
+    let mut link = m.connect().unwrap();
+    send(&mut link, SETUP_C4).unwrap();
+    send(
+        &mut link,
+        b"M100,100\x03D100,200\x03L0\x03J2\x03FX10,2\x03!5,2\x03M300,300\x03D300,400\x03",
+    )
+    .unwrap();
+    send(&mut link, END_C4).unwrap();
+    assert_eq!(m.violations(), vec![]);
+}

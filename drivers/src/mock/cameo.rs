@@ -11,7 +11,8 @@
 //! Where the real machine fails silently it is stricter: it rejects non-ASCII bytes, unknown commands and
 //! escapes, malformed numbers, values outside its model's ranges, holder 2 on a one-holder model, `TF` on holder
 //! 2, the permanent calibration commands `FB` and `TB72`, moves outside the clip window, data before the setup
-//! (orientation, clip window, tool, speed and force), and a job without its end sequence. A rejected command is
+//! (orientation, clip window, tool, speed and force), a later tool block that does not start with `L0`, and a job
+//! without its end sequence. A rejected command is
 //! recorded as a [`Violation`] and fails the transfer that carried it.
 //!
 //! What it cuts is recorded as pen-down polylines in mm ([`MockCut`]) with the tool settings in effect, so
@@ -148,6 +149,9 @@ pub enum Violation {
         /// What setup was missing.
         missing: String,
     },
+    /// A tool block after data that does not start with `L0`.
+    #[error("{0:?} starts a tool block after data without L0 first")]
+    ToolBlockWithoutL0(String),
     /// A job whose data was not followed by the end sequence.
     #[error("the job ended without the end sequence (L0 \\0,0 M0,0 J0 FN0 TB50,0, or M… SO0)")]
     MissingEnd,
@@ -192,6 +196,8 @@ struct Proto {
     speed: [bool; 3],
     force: [bool; 3],
     data_since_end: bool,
+    /// Data since the last `L0`: a new tool block must start with `L0`.
+    data_since_l0: bool,
     end_idx: usize,
     last_was_move: bool,
 }
@@ -888,6 +894,9 @@ impl Inner {
                         return Err(Violation::SecondHolder(text.into()));
                     }
                     range("holder", n, 0, model.holders as i64)?;
+                    if n > 0 && self.proto.data_since_l0 {
+                        return Err(Violation::ToolBlockWithoutL0(text.into()));
+                    }
                     self.proto.holder = (n > 0).then_some(n as u32);
                     op = Op::Select(n.max(1) as u32);
                 }
@@ -982,6 +991,7 @@ impl Inner {
                     }
                     if mn == "D" {
                         self.proto.data_since_end = true;
+                        self.proto.data_since_l0 = true;
                         op = Op::Draw(pts);
                     } else {
                         op = Op::Move(pts[0].0, pts[0].1);
@@ -990,6 +1000,7 @@ impl Inner {
                 "L" => {
                     count(&[1])?;
                     range("line type", int(0), 0, 0)?;
+                    self.proto.data_since_l0 = false;
                 }
                 "SO" => {
                     count(&[1])?;
