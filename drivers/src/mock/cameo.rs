@@ -12,8 +12,8 @@
 //! escapes, malformed numbers, values outside its model's ranges, holder 2 on a one-holder model, `TF` on holder
 //! 2, the permanent calibration commands `FB` and `TB72`, moves outside the clip window, data before the setup
 //! (orientation, clip window, tool, speed and force), a later tool block that does not start with `L0`, and a job
-//! without its end sequence. A rejected command is
-//! recorded as a [`Violation`] and fails the transfer that carried it.
+//! without its end sequence. A rejected command is recorded as a [`Violation`] and fails the transfer that
+//! carried it.
 //!
 //! What it cuts is recorded as pen-down polylines in mm ([`MockCut`]) with the tool settings in effect, so
 //! tests compare them with the plan.
