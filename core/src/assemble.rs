@@ -1,7 +1,8 @@
 //! The whole run: bytes and settings in, a placed [`Pattern`] and a report out.
 
 use crate::layout::{pack, LayoutError, LayoutOptions};
-use crate::mesh::{import, ImportOptions, Mesh, MeshError};
+use crate::material::Material;
+use crate::mesh::{compensate, import, resolution, ImportOptions, Mesh, MeshError};
 use crate::pattern::{
     self, MaterialInfo, MeshInfo, Path, PathKind, Pattern, Piece, PieceKind, SheetInfo, Warning,
 };
@@ -53,6 +54,20 @@ pub struct Report {
     pub unfold_s: f64,
     /// Seconds packing.
     pub layout_s: f64,
+    /// Volume the model encloses, mm³ (open borders closed by flat lids).
+    pub model_volume_mm3: f64,
+    /// Volume the pattern's surface (`xyz`, the paper's mid-surface) encloses, mm³.
+    pub pattern_volume_mm3: f64,
+    /// Volume left for the cast inside the paper and the wax coat, mm³ (about the model's when compensated).
+    pub cavity_volume_mm3: f64,
+    /// Outward offset applied to the main material's faces, mm (0 with no compensation).
+    pub offset_mm: f64,
+    /// The imported mesh's face count when the face resolution was changed.
+    pub simplified_from: Option<usize>,
+    /// Largest distance between the resolved and the imported surface, mm, when the resolution was changed.
+    pub deviation_mm: Option<f64>,
+    /// The materials used, main first; each has its own sheets.
+    pub materials: Vec<String>,
 }
 
 /// A pattern and its report.
@@ -82,6 +97,9 @@ pub fn generate_from_mesh(
     mut warnings: Vec<Warning>,
 ) -> Result<Generated, Error> {
     settings.validate()?;
+    let imported = mesh;
+    let prepared = prepare_mesh(imported, settings, &mut warnings)?;
+    let mesh = &prepared.mesh;
     let sheet = settings.sheet_size()?;
     let usable = DVec2::new(sheet.width, sheet.height) - DVec2::splat(2.0 * settings.margin);
     let reserve = 2.0 * settings.tab_height + settings.spacing;
@@ -111,6 +129,8 @@ pub fn generate_from_mesh(
         .iter()
         .map(|e| map(e, "keep_edges"))
         .collect::<Result<_, _>>()?;
+    let mut cut_edges: Vec<[u32; 2]> = cut_edges;
+    cut_edges.extend(material_seams(mesh, &prepared.face_material));
     let options = UnfoldOptions {
         max_size,
         seam_angle: settings.seam_angle,
@@ -138,7 +158,37 @@ pub fn generate_from_mesh(
         margin: settings.margin,
         spacing: settings.spacing,
     };
-    let (placements, pages) = pack(&shapes, &order, &layout)?;
+    // Each material on sheets of its own: pack one material after the other, pages numbered on.
+    let island_material: Vec<usize> = unfolding
+        .islands
+        .iter()
+        .map(|isl| {
+            isl.faces
+                .first()
+                .map_or(0, |&f| prepared.face_material[f as usize])
+        })
+        .collect();
+    let mut placements = Vec::new();
+    let mut pages = 0;
+    for m in 0..prepared.materials.len() {
+        let these: Vec<usize> = order
+            .iter()
+            .copied()
+            .filter(|&i| island_material[i] == m)
+            .collect();
+        if these.is_empty() {
+            continue;
+        }
+        let (mut placed, n) = pack(&shapes, &these, &layout)?;
+        if placements.is_empty() {
+            placements = placed.clone();
+        }
+        for &i in &these {
+            placed[i].page += pages;
+            placements[i] = placed[i];
+        }
+        pages += n;
+    }
     let layout_s = t2.elapsed().as_secs_f64();
     for (s, p) in shapes.iter_mut().zip(&placements) {
         s.transform(&p.motion);
@@ -153,7 +203,21 @@ pub fn generate_from_mesh(
         .iter()
         .filter(|e| e.class == crate::unfold::EdgeClass::Seam)
         .count();
-    let pattern = assemble(mesh, settings, &sheet, shapes, &page_of, pages, warnings);
+    let piece_material: Vec<Option<String>> = island_material
+        .iter()
+        .map(|&m| (prepared.materials.len() > 1).then(|| prepared.materials[m].name.clone()))
+        .collect();
+    let mut pattern = assemble(mesh, settings, &sheet, shapes, &page_of, pages, warnings);
+    for (piece, m) in pattern.pieces.iter_mut().zip(piece_material) {
+        piece.material = m;
+    }
+    pattern.material = MaterialInfo {
+        name: prepared.materials[0].name.clone(),
+        thickness: prepared.materials[0].thickness,
+    };
+    pattern.mesh.offset = prepared.offset;
+    pattern.mesh.simplified_from = prepared.simplified_from;
+    pattern.mesh.deviation = prepared.deviation.map(r6);
     let report = Report {
         faces: mesh.faces.len(),
         islands: unfolding.islands.len(),
@@ -166,8 +230,184 @@ pub fn generate_from_mesh(
         import_s: 0.0,
         unfold_s,
         layout_s,
+        model_volume_mm3: prepared.model_volume,
+        pattern_volume_mm3: prepared.pattern_volume,
+        cavity_volume_mm3: prepared.cavity_volume,
+        offset_mm: prepared.offset,
+        simplified_from: prepared.simplified_from,
+        deviation_mm: prepared.deviation,
+        materials: prepared.materials.iter().map(|m| m.name.clone()).collect(),
     };
     Ok(Generated { pattern, report })
+}
+
+/// The mesh that is unfolded: the imported one at the chosen face resolution, offset for the material.
+struct Prepared {
+    mesh: Mesh,
+    /// Materials used, the main one first, then by name.
+    materials: Vec<Material>,
+    /// Per face of `mesh`, its index into `materials`.
+    face_material: Vec<usize>,
+    offset: f64,
+    model_volume: f64,
+    pattern_volume: f64,
+    cavity_volume: f64,
+    simplified_from: Option<usize>,
+    deviation: Option<f64>,
+}
+
+/// Face resolution (simplify or subdivide), then cavity compensation (see `mesh::compensate`).
+fn prepare_mesh(
+    imported: &Mesh,
+    settings: &Settings,
+    warnings: &mut Vec<Warning>,
+) -> Result<Prepared, Error> {
+    let target = match (settings.faces, settings.facet_size) {
+        (Some(n), _) => Some(n),
+        (None, Some(s)) => Some(resolution::faces_for_facet_size(imported, s)),
+        _ => None,
+    };
+    let mut simplified_from = None;
+    let mut deviation = None;
+    let mesh = match target {
+        Some(n) if n < imported.faces.len() => {
+            let locked: Vec<u32> = settings
+                .cut_edges
+                .iter()
+                .chain(&settings.keep_edges)
+                .flatten()
+                .filter_map(|&v| imported.input_vertex.get(v).copied())
+                .collect();
+            let m = resolution::simplify(imported, n, &locked);
+            if m.faces.len() > n {
+                warnings.push(Warning::new(
+                    "faces-not-reached",
+                    format!(
+                        "the mesh was simplified to {} faces, not {n}: its open borders and the boundaries between \
+                         groups and materials are kept, which leaves too few faces to merge",
+                        m.faces.len()
+                    ),
+                ));
+            }
+            simplified_from = Some(imported.faces.len());
+            deviation = Some(resolution::deviation(&m, imported));
+            m
+        }
+        _ if settings.subdivide > 0 => {
+            simplified_from = Some(imported.faces.len());
+            deviation = Some(0.0);
+            resolution::subdivide(imported, settings.subdivide)
+        }
+        _ => imported.clone(),
+    };
+    // Materials: per face by its group; the main material first.
+    let main = settings.material()?;
+    let mut materials = vec![main];
+    let mut by_group: Vec<usize> = Vec::with_capacity(mesh.groups.len());
+    let mut named: std::collections::BTreeMap<String, Material> = std::collections::BTreeMap::new();
+    for g in &mesh.groups {
+        if settings.group_materials.contains_key(g) {
+            let m = settings.material_of_group(g)?;
+            named.entry(m.name.clone()).or_insert(m);
+        }
+    }
+    for (name, m) in named {
+        if name != materials[0].name {
+            materials.push(m);
+        }
+    }
+    for g in &mesh.groups {
+        let i = if settings.group_materials.contains_key(g) {
+            let name = settings.material_of_group(g)?.name;
+            materials.iter().position(|m| m.name == name).unwrap_or(0)
+        } else {
+            0
+        };
+        by_group.push(i);
+    }
+    for g in settings.group_materials.keys() {
+        if !mesh.groups.contains(g) {
+            warnings.push(Warning::new(
+                "unknown-group",
+                format!(
+                    "group_materials names the group {g:?}, which the mesh does not have (its groups: {})",
+                    mesh.groups
+                        .iter()
+                        .filter(|n| !n.is_empty())
+                        .map(|n| format!("{n:?}"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            ));
+        }
+    }
+    let face_material: Vec<usize> = mesh
+        .faces
+        .iter()
+        .map(|f| by_group.get(f.group as usize).copied().unwrap_or(0))
+        .collect();
+    // The physical offset (half the paper plus the wax) of each face, and the one applied.
+    let physical: Vec<f64> = face_material
+        .iter()
+        .map(|&m| materials[m].offset(materials[m].wax_coat))
+        .collect();
+    let model_volume = compensate::volume(&mesh);
+    let (mesh, offset) = if settings.no_compensation {
+        (mesh, 0.0)
+    } else {
+        let (m, _) = compensate::compensate(&mesh, &physical);
+        (m, settings.offset_for(&materials[0]))
+    };
+    let pattern_volume = compensate::volume(&mesh);
+    // The cavity: the pattern's surface less half the paper and the wax, inward.
+    let inward: Vec<f64> = mesh
+        .faces
+        .iter()
+        .map(|f| {
+            let m = by_group.get(f.group as usize).copied().unwrap_or(0);
+            -materials[m].offset(materials[m].wax_coat)
+        })
+        .collect();
+    let cavity_volume = compensate::volume(&compensate::compensate(&mesh, &inward).0);
+    let face_material = mesh
+        .faces
+        .iter()
+        .map(|f| by_group.get(f.group as usize).copied().unwrap_or(0))
+        .collect();
+    Ok(Prepared {
+        mesh,
+        materials,
+        face_material,
+        offset,
+        model_volume,
+        pattern_volume,
+        cavity_volume,
+        simplified_from,
+        deviation,
+    })
+}
+
+/// Edges between faces of different materials: always cut, so no island mixes materials.
+fn material_seams(mesh: &Mesh, face_material: &[usize]) -> Vec<[u32; 2]> {
+    let mut first: std::collections::BTreeMap<[u32; 2], usize> = std::collections::BTreeMap::new();
+    let mut out = std::collections::BTreeSet::new();
+    for (fi, f) in mesh.faces.iter().enumerate() {
+        let n = f.verts.len();
+        for i in 0..n {
+            let (a, b) = (f.verts[i], f.verts[(i + 1) % n]);
+            let k = [a.min(b), a.max(b)];
+            match first.get(&k) {
+                Some(&m) if m != face_material[fi] => {
+                    out.insert(k);
+                }
+                Some(_) => {}
+                None => {
+                    first.insert(k, face_material[fi]);
+                }
+            }
+        }
+    }
+    out.into_iter().collect()
 }
 
 /// Largest first, or islands that join each other one after the other (breadth first from the largest).
@@ -302,6 +542,7 @@ fn assemble(
             axis: None,
             offset: None,
             label: Some(s.id),
+            material: None,
         });
     }
     Pattern {
@@ -329,7 +570,7 @@ fn assemble(
         },
         material: MaterialInfo {
             name: settings.material.clone(),
-            thickness: settings.thickness,
+            thickness: settings.thickness.unwrap_or(0.0),
         },
         pages,
         pieces,

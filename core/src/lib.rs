@@ -9,6 +9,7 @@
 pub mod export;
 pub mod geom;
 pub mod layout;
+pub mod material;
 pub mod mesh;
 pub mod pattern;
 pub mod plan;

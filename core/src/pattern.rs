@@ -121,6 +121,10 @@ pub struct Piece {
     /// The name printed on the piece.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub label: Option<String>,
+    /// The piece's material when the mold uses several (every page holds one material); absent: the
+    /// pattern's `material`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub material: Option<String>,
 }
 
 /// A model axis.

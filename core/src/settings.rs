@@ -3,7 +3,9 @@
 //! Field names are the long options of `foldmold unfold` in snake_case, so the daemon's JSON `settings` and the
 //! command line share one definition. Unknown fields are rejected.
 
+use crate::material::{Material, Materials};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// Length units of the input mesh.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -86,10 +88,26 @@ pub struct Settings {
     pub open_faces: OpenFaces,
     /// How pieces are grouped on the sheets.
     pub group: Grouping,
-    /// Material name (recorded in the pattern).
+    /// Material name: a preset of `core/data/materials.toml` or of [`Settings::materials`].
     pub material: String,
-    /// Material thickness in mm.
-    pub thickness: f64,
+    /// Material thickness in mm; default: the material's.
+    pub thickness: Option<f64>,
+    /// Wax coat inside the mold, mm; default: the material's.
+    pub wax_coat: Option<f64>,
+    /// Do not offset the surface for the paper's thickness and the wax coat.
+    pub no_compensation: bool,
+    /// Simplify the mesh to at most this many faces (triangles) before unfolding.
+    pub faces: Option<usize>,
+    /// Simplify the mesh to faces of about this size, mm.
+    pub facet_size: Option<f64>,
+    /// Split every face this many times (0 = not at all) before unfolding.
+    pub subdivide: u32,
+    /// Material per OBJ group (`group name → material name`); other faces take `material`.
+    pub group_materials: BTreeMap<String, String>,
+    /// The materials names resolve in: the presets, plus a maker's file (`--material-file`, see
+    /// [`Materials::with_file`]). Not part of the JSON settings.
+    #[serde(skip)]
+    pub materials: Materials,
     /// Print seam numbers (`true`) or not.
     pub labels: bool,
 }
@@ -112,7 +130,14 @@ impl Default for Settings {
             open_faces: OpenFaces::None,
             group: Grouping::Size,
             material: "chipboard".into(),
-            thickness: 0.6,
+            thickness: None,
+            wax_coat: None,
+            no_compensation: false,
+            faces: None,
+            facet_size: None,
+            subdivide: 0,
+            group_materials: BTreeMap::new(),
+            materials: Materials::builtin(),
             labels: true,
         }
     }
@@ -242,14 +267,101 @@ impl Settings {
                 ));
             }
         }
-        positive("thickness", self.thickness, 20.0)?;
+        if let Some(t) = self.thickness {
+            positive("thickness", t, 20.0)?;
+        }
         if self.material.trim().is_empty() || self.material.len() > 64 {
             return Err(bad(
                 "material",
                 "give a material name of 1 to 64 characters",
             ));
         }
+        self.materials
+            .get(&self.material)
+            .map_err(|e| bad("material", e.to_string()))?;
+        for (group, name) in &self.group_materials {
+            if group.trim().is_empty() {
+                return Err(bad(
+                    "group_materials",
+                    "a group name is empty: use GROUP=MATERIAL",
+                ));
+            }
+            self.materials
+                .get(name)
+                .map_err(|e| bad("group_materials", format!("group {group:?}: {e}")))?;
+        }
+        if let Some(w) = self.wax_coat {
+            non_negative("wax_coat", w, 10.0)?;
+        }
+        if let Some(n) = self.faces {
+            if !(4..=10_000_000).contains(&n) {
+                return Err(bad("faces", format!("{n} must be from 4 to 10000000")));
+            }
+        }
+        if let Some(s) = self.facet_size {
+            positive("facet_size", s, 10_000.0)?;
+        }
+        if self.faces.is_some() && self.facet_size.is_some() {
+            return Err(bad("facet_size", "give faces or facet_size, not both"));
+        }
+        if self.subdivide > 4 {
+            return Err(bad(
+                "subdivide",
+                format!(
+                    "{} rounds is too many: each round makes 3 to 4 times the faces; use 0 to 4",
+                    self.subdivide
+                ),
+            ));
+        }
+        if self.subdivide > 0 && (self.faces.is_some() || self.facet_size.is_some()) {
+            return Err(bad(
+                "subdivide",
+                "give subdivide or faces/facet_size, not both: one refines, the other simplifies",
+            ));
+        }
         Ok(())
+    }
+
+    /// The main material, with `thickness` and `wax_coat` applied when given.
+    pub fn material(&self) -> Result<Material, SettingsError> {
+        let mut m = self
+            .materials
+            .get(&self.material)
+            .map_err(|e| bad("material", e.to_string()))?
+            .clone();
+        if let Some(t) = self.thickness {
+            m.thickness = t;
+        }
+        if let Some(w) = self.wax_coat {
+            m.wax_coat = w;
+        }
+        Ok(m)
+    }
+
+    /// The material of the faces of an OBJ group (the main material when the group has none of its own);
+    /// `wax_coat` applies to every material, `thickness` only to the main one.
+    pub fn material_of_group(&self, group: &str) -> Result<Material, SettingsError> {
+        let Some(name) = self.group_materials.get(group) else {
+            return self.material();
+        };
+        let mut m = self
+            .materials
+            .get(name)
+            .map_err(|e| bad("group_materials", format!("group {group:?}: {e}")))?
+            .clone();
+        if let Some(w) = self.wax_coat {
+            m.wax_coat = w;
+        }
+        Ok(m)
+    }
+
+    /// The outward offset of cavity compensation for a material, mm (0 with `no_compensation`).
+    pub fn offset_for(&self, m: &Material) -> f64 {
+        if self.no_compensation {
+            0.0
+        } else {
+            m.offset(m.wax_coat)
+        }
     }
 
     /// The sheet size (validated).
@@ -259,8 +371,13 @@ impl Settings {
 
     /// Reads settings from JSON, rejecting unknown fields and bad values with the field's name.
     pub fn from_json(text: &str) -> Result<Settings, SettingsError> {
+        Settings::from_json_with(text, Materials::builtin())
+    }
+
+    /// Reads settings from JSON whose material names resolve in `materials` (presets plus a maker's file).
+    pub fn from_json_with(text: &str, materials: Materials) -> Result<Settings, SettingsError> {
         let de = &mut serde_json::Deserializer::from_str(text);
-        let s: Settings = serde_path_to_error::deserialize(de).map_err(|e| {
+        let mut s: Settings = serde_path_to_error::deserialize(de).map_err(|e| {
             let inner = e.inner().to_string();
             let path = e.path().to_string();
             let field = if inner.starts_with("unknown field") {
@@ -272,6 +389,7 @@ impl Settings {
             };
             bad(&field, inner)
         })?;
+        s.materials = materials;
         s.validate()?;
         Ok(s)
     }

@@ -35,6 +35,19 @@ pub fn check_area(p: &Pattern, expected_mm2: f64) -> Option<String> {
     })
 }
 
+/// The total area of the faces' `xyz` polygons, mm²: what the flat area equals when the surface was offset
+/// (`mesh.offset` > 0) or its resolution changed; pass it to [`check_area`].
+pub fn xyz_area(p: &Pattern) -> f64 {
+    p.pieces
+        .iter()
+        .flat_map(|x| &x.faces)
+        .map(|f| {
+            let pts: Vec<DVec3> = f.xyz.iter().map(|q| DVec3::from(*q)).collect();
+            crate::mesh::newell(&pts).length() * 0.5
+        })
+        .sum()
+}
+
 fn v2(points: &[[f64; 2]]) -> Vec<DVec2> {
     points.iter().map(|p| DVec2::new(p[0], p[1])).collect()
 }

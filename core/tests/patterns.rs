@@ -1,5 +1,7 @@
 //! Every pattern the unfolder makes passes the validity rules of pattern-format.md.
 
+use foldmold_core::mesh::compensate;
+use foldmold_core::mesh::resolution::TriangleGrid;
 use foldmold_core::mesh::{import, ImportOptions};
 use foldmold_core::pattern::{EdgeKind, PathKind};
 use foldmold_core::primitives::{self, Polyhedron};
@@ -22,14 +24,39 @@ fn valid_pattern(name: &str, bytes: &[u8], settings: &Settings) -> foldmold_core
         &problems[..problems.len().min(5)]
     );
     let (mesh, _) = import(name, bytes, &ImportOptions::from_settings(settings)).unwrap();
-    if let Some(p) = validate::check_area(&out.pattern, mesh.area()) {
+    // Compensation offsets the surface: the flat area is the xyz faces' area, a little above the mesh's.
+    let offset = out.pattern.mesh.offset;
+    let expected = if offset > 0.0 {
+        validate::xyz_area(&out.pattern)
+    } else {
+        mesh.area()
+    };
+    if let Some(p) = validate::check_area(&out.pattern, expected) {
         panic!("{name}: {p}");
+    }
+    assert!(
+        expected >= mesh.area() * (1.0 - 1e-9),
+        "{name}: an outward offset never shrinks the surface"
+    );
+    // Every xyz corner lies about `offset` away from the scaled mesh's surface.
+    let surface = TriangleGrid::new(&mesh);
+    for f in out.pattern.pieces.iter().flat_map(|p| &p.faces) {
+        for q in &f.xyz {
+            let d = surface.distance(glam::DVec3::from(*q));
+            assert!(
+                d >= 0.5 * offset - 1e-5 && d <= compensate::MAX_STRETCH * offset + 1e-5,
+                "{name}: corner {q:?} is {d} mm from the mesh, offset {offset}"
+            );
+        }
     }
     let faces: usize = out.pattern.pieces.iter().map(|p| p.faces.len()).sum();
     assert_eq!(
-        faces,
-        mesh.faces.len(),
+        faces, out.report.faces,
         "{name}: every face appears exactly once"
+    );
+    assert!(
+        faces >= mesh.faces.len(),
+        "{name}: compensation only splits"
     );
     out
 }

@@ -6,8 +6,10 @@
 //! consistently with its outside outward, and report what it found in plain words.
 
 mod clean;
+pub mod compensate;
 pub mod obj;
 pub mod ply;
+pub mod resolution;
 pub mod stl;
 
 use crate::pattern::Warning;

@@ -2,6 +2,7 @@
 
 use anyhow::{bail, Context};
 use foldmold_core::export;
+use foldmold_core::material::Materials;
 use foldmold_core::settings::{Grouping, OpenFaces, Settings, Units};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -59,18 +60,46 @@ pub struct Args {
     /// `assembly` keeps islands that join each other near each other.
     #[arg(long, value_parser = ["size", "assembly"])]
     pub group: Option<String>,
-    /// Material name.
+    /// Material: a preset (chipboard, cardstock, cardboard, kraft-board, ...) or one of --material-file.
     #[arg(long)]
     pub material: Option<String>,
-    /// Material thickness, mm.
+    /// A TOML file of materials (the shape of core/data/materials.toml): adds materials, overrides fields.
+    #[arg(long)]
+    pub material_file: Option<PathBuf>,
+    /// Material thickness, mm (default: the material's).
     #[arg(long)]
     pub thickness: Option<f64>,
+    /// Wax coat inside the mold, mm (default: the material's).
+    #[arg(long)]
+    pub wax_coat: Option<f64>,
+    /// Do not offset the surface for the paper's thickness and the wax coat.
+    #[arg(long)]
+    pub no_compensation: bool,
+    /// The material of an OBJ group's faces: `--group-material lid=cardstock`. Repeatable.
+    #[arg(long = "group-material", value_parser = parse_group_material)]
+    pub group_materials: Vec<(String, String)>,
+    /// Simplify the mesh to at most this many faces before unfolding.
+    #[arg(long, conflicts_with = "facet_size")]
+    pub faces: Option<usize>,
+    /// Simplify the mesh to faces of about this size, mm.
+    #[arg(long)]
+    pub facet_size: Option<f64>,
+    /// Split every face this many times before unfolding (finer facets, same surface).
+    #[arg(long)]
+    pub subdivide: Option<u32>,
     /// Seam numbers and piece names: all or none.
     #[arg(long, value_parser = ["all", "none"])]
     pub labels: Option<String>,
     /// Resolution of a PNG preview.
     #[arg(long, default_value_t = 150.0)]
     pub dpi: f64,
+}
+
+fn parse_group_material(s: &str) -> Result<(String, String), String> {
+    let (g, m) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?}: give GROUP=MATERIAL, e.g. lid=cardstock"))?;
+    Ok((g.trim().to_string(), m.trim().to_string()))
 }
 
 fn parse_pair(s: &str) -> Result<[usize; 2], String> {
@@ -88,13 +117,25 @@ fn parse_pair(s: &str) -> Result<[usize; 2], String> {
 impl Args {
     /// The job's settings: the file's, then the flags.
     pub fn settings(&self) -> anyhow::Result<Settings> {
+        let mut materials = Materials::builtin();
+        if let Some(path) = &self.material_file {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            materials = materials
+                .with_file(&text, &path.display().to_string())
+                .map_err(|e| anyhow::anyhow!("--material-file: {e}"))?;
+        }
         let mut s = match &self.settings {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
                     .with_context(|| format!("reading {}", path.display()))?;
-                Settings::from_json(&text).with_context(|| format!("in {}", path.display()))?
+                Settings::from_json_with(&text, materials)
+                    .with_context(|| format!("in {}", path.display()))?
             }
-            None => Settings::default(),
+            None => Settings {
+                materials,
+                ..Settings::default()
+            },
         };
         if let Some(u) = &self.units {
             s.units = match u.as_str() {
@@ -107,7 +148,28 @@ impl Args {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = &self.$f { s.$f = v.clone(); } )* };
         }
-        set!(scale, sheet, margin, spacing, tab_height, material, thickness);
+        set!(scale, sheet, margin, spacing, tab_height, material);
+        if self.thickness.is_some() {
+            s.thickness = self.thickness;
+        }
+        if self.wax_coat.is_some() {
+            s.wax_coat = self.wax_coat;
+        }
+        s.no_compensation |= self.no_compensation;
+        for (g, m) in &self.group_materials {
+            s.group_materials.insert(g.clone(), m.clone());
+        }
+        if self.faces.is_some() {
+            s.faces = self.faces;
+            s.facet_size = None;
+        }
+        if self.facet_size.is_some() {
+            s.facet_size = self.facet_size;
+            s.faces = None;
+        }
+        if let Some(n) = self.subdivide {
+            s.subdivide = n;
+        }
         if self.fit_height.is_some() {
             s.fit_height = self.fit_height;
             s.fit_size = None;
@@ -221,6 +283,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.unfold_s * 1e3,
         r.layout_s * 1e3
     );
+    if r.offset_mm > 0.0 {
+        eprintln!(
+            "offset {:.2} mm outward for {}: model {:.1} mL, pattern {:.1} mL, cavity {:.1} mL",
+            r.offset_mm,
+            pattern.material.name,
+            r.model_volume_mm3 / 1e3,
+            r.pattern_volume_mm3 / 1e3,
+            r.cavity_volume_mm3 / 1e3
+        );
+    } else {
+        eprintln!(
+            "no compensation: model {:.1} mL, cavity inside the paper {:.1} mL",
+            r.model_volume_mm3 / 1e3,
+            r.cavity_volume_mm3 / 1e3
+        );
+    }
+    if let (Some(from), Some(dev)) = (r.simplified_from, r.deviation_mm) {
+        eprintln!(
+            "face resolution: {from} → {} faces, largest deviation {dev:.2} mm",
+            r.faces
+        );
+    }
     for w in &pattern.warnings {
         eprintln!("warning [{}]: {}", w.code, w.message);
     }

@@ -1,0 +1,226 @@
+//! Cavity compensation: offset the surface outward so the cast comes out the size of the model.
+//!
+//! The mesh is the cavity to cast; the paper sits outside it. The pattern's `xyz` are the paper's mid-surface,
+//! so the paper's inner face lies half a thickness inside them, and the wax coat another layer further in. To
+//! keep the cavity the model's size, every face plane moves outward (along its outward normal) by half the
+//! material's thickness plus the wax coat.
+//!
+//! Each vertex is refitted to the least-squares intersection of its faces' moved planes: with `n_i` the unit
+//! normals and `d_i` the offsets, the displacement `δ` solves `(Σ n_i n_iᵀ) δ = Σ d_i n_i`. Directions in which
+//! the normals do not constrain the vertex (a flat or a cylindrical neighbourhood) get no displacement (the
+//! minimum-norm solution); an ill-conditioned fit that would move the vertex more than [`MAX_STRETCH`] times
+//! its offset falls back to the offset along the mean normal. A vertex with three faces lands exactly on all
+//! three planes; where more faces meet, a polygon that is then non-planar by more than [`PLANAR_MM`] is split
+//! into triangles (each part keeps the face's `source`).
+
+use super::{Mesh, MeshFace};
+use glam::{DMat3, DVec3};
+use std::collections::HashMap;
+
+/// Largest displacement of a vertex, as a multiple of its largest face offset.
+pub const MAX_STRETCH: f64 = 4.0;
+/// A compensated polygon whose corners leave its best plane by more than this (mm) is split into triangles.
+pub const PLANAR_MM: f64 = 0.002;
+
+/// What compensation did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Compensation {
+    /// Enclosed volume of the model, mm³ (open borders closed by flat lids).
+    pub model_volume: f64,
+    /// Enclosed volume of the compensated surface, mm³.
+    pub cavity_volume: f64,
+    /// Largest face offset, mm.
+    pub max_offset: f64,
+    /// Polygons split into triangles because their corners no longer shared a plane.
+    pub split_faces: usize,
+    /// Vertices whose fit was ill-conditioned and fell back to the mean normal.
+    pub fallbacks: usize,
+}
+
+/// Offsets every face outward by `offsets[face]` mm and refits the vertices; the mesh keeps its vertex
+/// indices (and so `input_vertex` and `conflict_edges`).
+pub fn compensate(mesh: &Mesh, offsets: &[f64]) -> (Mesh, Compensation) {
+    let n = mesh.positions.len();
+    let mut a = vec![DMat3::ZERO; n];
+    let mut b = vec![DVec3::ZERO; n];
+    let mut sum_n = vec![DVec3::ZERO; n];
+    let mut max_d = vec![0.0f64; n];
+    for (fi, f) in mesh.faces.iter().enumerate() {
+        let nrm = mesh.normal(fi);
+        let d = offsets.get(fi).copied().unwrap_or(0.0);
+        if nrm == DVec3::ZERO {
+            continue;
+        }
+        let outer = DMat3::from_cols(nrm * nrm.x, nrm * nrm.y, nrm * nrm.z);
+        for &v in &f.verts {
+            let v = v as usize;
+            a[v] += outer;
+            b[v] += nrm * d;
+            sum_n[v] += nrm;
+            max_d[v] = max_d[v].max(d.abs());
+        }
+    }
+    let mut positions = mesh.positions.clone();
+    let mut fallbacks = 0;
+    for v in 0..n {
+        if max_d[v] == 0.0 {
+            continue;
+        }
+        let delta = match solve_min_norm(a[v], b[v]) {
+            Some(d) if d.length() <= MAX_STRETCH * max_d[v] => d,
+            _ => {
+                fallbacks += 1;
+                let m = sum_n[v].normalize_or_zero();
+                m * (b[v].dot(m) / a[v].mul_vec3(m).dot(m).max(1e-12))
+                    .clamp(-MAX_STRETCH * max_d[v], MAX_STRETCH * max_d[v])
+            }
+        };
+        positions[v] += delta;
+    }
+    let mut faces = Vec::with_capacity(mesh.faces.len());
+    let mut split_faces = 0;
+    for f in &mesh.faces {
+        if f.verts.len() > 3 && !planar(&positions, &f.verts) {
+            split_faces += 1;
+            for i in 1..f.verts.len() - 1 {
+                faces.push(MeshFace {
+                    verts: vec![f.verts[0], f.verts[i], f.verts[i + 1]],
+                    ..f.clone()
+                });
+            }
+        } else {
+            faces.push(f.clone());
+        }
+    }
+    let out = Mesh {
+        positions,
+        faces,
+        ..mesh.clone()
+    };
+    let report = Compensation {
+        model_volume: volume(mesh),
+        cavity_volume: volume(&out),
+        max_offset: offsets.iter().fold(0.0f64, |m, d| m.max(*d)),
+        split_faces,
+        fallbacks,
+    };
+    (out, report)
+}
+
+/// The minimum-norm least-squares solution of `a x = b` for a symmetric positive semi-definite `a`: directions
+/// with an eigenvalue under 1e-3 of the largest are left out. None when `a` is zero.
+fn solve_min_norm(a: DMat3, b: DVec3) -> Option<DVec3> {
+    let (vals, vecs) = sym_eigen(a);
+    let top = vals.iter().fold(0.0f64, |m, v| m.max(*v));
+    if top <= 0.0 {
+        return None;
+    }
+    let mut x = DVec3::ZERO;
+    for i in 0..3 {
+        if vals[i] > 1e-3 * top {
+            x += vecs[i] * (vecs[i].dot(b) / vals[i]);
+        }
+    }
+    Some(x)
+}
+
+/// Eigenvalues and unit eigenvectors of a symmetric 3×3 matrix (cyclic Jacobi rotations).
+fn sym_eigen(m: DMat3) -> ([f64; 3], [DVec3; 3]) {
+    let mut a = m.to_cols_array_2d();
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _ in 0..32 {
+        let off = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
+        if off < 1e-30 {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q].abs() < 1e-300 {
+                continue;
+            }
+            let theta = (a[q][q] - a[p][p]) / (2.0 * a[p][q]);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for k in 0..3 {
+                let (akp, akq) = (a[k][p], a[k][q]);
+                a[k][p] = c * akp - s * akq;
+                a[k][q] = s * akp + c * akq;
+            }
+            for k in 0..3 {
+                let (apk, aqk) = (a[p][k], a[q][k]);
+                a[p][k] = c * apk - s * aqk;
+                a[q][k] = s * apk + c * aqk;
+            }
+            for row in v.iter_mut() {
+                let (vp, vq) = (row[p], row[q]);
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
+        }
+    }
+    let col = |i: usize| DVec3::new(v[0][i], v[1][i], v[2][i]);
+    ([a[0][0], a[1][1], a[2][2]], [col(0), col(1), col(2)])
+}
+
+/// Whether a polygon's corners lie within [`PLANAR_MM`] of its Newell plane.
+fn planar(positions: &[DVec3], verts: &[u32]) -> bool {
+    let pts: Vec<DVec3> = verts.iter().map(|&v| positions[v as usize]).collect();
+    let nrm = super::newell(&pts).normalize_or_zero();
+    let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
+    pts.iter().all(|p| (*p - c).dot(nrm).abs() <= PLANAR_MM)
+}
+
+/// The volume a mesh encloses, mm³: the divergence theorem over its faces, with every open border loop closed
+/// by a fan around the loop's centroid (a cup's opening gets a lid). Positive when faces wind outward.
+pub fn volume(mesh: &Mesh) -> f64 {
+    let p = &mesh.positions;
+    let mut vol = 0.0;
+    let mut directed: HashMap<(u32, u32), usize> = HashMap::new();
+    for f in &mesh.faces {
+        let k = f.verts.len();
+        for i in 1..k.saturating_sub(1) {
+            let (a, b, c) = (
+                p[f.verts[0] as usize],
+                p[f.verts[i] as usize],
+                p[f.verts[i + 1] as usize],
+            );
+            vol += a.dot(b.cross(c));
+        }
+        for i in 0..k {
+            *directed
+                .entry((f.verts[i], f.verts[(i + 1) % k]))
+                .or_default() += 1;
+        }
+    }
+    // Border half-edges: used once, with no opposite. Each lid edge runs the other way.
+    let mut next: std::collections::BTreeMap<u32, u32> = std::collections::BTreeMap::new();
+    for (&(a, b), &count) in &directed {
+        if count == 1 && !directed.contains_key(&(b, a)) {
+            next.insert(b, a);
+        }
+    }
+    while let Some((&start, _)) = next.iter().next() {
+        let mut loop_ = vec![start];
+        let mut cur = start;
+        while let Some(n) = next.remove(&cur) {
+            if n == start {
+                break;
+            }
+            loop_.push(n);
+            cur = n;
+        }
+        if loop_.len() < 3 {
+            continue;
+        }
+        let c = loop_.iter().map(|&v| p[v as usize]).sum::<DVec3>() / loop_.len() as f64;
+        for i in 0..loop_.len() {
+            let (a, b) = (
+                p[loop_[i] as usize],
+                p[loop_[(i + 1) % loop_.len()] as usize],
+            );
+            vol += c.dot(a.cross(b));
+        }
+    }
+    vol / 6.0
+}

@@ -1,0 +1,359 @@
+//! Face resolution: simplify a dense mesh (quadric error decimation) or refine a coarse one before unfolding.
+//!
+//! [`simplify`] triangulates the faces and decimates them with meshoptimizer's quadric simplifier, one region
+//! of equal group and material at a time with its border locked, so the mesh's open borders and the boundaries
+//! between groups and materials stay exactly where they were (and regions still meet edge to edge). Vertices
+//! named by the user's seams are locked too. The simplifier keeps a subset of the input's vertices, so every
+//! corner lies on the input surface; the surfaces between the corners are measured by [`deviation`].
+//!
+//! [`subdivide`] splits every polygon without moving the surface: a triangle into four by its edge midpoints,
+//! any other polygon into one quadrilateral per corner (corner, edge midpoints, centroid), so faces stay
+//! planar and convex and the mesh stays watertight.
+//!
+//! The resulting mesh numbers its faces afresh: `source` is the face's index in the resolved mesh.
+
+use super::{Mesh, MeshFace};
+use glam::DVec3;
+use std::collections::{BTreeMap, HashMap};
+
+/// The face count that gives faces of about `size` mm across (equilateral triangles of that side).
+pub fn faces_for_facet_size(mesh: &Mesh, size: f64) -> usize {
+    let tri = 3f64.sqrt() / 4.0 * size * size;
+    ((mesh.area() / tri.max(1e-12)).ceil() as usize).max(4)
+}
+
+/// The number of triangles a mesh's faces make.
+pub fn triangle_count(mesh: &Mesh) -> usize {
+    mesh.faces.iter().map(|f| f.verts.len() - 2).sum()
+}
+
+/// Decimates the mesh to at most about `target` triangles; `locked` vertices stay. Returns the simplified
+/// mesh (all triangles). A region whose locked border leaves too few collapsible vertices keeps more.
+pub fn simplify(mesh: &Mesh, target: usize, locked: &[u32]) -> Mesh {
+    let total = triangle_count(mesh).max(1);
+    let positions: Vec<[f32; 3]> = mesh
+        .positions
+        .iter()
+        .map(|p| [p.x as f32, p.y as f32, p.z as f32])
+        .collect();
+    let mut lock = vec![false; positions.len()];
+    for &v in locked {
+        if let Some(l) = lock.get_mut(v as usize) {
+            *l = true;
+        }
+    }
+    for e in &mesh.conflict_edges {
+        for &v in e {
+            if let Some(l) = lock.get_mut(v as usize) {
+                *l = true;
+            }
+        }
+    }
+    let mut regions: BTreeMap<(u32, u32), Vec<u32>> = BTreeMap::new();
+    for f in &mesh.faces {
+        let r = regions.entry((f.group, f.material)).or_default();
+        for i in 1..f.verts.len() - 1 {
+            r.extend([f.verts[0], f.verts[i], f.verts[i + 1]]);
+        }
+    }
+    let mut tris: Vec<([u32; 3], u32, u32)> = Vec::new();
+    for (&(group, material), indices) in &regions {
+        let count = indices.len() / 3;
+        let want = ((target as f64 * count as f64 / total as f64).floor() as usize).max(1);
+        let out = if want >= count {
+            indices.clone()
+        } else {
+            meshopt::simplify_with_locks_decoder(
+                indices,
+                &positions,
+                &lock,
+                want * 3,
+                1.0,
+                meshopt::SimplifyOptions::LockBorder,
+                None,
+            )
+        };
+        for t in out.chunks_exact(3) {
+            if t[0] != t[1] && t[1] != t[2] && t[0] != t[2] {
+                tris.push(([t[0], t[1], t[2]], group, material));
+            }
+        }
+    }
+    // Keep the used vertices, in their old order.
+    let mut remap = vec![u32::MAX; mesh.positions.len()];
+    for (t, _, _) in &tris {
+        for &v in t {
+            remap[v as usize] = 0;
+        }
+    }
+    let mut new_positions = Vec::new();
+    for (v, r) in remap.iter_mut().enumerate() {
+        if *r == 0 {
+            *r = new_positions.len() as u32;
+            new_positions.push(mesh.positions[v]);
+        }
+    }
+    let faces = tris
+        .into_iter()
+        .enumerate()
+        .map(|(i, (t, group, material))| MeshFace {
+            verts: t.iter().map(|&v| remap[v as usize]).collect(),
+            source: i,
+            group,
+            material,
+        })
+        .collect();
+    let map = |v: u32| remap.get(v as usize).copied().unwrap_or(u32::MAX);
+    Mesh {
+        positions: new_positions,
+        faces,
+        input_vertex: mesh.input_vertex.iter().map(|&v| map(v)).collect(),
+        conflict_edges: mesh
+            .conflict_edges
+            .iter()
+            .map(|e| [map(e[0]), map(e[1])])
+            .filter(|e| e[0] != u32::MAX && e[1] != u32::MAX)
+            .collect(),
+        ..mesh.clone()
+    }
+}
+
+/// Splits every face `rounds` times without moving the surface (see the module's documentation).
+pub fn subdivide(mesh: &Mesh, rounds: u32) -> Mesh {
+    let mut m = mesh.clone();
+    for _ in 0..rounds {
+        m = subdivide_once(&m);
+    }
+    m
+}
+
+fn subdivide_once(mesh: &Mesh) -> Mesh {
+    let mut positions = mesh.positions.clone();
+    let mut mid: HashMap<[u32; 2], u32> = HashMap::new();
+    let mut midpoint = |a: u32, b: u32, positions: &mut Vec<DVec3>| -> u32 {
+        let k = if a < b { [a, b] } else { [b, a] };
+        *mid.entry(k).or_insert_with(|| {
+            positions.push((positions[a as usize] + positions[b as usize]) * 0.5);
+            (positions.len() - 1) as u32
+        })
+    };
+    let mut faces = Vec::new();
+    let push = |verts: Vec<u32>, f: &MeshFace, faces: &mut Vec<MeshFace>| {
+        faces.push(MeshFace {
+            verts,
+            source: faces.len(),
+            group: f.group,
+            material: f.material,
+        });
+    };
+    for f in &mesh.faces {
+        let v = &f.verts;
+        let k = v.len();
+        let m: Vec<u32> = (0..k)
+            .map(|i| midpoint(v[i], v[(i + 1) % k], &mut positions))
+            .collect();
+        if k == 3 {
+            push(vec![v[0], m[0], m[2]], f, &mut faces);
+            push(vec![m[0], v[1], m[1]], f, &mut faces);
+            push(vec![m[2], m[1], v[2]], f, &mut faces);
+            push(vec![m[0], m[1], m[2]], f, &mut faces);
+        } else {
+            let c = v.iter().map(|&i| positions[i as usize]).sum::<DVec3>() / k as f64;
+            positions.push(c);
+            let ci = (positions.len() - 1) as u32;
+            for i in 0..k {
+                push(vec![v[i], m[i], ci, m[(i + k - 1) % k]], f, &mut faces);
+            }
+        }
+    }
+    let conflict_edges = mesh
+        .conflict_edges
+        .iter()
+        .flat_map(|e| {
+            let k = if e[0] < e[1] { *e } else { [e[1], e[0]] };
+            match mid.get(&k) {
+                Some(&m) => vec![[e[0], m], [m, e[1]]],
+                None => vec![*e],
+            }
+        })
+        .collect();
+    Mesh {
+        positions,
+        faces,
+        conflict_edges,
+        ..mesh.clone()
+    }
+}
+
+/// The largest distance between two surfaces, mm, measured both ways: points sampled on every face of `a`
+/// (corners, and a barycentric grid no coarser than 1/200 of the bounding box) against `b`, and `b`'s
+/// corners and face centroids against `a`.
+pub fn deviation(a: &Mesh, b: &Mesh) -> f64 {
+    let (lo, hi) = a.bounds();
+    let step = ((hi - lo).length() / 200.0).max(1e-6);
+    let grid_b = TriangleGrid::new(b);
+    let mut worst = 0.0f64;
+    for f in 0..a.faces.len() {
+        let pts: Vec<DVec3> = a.corners(f).collect();
+        for i in 1..pts.len() - 1 {
+            let (p0, p1, p2) = (pts[0], pts[i], pts[i + 1]);
+            let longest = p0.distance(p1).max(p1.distance(p2)).max(p2.distance(p0));
+            let k = ((longest / step).ceil() as usize).clamp(1, 16);
+            for s in 0..=k {
+                for t in 0..=k - s {
+                    let (u, v) = (s as f64 / k as f64, t as f64 / k as f64);
+                    let q = p0 + (p1 - p0) * u + (p2 - p0) * v;
+                    worst = worst.max(grid_b.distance(q));
+                }
+            }
+        }
+    }
+    let grid_a = TriangleGrid::new(a);
+    for p in &b.positions {
+        worst = worst.max(grid_a.distance(*p));
+    }
+    for f in 0..b.faces.len() {
+        let pts: Vec<DVec3> = b.corners(f).collect();
+        let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
+        worst = worst.max(grid_a.distance(c));
+    }
+    worst
+}
+
+/// Triangles of a mesh in a uniform grid, for nearest-point queries.
+pub struct TriangleGrid {
+    tris: Vec<[DVec3; 3]>,
+    lo: DVec3,
+    cell: f64,
+    dims: [i64; 3],
+    cells: HashMap<[i64; 3], Vec<u32>>,
+}
+
+impl TriangleGrid {
+    /// Builds the grid of a mesh's (fan-triangulated) faces.
+    pub fn new(mesh: &Mesh) -> TriangleGrid {
+        let mut tris = Vec::new();
+        for f in 0..mesh.faces.len() {
+            let pts: Vec<DVec3> = mesh.corners(f).collect();
+            for i in 1..pts.len().saturating_sub(1) {
+                tris.push([pts[0], pts[i], pts[i + 1]]);
+            }
+        }
+        let (lo, hi) = mesh.bounds();
+        let size = (hi - lo).max(DVec3::splat(1e-9));
+        let target_cells = (tris.len() as f64).clamp(1.0, 200_000.0);
+        let cell = ((size.x * size.y * size.z) / target_cells)
+            .cbrt()
+            .max(size.max_element() / 256.0)
+            .max(1e-9);
+        let dims = [
+            (size.x / cell).floor() as i64 + 1,
+            (size.y / cell).floor() as i64 + 1,
+            (size.z / cell).floor() as i64 + 1,
+        ];
+        let mut cells: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+        for (i, t) in tris.iter().enumerate() {
+            let tlo = t[0].min(t[1]).min(t[2]);
+            let thi = t[0].max(t[1]).max(t[2]);
+            let a = ((tlo - lo) / cell).floor().as_i64vec3();
+            let b = ((thi - lo) / cell).floor().as_i64vec3();
+            for x in a.x..=b.x {
+                for y in a.y..=b.y {
+                    for z in a.z..=b.z {
+                        cells.entry([x, y, z]).or_default().push(i as u32);
+                    }
+                }
+            }
+        }
+        TriangleGrid {
+            tris,
+            lo,
+            cell,
+            dims,
+            cells,
+        }
+    }
+
+    /// The distance from a point to the nearest triangle, mm (infinite for an empty mesh).
+    pub fn distance(&self, p: DVec3) -> f64 {
+        let c = ((p - self.lo) / self.cell).floor().as_i64vec3();
+        let c = [c.x, c.y, c.z];
+        let mut best = f64::INFINITY;
+        let max_ring = self.dims.iter().copied().max().unwrap_or(1) + 2;
+        let mut settled = false;
+        for ring in 0..=max_ring {
+            // Every triangle not yet seen lies outside the cube of rings searched so far, this far at least.
+            if ring > 0 && best <= (ring - 1) as f64 * self.cell {
+                settled = true;
+                break;
+            }
+            for x in c[0] - ring..=c[0] + ring {
+                for y in c[1] - ring..=c[1] + ring {
+                    for z in c[2] - ring..=c[2] + ring {
+                        let on_shell = (x - c[0]).abs() == ring
+                            || (y - c[1]).abs() == ring
+                            || (z - c[2]).abs() == ring;
+                        if !on_shell {
+                            continue;
+                        }
+                        if let Some(list) = self.cells.get(&[x, y, z]) {
+                            for &t in list {
+                                let t = &self.tris[t as usize];
+                                best =
+                                    best.min(closest_on_triangle(p, t[0], t[1], t[2]).distance(p));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if !settled {
+            // Far outside the grid: look at everything.
+            for t in &self.tris {
+                best = best.min(closest_on_triangle(p, t[0], t[1], t[2]).distance(p));
+            }
+        }
+        best
+    }
+}
+
+/// The point of triangle `abc` nearest to `p` (by the triangle's Voronoi regions).
+pub fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let denom = va + vb + vc;
+    if denom.abs() < 1e-300 {
+        // Degenerate triangle: the nearest of its edges' end points.
+        return [a, b, c]
+            .into_iter()
+            .min_by(|x, y| x.distance(p).total_cmp(&y.distance(p)))
+            .unwrap_or(a);
+    }
+    let (v, w) = (vb / denom, vc / denom);
+    a + ab * v + ac * w
+}
