@@ -329,15 +329,22 @@ fn prepare_mesh(
         if !mesh.groups.contains(g) {
             warnings.push(Warning::new(
                 "unknown-group",
-                format!(
-                    "group_materials names the group {g:?}, which the mesh does not have (its groups: {})",
-                    mesh.groups
+                {
+                    let names: Vec<String> = mesh
+                        .groups
                         .iter()
                         .filter(|n| !n.is_empty())
                         .map(|n| format!("{n:?}"))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
+                        .collect();
+                    if names.is_empty() {
+                        format!("group_materials names the group {g:?}, but the mesh has no named groups (OBJ `g` or `o` lines)")
+                    } else {
+                        format!(
+                            "group_materials names the group {g:?}, which the mesh does not have (its groups: {})",
+                            names.join(", ")
+                        )
+                    }
+                },
             ));
         }
     }
@@ -355,7 +362,18 @@ fn prepare_mesh(
     let (mesh, offset) = if settings.no_compensation {
         (mesh, 0.0)
     } else {
-        let (m, _) = compensate::compensate(&mesh, &physical);
+        let (m, c) = compensate::compensate(&mesh, &physical);
+        if c.flipped > 0 {
+            return Err(Error::Mesh(MeshError::Invalid {
+                file: imported.file.clone(),
+                message: format!(
+                    "{} face(s) turned over when the surface was offset by {:.2} mm: the model has concave \
+                     details smaller than the paper and wax; simplify it (--faces, --facet-size) or use \
+                     --no-compensation",
+                    c.flipped, c.max_offset
+                ),
+            }));
+        }
         (m, settings.offset_for(&materials[0]))
     };
     let pattern_volume = compensate::volume(&mesh);

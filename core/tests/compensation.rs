@@ -149,3 +149,34 @@ fn an_open_cup_is_measured_with_a_lid_and_compensated_outward() {
     assert!((hi.z - 60.0).abs() < 1e-9 && (lo.z + d).abs() < 1e-9);
     assert!(report.cavity_volume > report.model_volume);
 }
+
+#[test]
+fn an_offset_larger_than_a_concave_detail_is_refused_with_advice() {
+    // A pot whose hole is 0.2 mm across at the bottom: the inner wall would cross the axis.
+    let pot = primitives::vessel(5.0, 5.0, 20.0, 4.8, 8, 0.0);
+    let (_, report) = compensate(&mesh(&pot), &vec![0.5; pot.faces.len()]);
+    assert!(report.flipped > 0);
+    let e = generate(
+        "pot.obj",
+        pot.to_obj("pot").as_bytes(),
+        &Settings::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("turned over") && e.contains("--no-compensation"),
+        "{e}"
+    );
+    let ok = generate(
+        "pot.obj",
+        pot.to_obj("pot").as_bytes(),
+        &Settings {
+            no_compensation: true,
+            ..Settings::default()
+        },
+    )
+    .unwrap();
+    // (Its pattern is not checked here: the 0.4 mm hole's tabs make piece A's outline cross itself, a
+    // problem of tab placement on tiny faces, not of compensation.)
+    assert_eq!(ok.pattern.mesh.offset, 0.0);
+}

@@ -35,6 +35,8 @@ pub struct Compensation {
     pub split_faces: usize,
     /// Vertices whose fit was ill-conditioned and fell back to the mean normal.
     pub fallbacks: usize,
+    /// Faces that turned over (their normal now points inward): concave details smaller than the offset.
+    pub flipped: usize,
 }
 
 /// Offsets every face outward by `offsets[face]` mm and refits the vertices; the mesh keeps its vertex
@@ -92,6 +94,17 @@ pub fn compensate(mesh: &Mesh, offsets: &[f64]) -> (Mesh, Compensation) {
             faces.push(f.clone());
         }
     }
+    let flipped = (0..mesh.faces.len())
+        .filter(|&f| {
+            let n0 = mesh.normal(f);
+            let pts: Vec<DVec3> = mesh.faces[f]
+                .verts
+                .iter()
+                .map(|&v| positions[v as usize])
+                .collect();
+            n0 != DVec3::ZERO && super::newell(&pts).dot(n0) <= 0.0
+        })
+        .count();
     let out = Mesh {
         positions,
         faces,
@@ -103,6 +116,7 @@ pub fn compensate(mesh: &Mesh, offsets: &[f64]) -> (Mesh, Compensation) {
         max_offset: offsets.iter().fold(0.0f64, |m, d| m.max(*d)),
         split_faces,
         fallbacks,
+        flipped,
     };
     (out, report)
 }
