@@ -186,8 +186,8 @@ fn subdivide_once(mesh: &Mesh) -> Mesh {
 }
 
 /// The largest distance between two surfaces, mm, measured both ways: points sampled on every face of `a`
-/// (corners, and a barycentric grid no coarser than 1/200 of the bounding box) against `b`, and `b`'s
-/// corners and face centroids against `a`.
+/// (corners, and a barycentric grid no coarser than 1/200 of the bounding box, at most 16 steps an edge)
+/// against `b`, and `b`'s corners against `a`.
 pub fn deviation(a: &Mesh, b: &Mesh) -> f64 {
     let (lo, hi) = a.bounds();
     let step = ((hi - lo).length() / 200.0).max(1e-6);
@@ -209,13 +209,14 @@ pub fn deviation(a: &Mesh, b: &Mesh) -> f64 {
         }
     }
     let grid_a = TriangleGrid::new(a);
-    for p in &b.positions {
-        worst = worst.max(grid_a.distance(*p));
+    let mut used = vec![false; b.positions.len()];
+    for f in &b.faces {
+        for &v in &f.verts {
+            used[v as usize] = true;
+        }
     }
-    for f in 0..b.faces.len() {
-        let pts: Vec<DVec3> = b.corners(f).collect();
-        let c = pts.iter().copied().sum::<DVec3>() / pts.len() as f64;
-        worst = worst.max(grid_a.distance(c));
+    for (p, _) in b.positions.iter().zip(&used).filter(|(_, u)| **u) {
+        worst = worst.max(grid_a.distance(*p));
     }
     worst
 }
@@ -226,7 +227,8 @@ pub struct TriangleGrid {
     lo: DVec3,
     cell: f64,
     dims: [i64; 3],
-    cells: HashMap<[i64; 3], Vec<u32>>,
+    /// Triangle indices per cell, `x + dims.x · (y + dims.y · z)`.
+    cells: Vec<Vec<u32>>,
 }
 
 impl TriangleGrid {
@@ -241,26 +243,32 @@ impl TriangleGrid {
         }
         let (lo, hi) = mesh.bounds();
         let size = (hi - lo).max(DVec3::splat(1e-9));
-        let target_cells = (tris.len() as f64).clamp(1.0, 200_000.0);
+        let target_cells = (tris.len() as f64).clamp(1.0, 500_000.0);
         let cell = ((size.x * size.y * size.z) / target_cells)
             .cbrt()
-            .max(size.max_element() / 256.0)
+            .max(size.max_element() / 128.0)
             .max(1e-9);
         let dims = [
             (size.x / cell).floor() as i64 + 1,
             (size.y / cell).floor() as i64 + 1,
             (size.z / cell).floor() as i64 + 1,
         ];
-        let mut cells: HashMap<[i64; 3], Vec<u32>> = HashMap::new();
+        let mut cells: Vec<Vec<u32>> = vec![Vec::new(); (dims[0] * dims[1] * dims[2]) as usize];
         for (i, t) in tris.iter().enumerate() {
             let tlo = t[0].min(t[1]).min(t[2]);
             let thi = t[0].max(t[1]).max(t[2]);
-            let a = ((tlo - lo) / cell).floor().as_i64vec3();
-            let b = ((thi - lo) / cell).floor().as_i64vec3();
+            let a = ((tlo - lo) / cell)
+                .floor()
+                .as_i64vec3()
+                .max(glam::I64Vec3::ZERO);
+            let b = ((thi - lo) / cell)
+                .floor()
+                .as_i64vec3()
+                .min(glam::I64Vec3::new(dims[0] - 1, dims[1] - 1, dims[2] - 1));
             for x in a.x..=b.x {
                 for y in a.y..=b.y {
                     for z in a.z..=b.z {
-                        cells.entry([x, y, z]).or_default().push(i as u32);
+                        cells[(x + dims[0] * (y + dims[1] * z)) as usize].push(i as u32);
                     }
                 }
             }
@@ -276,27 +284,32 @@ impl TriangleGrid {
 
     /// The distance from a point to the nearest triangle, mm (infinite for an empty mesh).
     pub fn distance(&self, p: DVec3) -> f64 {
-        let c = ((p - self.lo) / self.cell).floor().as_i64vec3();
+        let rel = (p - self.lo) / self.cell;
+        let c = rel.floor().as_i64vec3();
+        // How far p is inside its own cell from the nearest cell wall, in cells.
+        let frac = rel - rel.floor();
+        let inner = frac.min(DVec3::ONE - frac).min_element().max(0.0);
         let c = [c.x, c.y, c.z];
+        let d = self.dims;
         let mut best = f64::INFINITY;
-        let max_ring = self.dims.iter().copied().max().unwrap_or(1) + 2;
+        let max_ring = d.iter().copied().max().unwrap_or(1) + 2;
         let mut settled = false;
         for ring in 0..=max_ring {
             // Every triangle not yet seen lies outside the cube of rings searched so far, this far at least.
-            if ring > 0 && best <= (ring - 1) as f64 * self.cell {
+            if ring > 0 && best <= ((ring - 1) as f64 + inner) * self.cell {
                 settled = true;
                 break;
             }
-            for x in c[0] - ring..=c[0] + ring {
-                for y in c[1] - ring..=c[1] + ring {
-                    for z in c[2] - ring..=c[2] + ring {
+            for x in (c[0] - ring).max(0)..=(c[0] + ring).min(d[0] - 1) {
+                for y in (c[1] - ring).max(0)..=(c[1] + ring).min(d[1] - 1) {
+                    for z in (c[2] - ring).max(0)..=(c[2] + ring).min(d[2] - 1) {
                         let on_shell = (x - c[0]).abs() == ring
                             || (y - c[1]).abs() == ring
                             || (z - c[2]).abs() == ring;
                         if !on_shell {
                             continue;
                         }
-                        if let Some(list) = self.cells.get(&[x, y, z]) {
+                        if let Some(list) = self.cells.get((x + d[0] * (y + d[1] * z)) as usize) {
                             for &t in list {
                                 let t = &self.tris[t as usize];
                                 best =
