@@ -178,7 +178,7 @@ fn feature_places(p: &Pattern, joint: &str, min: f64) -> Vec<(usize, DVec2, DVec
 fn pins_on_a_cylinders_caps_meet_the_slots_of_the_mating_edge() {
     let out = run(&primitives::cylinder(40.0, 100.0, 64), "pin");
     let p = &out.pattern;
-    let features = feature_places(p, "pin", 1.0);
+    let features = feature_places(p, "pin", 0.05);
     let holes: Vec<(usize, DVec2)> = p
         .pieces
         .iter()
@@ -219,7 +219,7 @@ fn pins_on_a_cylinders_caps_meet_the_slots_of_the_mating_edge() {
 #[test]
 fn sawtooth_teeth_of_mating_edges_interleave_once_folded() {
     let out = run(&primitives::cube(60.0), "sawtooth");
-    let teeth = feature_places(&out.pattern, "sawtooth", 1.0);
+    let teeth = feature_places(&out.pattern, "sawtooth", 0.05);
     assert!(teeth.len() >= 20, "{}", teeth.len());
     // Folded, every tooth has a neighbour on the same edge (from the mating side) exactly one pitch away, and no
     // two teeth sit on the same spot.
