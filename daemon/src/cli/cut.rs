@@ -83,6 +83,97 @@ pub struct More {
     /// Mesh input: the sheet (cameo-12x12, cameo-12x24, a4, ... or WxH in mm).
     #[arg(long)]
     pub sheet: Option<String>,
+    /// GRBL: the machine's `$30` (maximum S), for the dry run's power values.
+    #[arg(long, default_value_t = 1000.0)]
+    pub s_max: f64,
+    /// GRBL: the bed, `WxH` in mm, for the dry run's fit check.
+    #[arg(long, value_parser = parse_bed)]
+    pub bed: Option<[f64; 2]>,
+}
+
+fn parse_bed(s: &str) -> Result<[f64; 2], String> {
+    let (w, h) = s
+        .split_once('x')
+        .ok_or_else(|| format!("{s:?}: give the bed as WxH in mm, e.g. 400x300"))?;
+    let n = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v > 0.0)
+    };
+    match (n(w), n(h)) {
+        (Some(w), Some(h)) => Ok([w, h]),
+        _ => Err(format!("{s:?}: give the bed as WxH in mm, e.g. 400x300")),
+    }
+}
+
+/// Tool settings of a material preset for one kind of machine.
+fn material_tools(
+    name: &str,
+    machine: foldmold_core::material::Machine,
+) -> anyhow::Result<[ToolSettings; 3]> {
+    use foldmold_core::pattern::PathKind;
+    let materials = foldmold_core::material::Materials::builtin();
+    let m = materials.get(name)?;
+    let one = |kind: PathKind| {
+        let c = m.cutter_settings(machine, kind);
+        ToolSettings {
+            holder: c.holder,
+            speed: c.speed,
+            force: c.force,
+            depth: c.depth,
+            power_pct: c.power_pct,
+            passes: c.passes,
+            air_assist: c.air_assist,
+        }
+    };
+    Ok([
+        one(PathKind::Draw),
+        one(PathKind::Score),
+        one(PathKind::Cut),
+    ])
+}
+
+/// The laser tools: the material's laser settings (chipboard unless `--material`), then `--set`.
+fn laser_tools(args: &Args) -> anyhow::Result<Tools> {
+    let name = args.material.as_deref().unwrap_or("chipboard");
+    let mut tools = Tools {
+        kinds: material_tools(name, foldmold_core::material::Machine::Laser)?,
+        overcut_mm: [0.0, 0.0, 0.5],
+    };
+    for s in &args.set {
+        tools.apply(s)?;
+    }
+    Ok(tools)
+}
+
+/// Cuts (or with `--dry-run` writes the G-code of) every page on a GRBL laser.
+fn cut_laser(args: &Args, spec: &str) -> anyhow::Result<()> {
+    let (port, baud) = super::grbl::parse_grbl_device(spec)?;
+    let pattern = load_input(args)?;
+    let tools = laser_tools(args)?;
+    let options = tools.plan_options(!args.more.keep_order);
+    for (n, page) in pages(args, &pattern)?.into_iter().enumerate() {
+        let job = tools.job(Plan::build(&pattern, page, &options));
+        let out = match (&args.more.output, args.more.dry_run) {
+            (Some(o), true) => Some(if n == 0 {
+                o.clone()
+            } else {
+                page_path(o, page + 1)
+            }),
+            (None, true) => bail!("--dry-run needs --output FILE.gcode for the program"),
+            _ => None,
+        };
+        super::grbl::cut_grbl(
+            &job,
+            &port,
+            baud,
+            out.as_deref(),
+            args.more.s_max,
+            args.more.bed,
+        )?;
+    }
+    Ok(())
 }
 
 /// Where the job goes.
@@ -260,13 +351,10 @@ fn pages(args: &Args, pattern: &Pattern) -> anyhow::Result<Vec<usize>> {
 
 /// Runs `foldmold cut`.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if let Some(m) = &args.material {
-        bail!(
-            "--material {m:?}: material presets are not in this build yet; give the settings with --set \
-             (e.g. --set cut.force=30 --set cut.speed=3)"
-        );
-    }
     let device = parse_device(&args.device)?;
+    if let Device::Grbl(port) = &device {
+        return cut_laser(&args, &format!("grbl:{port}"));
+    }
     if args.more.dry_run {
         return dry_run(&args);
     }
@@ -274,7 +362,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--output and --model are for --dry-run; a real cutter says its model itself");
     }
     match device {
-        Device::Grbl(_) => bail!("GRBL: not in this build yet"),
+        Device::Grbl(port) => cut_laser(&args, &format!("grbl:{port}")),
         Device::Sim => cut_sim(&args),
         Device::Cameo(serial) => cut_cameo(&args, serial.as_deref()),
     }
@@ -292,6 +380,16 @@ fn model_arg(args: &Args) -> anyhow::Result<&'static Model> {
 
 fn tools_for(args: &Args, model: &Model) -> anyhow::Result<Tools> {
     let mut tools = Tools::defaults(model);
+    if let Some(name) = &args.material {
+        // The material's Cameo settings, kept inside the model's ranges.
+        let kinds = material_tools(name, foldmold_core::material::Machine::Cameo)?;
+        for (t, m) in tools.kinds.iter_mut().zip(kinds) {
+            t.speed = m.speed.min(model.max_speed as f64);
+            t.force = m.force;
+            t.depth = m.depth.or(t.depth);
+            t.passes = m.passes;
+        }
+    }
     for s in &args.set {
         tools.apply(s)?;
     }
