@@ -671,8 +671,30 @@ mod tests {
                 png: None,
                 settings: None,
                 sheet: None,
+                s_max: 1000.0,
+                bed: None,
             }),
         }
+    }
+
+    #[test]
+    fn a_grbl_dry_run_writes_gcode_with_the_materials_laser_power() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = dir.path().join("p.json");
+        std::fs::write(&input, square_pattern()).unwrap();
+        let out = dir.path().join("job.gcode");
+        let mut a = args(input, out.clone(), "cameo4", &[]);
+        a.device = "grbl:/dev/null".into();
+        a.material = Some("cardboard".into());
+        a.more.model = None;
+        run(a).unwrap();
+        let text = std::fs::read_to_string(&out).unwrap();
+        assert!(text.starts_with("G21"), "{text}");
+        assert!(text.lines().all(|l| l.len() <= 79 && !l.contains('(')));
+        assert!(
+            text.contains("M4") && text.trim_end().ends_with("S0"),
+            "{text}"
+        );
     }
 
     #[test]
