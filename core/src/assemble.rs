@@ -219,6 +219,7 @@ pub fn generate_from_mesh_with(
             s.add_labels();
         }
     }
+    island_size_warning(&shapes, &mut warnings);
     let page_of: Vec<usize> = placements.iter().map(|p| p.page).collect();
     let outline_area: f64 = shapes.iter().map(Shape::area).sum();
     let seams = unfolding
@@ -316,6 +317,7 @@ fn shape_options(settings: &Settings, mesh: &Mesh, tiles: &TileSet) -> Result<Sh
         joint: settings.joint.clone(),
         joint_edges,
         tiles: Some(tiles.clone()),
+        max_fold_deg: settings.material()?.max_fold_angle,
         fit: crate::joinery::Fit {
             pitch: settings.tile_pitch.unwrap_or(0.0),
             interference: settings.fit_interference,
@@ -510,6 +512,24 @@ fn material_seams(mesh: &Mesh, face_material: &[usize]) -> Vec<[u32; 2]> {
         }
     }
     out.into_iter().collect()
+}
+
+/// Warns when one island is much larger than the others (hard to handle, and often a sign that seams would help).
+fn island_size_warning(shapes: &[Shape], warnings: &mut Vec<Warning>) {
+    if shapes.len() < 3 {
+        return;
+    }
+    let mut areas: Vec<(f64, &str)> = shapes.iter().map(|s| (s.area(), s.id.as_str())).collect();
+    areas.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let median = areas[areas.len() / 2].0;
+    let (largest, id) = areas[areas.len() - 1];
+    if largest > 8.0 * median.max(1e-9) {
+        warnings.push(Warning::for_piece(
+            "island-much-larger",
+            id,
+            format!("piece {id} is {:.0} times the size of a typical piece: it is hard to fold; consider more seams", largest / median),
+        ));
+    }
 }
 
 /// Largest first, or islands that join each other one after the other (breadth first from the largest).

@@ -114,6 +114,8 @@ pub struct ShapeOptions {
     pub joint_edges: Vec<([u32; 2], String)>,
     /// The tiles and joint kinds.
     pub tiles: Option<TileSet>,
+    /// Folds sharper than this (degrees from flat) get a warning: the material may crack.
+    pub max_fold_deg: f64,
     /// Feature sizes.
     pub fit: Fit,
 }
@@ -125,6 +127,7 @@ impl Default for ShapeOptions {
             joint: "glue_tab".into(),
             joint_edges: Vec::new(),
             tiles: None,
+            max_fold_deg: 180.0,
             fit: Fit {
                 pitch: 0.0,
                 interference: 0.15,
@@ -689,6 +692,7 @@ fn island_shape(
     let mut edges = Vec::new();
     let mut neighbours: Vec<(usize, f64)> = Vec::new();
     let mut seen = std::collections::BTreeSet::new();
+    let mut too_sharp = 0usize;
     for &f in &isl.faces {
         let nv = mesh.faces[f as usize].verts.len() as u32;
         for c in 0..nv {
@@ -712,6 +716,9 @@ fn island_shape(
                     if me.angle.abs() > SCORE_MIN_ANGLE_DEG {
                         let h = HalfEdge { face: f, corner: c };
                         scores.push(vec![point(&h), end(&h)]);
+                    }
+                    if me.angle.abs() > options.max_fold_deg {
+                        too_sharp += 1;
                     }
                 }
                 EdgeClass::Seam => {
@@ -752,6 +759,16 @@ fn island_shape(
         }
     }
     neighbours.sort_by_key(|n| n.0);
+    if too_sharp > 0 {
+        warnings.push(Warning::for_piece(
+            "fold-too-sharp",
+            &id,
+            format!(
+                "{too_sharp} fold(s) of piece {id} bend more than the material allows ({:.0}°): they may crack; cut them as seams (--seam-angle) or use a thinner material",
+                options.max_fold_deg
+            ),
+        ));
+    }
     Shape {
         id,
         outline,

@@ -313,3 +313,35 @@ fn bad_tile_files_name_the_file_and_the_problem() {
         "{e}"
     );
 }
+
+#[test]
+fn folds_sharper_than_the_material_allows_are_warned_about() {
+    // A tetrahedron folds by about 109.5° at every edge: fine for chipboard, too sharp for a board that takes 90°.
+    let tetra = primitives::tetrahedron(80.0).to_obj("");
+    let stiff = foldmold_core::material::Materials::builtin()
+        .with_file("[cardboard]\nmax_fold_angle = 90\n", "stiff.toml")
+        .unwrap();
+    let s = Settings {
+        material: "cardboard".into(),
+        materials: stiff,
+        ..Settings::default()
+    };
+    let out = generate("t.obj", tetra.as_bytes(), &s).unwrap();
+    let w = out
+        .pattern
+        .warnings
+        .iter()
+        .find(|w| w.code == "fold-too-sharp")
+        .expect("a fold-too-sharp warning");
+    assert!(
+        w.message.contains("3 fold(s)") && w.message.contains("90°"),
+        "{}",
+        w.message
+    );
+    let out = generate("t.obj", tetra.as_bytes(), &Settings::default()).unwrap();
+    assert!(out
+        .pattern
+        .warnings
+        .iter()
+        .all(|w| w.code != "fold-too-sharp"));
+}
