@@ -318,6 +318,16 @@ fn shape_options(settings: &Settings, mesh: &Mesh, tiles: &TileSet) -> Result<Sh
         joint_edges,
         tiles: Some(tiles.clone()),
         max_fold_deg: settings.material()?.max_fold_angle,
+        bend: crate::shape::BendScores {
+            per_face: settings.score_density,
+            groups: settings.score_groups.clone(),
+            axis: match settings.score_axis.as_str() {
+                "x" => Some(glam::DVec3::X),
+                "y" => Some(glam::DVec3::Y),
+                "z" => Some(glam::DVec3::Z),
+                _ => None,
+            },
+        },
         fit: crate::joinery::Fit {
             pitch: settings.tile_pitch.unwrap_or(0.0),
             interference: settings.fit_interference,

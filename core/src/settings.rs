@@ -120,6 +120,12 @@ pub struct Settings {
     pub tile_pitch: Option<f64>,
     /// Teeth are this much wider than their gaps, slots this much shorter than their pins' flanges, mm.
     pub fit_interference: f64,
+    /// Extra score lines across each chosen face, so the paper bends smoothly (0 = none).
+    pub score_density: usize,
+    /// The groups whose faces get bend scores (empty = every face).
+    pub score_groups: Vec<String>,
+    /// The direction of the bend scores: `x`, `y`, `z` or `auto` (the direction of least curvature).
+    pub score_axis: String,
 }
 
 /// A joint chosen for one edge.
@@ -164,6 +170,9 @@ impl Default for Settings {
             joint_every: 1,
             tile_pitch: None,
             fit_interference: 0.15,
+            score_density: 0,
+            score_groups: Vec::new(),
+            score_axis: "auto".into(),
         }
     }
 }
@@ -304,6 +313,21 @@ impl Settings {
             }
         }
         non_negative("fit_interference", self.fit_interference, 2.0)?;
+        if self.score_density > 50 {
+            return Err(bad(
+                "score_density",
+                format!(
+                    "{} lines per face is too many: at most 50",
+                    self.score_density
+                ),
+            ));
+        }
+        if !matches!(self.score_axis.as_str(), "x" | "y" | "z" | "auto") {
+            return Err(bad(
+                "score_axis",
+                format!("{:?}: use x, y, z or auto", self.score_axis),
+            ));
+        }
         if let Some(t) = self.thickness {
             positive("thickness", t, 20.0)?;
         }

@@ -116,6 +116,8 @@ pub struct ShapeOptions {
     pub tiles: Option<TileSet>,
     /// Folds sharper than this (degrees from flat) get a warning: the material may crack.
     pub max_fold_deg: f64,
+    /// Extra bend scores across faces, for smooth curves.
+    pub bend: BendScores,
     /// Feature sizes.
     pub fit: Fit,
 }
@@ -128,6 +130,7 @@ impl Default for ShapeOptions {
             joint_edges: Vec::new(),
             tiles: None,
             max_fold_deg: 180.0,
+            bend: BendScores::default(),
             fit: Fit {
                 pitch: 0.0,
                 interference: 0.15,
@@ -136,6 +139,104 @@ impl Default for ShapeOptions {
             },
         }
     }
+}
+
+/// Extra score lines across faces so the paper bends smoothly instead of in facets.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct BendScores {
+    /// Lines across each chosen face (0 = none).
+    pub per_face: usize,
+    /// The groups whose faces get them (empty = every face).
+    pub groups: Vec<String>,
+    /// The direction the lines run in the model; `None` = the direction of least curvature (found from the
+    /// folds of the chosen faces).
+    pub axis: Option<glam::DVec3>,
+}
+
+/// The direction of least curvature of some faces: the principal direction of their fold edges, weighted by how
+/// much each folds (a surface bends along lines parallel to its folds).
+fn least_curvature(
+    mesh: &Mesh,
+    unfolding: &Unfolding,
+    chosen: &dyn Fn(usize) -> bool,
+) -> Option<glam::DVec3> {
+    let mut m = [[0.0f64; 3]; 3];
+    for e in &unfolding.edges {
+        if e.class == EdgeClass::Border || !e.sides.iter().all(|s| chosen(s.0 as usize)) {
+            continue;
+        }
+        let d = mesh.positions[e.key[1] as usize] - mesh.positions[e.key[0] as usize];
+        let w = e.angle.abs();
+        let d = d.to_array();
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] += w * d[i] * d[j];
+            }
+        }
+    }
+    // Power iteration for the largest eigenvector.
+    let mut v = glam::DVec3::new(0.577, 0.577, 0.578);
+    for _ in 0..50 {
+        let a = v.to_array();
+        let next = glam::DVec3::new(
+            m[0][0] * a[0] + m[0][1] * a[1] + m[0][2] * a[2],
+            m[1][0] * a[0] + m[1][1] * a[1] + m[1][2] * a[2],
+            m[2][0] * a[0] + m[2][1] * a[1] + m[2][2] * a[2],
+        );
+        if next.length() < 1e-12 {
+            return None;
+        }
+        v = next.normalize();
+    }
+    Some(v)
+}
+
+/// Score lines across one face (corners in the island frame, counter-clockwise) running along `axis`.
+fn bend_lines(
+    mesh: &Mesh,
+    face: usize,
+    corners: &[DVec2],
+    axis: glam::DVec3,
+    count: usize,
+) -> Vec<Vec<DVec2>> {
+    let pts: Vec<glam::DVec3> = mesh.corners(face).collect();
+    let n = mesh.normal(face);
+    let along = axis - n * n.dot(axis);
+    if along.length() < 0.2 || pts.len() < 3 {
+        return Vec::new();
+    }
+    // The face's own frame maps to the island frame by a rotation: e1 → d1, n × e1 → perp(d1).
+    let e1 = (pts[1] - pts[0]).normalize_or_zero();
+    let e2 = n.cross(e1);
+    let d1 = (corners[1] - corners[0]).normalize_or_zero();
+    let d2 = d1.perp();
+    let u = (d1 * along.dot(e1) + d2 * along.dot(e2)).normalize_or_zero();
+    let w = u.perp();
+    let (lo, hi) = corners
+        .iter()
+        .map(|c| c.dot(w))
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |a, x| {
+            (a.0.min(x), a.1.max(x))
+        });
+    let mut out = Vec::new();
+    for k in 0..count {
+        let c = lo + (hi - lo) * (k as f64 + 0.5) / count as f64;
+        // Where the line w = c crosses the (convex) face.
+        let mut hits = Vec::new();
+        for i in 0..corners.len() {
+            let (a, b) = (corners[i], corners[(i + 1) % corners.len()]);
+            let (fa, fb) = (a.dot(w) - c, b.dot(w) - c);
+            if (fa < 0.0) != (fb < 0.0) {
+                hits.push(a + (b - a) * (fa / (fa - fb)));
+            }
+        }
+        if let [p, q] = hits[..] {
+            if p.distance(q) > 0.5 {
+                out.push(vec![p, q]);
+            }
+        }
+    }
+    out
 }
 
 /// Consecutive seam edges along a boundary join one tab run (and one seam label) while they turn less than this.
@@ -759,6 +860,33 @@ fn island_shape(
         }
     }
     neighbours.sort_by_key(|n| n.0);
+    // Bend scores across the chosen faces.
+    if options.bend.per_face > 0 {
+        let chosen = |f: usize| {
+            options.bend.groups.is_empty()
+                || mesh
+                    .groups
+                    .get(mesh.faces[f].group as usize)
+                    .is_some_and(|g| options.bend.groups.contains(g))
+        };
+        if let Some(axis) = options
+            .bend
+            .axis
+            .or_else(|| least_curvature(mesh, unfolding, &chosen))
+        {
+            for (&f, corners) in isl.faces.iter().zip(&isl.corners) {
+                if chosen(f as usize) {
+                    scores.extend(bend_lines(
+                        mesh,
+                        f as usize,
+                        corners,
+                        axis,
+                        options.bend.per_face,
+                    ));
+                }
+            }
+        }
+    }
     if too_sharp > 0 {
         warnings.push(Warning::for_piece(
             "fold-too-sharp",

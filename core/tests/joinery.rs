@@ -345,3 +345,42 @@ fn folds_sharper_than_the_material_allows_are_warned_about() {
         .iter()
         .all(|w| w.code != "fold-too-sharp"));
 }
+
+#[test]
+fn bend_scores_run_along_the_cylinder_across_its_side_faces() {
+    let mesh = primitives::cylinder(40.0, 100.0, 16).to_obj("");
+    let plain = generate("c.obj", mesh.as_bytes(), &Settings::default()).unwrap();
+    let s = Settings {
+        score_density: 3,
+        ..Settings::default()
+    };
+    let out = generate("c.obj", mesh.as_bytes(), &s).unwrap();
+    assert!(validate::check(&out.pattern).is_empty());
+    let scores = |p: &Pattern| {
+        p.paths
+            .iter()
+            .filter(|x| x.kind == foldmold_core::pattern::PathKind::Score)
+            .count()
+    };
+    // Three lines on each of the 16 side faces; none on the caps, which the axis (found: along Z) crosses.
+    assert_eq!(scores(&out.pattern), scores(&plain.pattern) + 48);
+    // Each extra line is as long as the cylinder is high (with the cavity compensation): it runs along the axis.
+    let height = 100.0 + 2.0 * out.pattern.mesh.offset;
+    let long = out
+        .pattern
+        .paths
+        .iter()
+        .filter(|x| x.kind == foldmold_core::pattern::PathKind::Score)
+        .filter(|x| {
+            (DVec2::from(x.points[0]).distance(DVec2::from(x.points[x.points.len() - 1])) - height)
+                .abs()
+                < 0.05
+        })
+        .count();
+    assert!(
+        long >= 48 + 15,
+        "48 bend lines and the 15 side folds run the full height: {long}"
+    );
+    let e = Settings::from_json(r#"{"score_axis": "w"}"#).unwrap_err();
+    assert_eq!(e.field, "score_axis");
+}

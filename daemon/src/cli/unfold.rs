@@ -106,6 +106,15 @@ pub struct Args {
     /// How much wider teeth are than their gaps (and slots shorter than pin flanges), mm.
     #[arg(long)]
     pub fit_interference: Option<f64>,
+    /// Extra score lines across each chosen face, so the paper bends smoothly.
+    #[arg(long)]
+    pub score_density: Option<usize>,
+    /// Groups whose faces get bend scores (comma-separated; default every face).
+    #[arg(long, value_delimiter = ',')]
+    pub score_groups: Vec<String>,
+    /// Direction of the bend scores: x, y, z or auto (least curvature).
+    #[arg(long, value_parser = ["x", "y", "z", "auto"])]
+    pub score_axis: Option<String>,
     /// A folder of tile SVG files and a joints.toml that replace or add to the built-in ones.
     #[arg(long)]
     pub tiles: Option<PathBuf>,
@@ -278,6 +287,13 @@ impl Args {
         }
         if let Some(f) = self.fit_interference {
             s.fit_interference = f;
+        }
+        if let Some(n) = self.score_density {
+            s.score_density = n;
+        }
+        s.score_groups.extend(self.score_groups.iter().cloned());
+        if let Some(a) = &self.score_axis {
+            s.score_axis = a.clone();
         }
         s.validate()
             .map_err(|e| anyhow::anyhow!("--{}: {}", e.field.replace('_', "-"), e.message))?;
