@@ -918,6 +918,23 @@ const NAME_MAX_MM: f64 = 6.0;
 
 /// The seam numbers on their tabs and the piece's name on its largest face, as single-stroke draw paths that
 /// stay inside the tab or face (so they never cross a cut or a score).
+/// Whether any score line enters a label's box (touching its border does not count).
+fn crosses_scores(corners: &[[f64; 2]; 4], scores: &[Vec<DVec2>]) -> bool {
+    let b: Vec<DVec2> = corners.iter().map(|c| DVec2::new(c[0], c[1])).collect();
+    let inside = |p: DVec2| {
+        let s = crate::geom::signed_area2(&b).signum();
+        (0..4).all(|i| crate::geom::orient(b[i], b[(i + 1) % 4], p) * s > 0.0)
+    };
+    let cross = |p: DVec2, q: DVec2, r: DVec2, t: DVec2| {
+        let (o1, o2) = (crate::geom::orient(p, q, r), crate::geom::orient(p, q, t));
+        let (o3, o4) = (crate::geom::orient(r, t, p), crate::geom::orient(r, t, q));
+        o1 * o2 < 0.0 && o3 * o4 < 0.0
+    };
+    scores.iter().flat_map(|line| line.windows(2)).any(|w| {
+        inside(w[0]) || inside(w[1]) || (0..4).any(|i| cross(w[0], w[1], b[i], b[(i + 1) % 4]))
+    })
+}
+
 fn labels(shape: &Shape) -> Vec<Vec<DVec2>> {
     use crate::text::{box_inside_polygon, stroke_text, text_box, Align};
     let arr = |p: DVec2| [p.x, p.y];
@@ -931,7 +948,7 @@ fn labels(shape: &Shape) -> Vec<Vec<DVec2>> {
         let mut h = max_h;
         while h >= LABEL_MIN_MM {
             let corners = text_box(text, arr(centre), h, angle, Align::Middle);
-            if box_inside_polygon(&corners, &poly) {
+            if box_inside_polygon(&corners, &poly) && !crosses_scores(&corners, &shape.scores) {
                 for stroke in stroke_text(text, arr(centre), h, angle, Align::Middle) {
                     out.push(stroke.into_iter().map(|p| DVec2::new(p[0], p[1])).collect());
                 }

@@ -384,3 +384,48 @@ fn bend_scores_run_along_the_cylinder_across_its_side_faces() {
     let e = Settings::from_json(r#"{"score_axis": "w"}"#).unwrap_err();
     assert_eq!(e.field, "score_axis");
 }
+
+#[test]
+fn labels_never_cross_a_score_or_a_cut() {
+    let s = Settings {
+        score_density: 4,
+        joint: "auto".into(),
+        ..Settings::default()
+    };
+    let out = generate("c.obj", primitives::cup().to_obj("").as_bytes(), &s).unwrap();
+    let seg = |p: &foldmold_core::pattern::Path| -> Vec<(DVec2, DVec2)> {
+        let mut v: Vec<DVec2> = p.points.iter().map(|q| DVec2::from(*q)).collect();
+        if p.closed {
+            v.push(v[0]);
+        }
+        v.windows(2).map(|w| (w[0], w[1])).collect()
+    };
+    let cross = |a: (DVec2, DVec2), b: (DVec2, DVec2)| {
+        let o = |p: DVec2, q: DVec2, r: DVec2| (q - p).perp_dot(r - p);
+        o(a.0, a.1, b.0) * o(a.0, a.1, b.1) < 0.0 && o(b.0, b.1, a.0) * o(b.0, b.1, a.1) < 0.0
+    };
+    use foldmold_core::pattern::PathKind;
+    let draws: Vec<_> = out
+        .pattern
+        .paths
+        .iter()
+        .filter(|p| p.kind == PathKind::Draw)
+        .flat_map(|p| seg(p).into_iter().map(move |s| (p.page, s)))
+        .collect();
+    let lines: Vec<_> = out
+        .pattern
+        .paths
+        .iter()
+        .filter(|p| p.kind != PathKind::Draw)
+        .flat_map(|p| seg(p).into_iter().map(move |s| (p.page, s)))
+        .collect();
+    assert!(draws.len() > 50, "labels are drawn: {}", draws.len());
+    for (pd, d) in &draws {
+        for (pl, l) in &lines {
+            assert!(
+                !(pd == pl && cross(*d, *l)),
+                "a label stroke {d:?} crosses {l:?}"
+            );
+        }
+    }
+}
