@@ -312,6 +312,61 @@ fn shape_options(settings: &Settings, mesh: &Mesh, tiles: &TileSet) -> Result<Sh
         let (a, b) = (get(je.edge[0])?, get(je.edge[1])?);
         joint_edges.push(([a.min(b), a.max(b)], je.joint.clone()));
     }
+    // Joints by group boundary: every edge between a face of one group and a face of the other.
+    if !settings.joint_groups.is_empty() {
+        let group_of = |name: &str| mesh.groups.iter().position(|g| g == name).map(|i| i as u32);
+        let mut pairs = Vec::new();
+        for jg in &settings.joint_groups {
+            if !known(&jg.joint) || jg.joint == "auto" {
+                return Err(SettingsError {
+                    field: "joint_groups".into(),
+                    message: format!("{:?} is not a joint: use one of {}", jg.joint, names()),
+                }
+                .into());
+            }
+            match (group_of(&jg.groups[0]), group_of(&jg.groups[1])) {
+                (Some(a), Some(b)) => pairs.push((a.min(b), a.max(b), jg.joint.clone())),
+                _ => {
+                    return Err(SettingsError {
+                        field: "joint_groups".into(),
+                        message: format!(
+                            "the mesh has no group {:?} or {:?}; its groups are {}",
+                            jg.groups[0],
+                            jg.groups[1],
+                            mesh.groups
+                                .iter()
+                                .filter(|g| !g.is_empty())
+                                .cloned()
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    }
+                    .into())
+                }
+            }
+        }
+        let mut first: std::collections::BTreeMap<[u32; 2], u32> =
+            std::collections::BTreeMap::new();
+        for f in &mesh.faces {
+            let n = f.verts.len();
+            for i in 0..n {
+                let (a, b) = (f.verts[i], f.verts[(i + 1) % n]);
+                let k = [a.min(b), a.max(b)];
+                match first.get(&k) {
+                    Some(&g) if g != f.group => {
+                        let (lo, hi) = (g.min(f.group), g.max(f.group));
+                        if let Some((_, _, j)) = pairs.iter().find(|p| p.0 == lo && p.1 == hi) {
+                            joint_edges.push((k, j.clone()));
+                        }
+                    }
+                    Some(_) => {}
+                    None => {
+                        first.insert(k, f.group);
+                    }
+                }
+            }
+        }
+    }
     Ok(ShapeOptions {
         tab_height: settings.tab_height,
         joint: settings.joint.clone(),

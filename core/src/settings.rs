@@ -114,6 +114,8 @@ pub struct Settings {
     pub joint: String,
     /// Joints for chosen edges (file vertex indices), overriding `joint`.
     pub joint_edges: Vec<JointEdge>,
+    /// Joints for the seams between two OBJ groups, overriding `joint`.
+    pub joint_groups: Vec<JointGroups>,
     /// Along a run of seam edges, only every Nth edge gets joint features (1 = every edge).
     pub joint_every: usize,
     /// Length of one joint tile, mm (default: the joint kind's own pitch).
@@ -126,6 +128,16 @@ pub struct Settings {
     pub score_groups: Vec<String>,
     /// The direction of the bend scores: `x`, `y`, `z` or `auto` (the direction of least curvature).
     pub score_axis: String,
+}
+
+/// A joint chosen for every seam between two groups.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointGroups {
+    /// The two OBJ group (or object) names.
+    pub groups: [String; 2],
+    /// The joint kind.
+    pub joint: String,
 }
 
 /// A joint chosen for one edge.
@@ -167,6 +179,7 @@ impl Default for Settings {
             labels: true,
             joint: "glue_tab".into(),
             joint_edges: Vec::new(),
+            joint_groups: Vec::new(),
             joint_every: 1,
             tile_pitch: None,
             fit_interference: 0.15,

@@ -429,3 +429,44 @@ fn labels_never_cross_a_score_or_a_cut() {
         }
     }
 }
+
+#[test]
+fn a_group_boundary_can_take_its_own_joint() {
+    // A box whose bottom is its own OBJ group: pins where the walls meet the base, glue tabs elsewhere.
+    let obj =
+        "v 0 0 0\nv 60 0 0\nv 60 60 0\nv 0 60 0\nv 0 0 60\nv 60 0 60\nv 60 60 60\nv 0 60 60\n\
+g base\nf 1 4 3 2\ng walls\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n";
+    let s = Settings {
+        joint_groups: vec![foldmold_core::settings::JointGroups {
+            groups: ["walls".into(), "base".into()],
+            joint: "pin".into(),
+        }],
+        ..Settings::default()
+    };
+    let out = generate("g.obj", obj.as_bytes(), &s).unwrap();
+    assert!(validate::check(&out.pattern).is_empty());
+    let joints: Vec<(usize, usize, &str)> = out
+        .pattern
+        .pieces
+        .iter()
+        .flat_map(|p| &p.edges)
+        .filter(|e| e.kind == foldmold_core::pattern::EdgeKind::Joint)
+        .map(|e| (e.a, e.b, e.joint.as_deref().unwrap_or("")))
+        .collect();
+    // The base's four edges join vertices 0–3 (all at z = 0).
+    for (a, b, j) in &joints {
+        let on_base = *a < 4 && *b < 4;
+        assert_eq!(*j == "pin", on_base, "edge {a}-{b} is {j}");
+    }
+    let bad = Settings {
+        joint_groups: vec![foldmold_core::settings::JointGroups {
+            groups: ["walls".into(), "lid".into()],
+            joint: "pin".into(),
+        }],
+        ..Settings::default()
+    };
+    let e = generate("g.obj", obj.as_bytes(), &bad)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("joint_groups") && e.contains("\"lid\""), "{e}");
+}

@@ -97,6 +97,9 @@ pub struct Args {
     /// A joint for one edge: `--joint-edge 3,7=pin` (file vertex indices, 0-based). Repeatable.
     #[arg(long = "joint-edge", value_parser = parse_joint_edge)]
     pub joint_edges: Vec<foldmold_core::settings::JointEdge>,
+    /// A joint for the seams between two OBJ groups: `--joint-groups wall,base=pin`. Repeatable.
+    #[arg(long = "joint-groups", value_parser = parse_joint_groups)]
+    pub joint_groups: Vec<foldmold_core::settings::JointGroups>,
     /// Only every Nth tile of a seam carries its feature (thins joints along a curve).
     #[arg(long)]
     pub joint_every: Option<usize>,
@@ -167,6 +170,16 @@ fn tiles_from(dir: &Path) -> anyhow::Result<foldmold_core::joinery::TileSet> {
     Ok(foldmold_core::joinery::TileSet::from_sources(
         files, &joints,
     )?)
+}
+
+fn parse_joint_groups(s: &str) -> Result<foldmold_core::settings::JointGroups, String> {
+    let err = || format!("{s:?}: give GROUP_A,GROUP_B=JOINT, e.g. wall,base=pin");
+    let (groups, joint) = s.split_once('=').ok_or_else(err)?;
+    let (a, b) = groups.split_once(',').ok_or_else(err)?;
+    Ok(foldmold_core::settings::JointGroups {
+        groups: [a.trim().to_string(), b.trim().to_string()],
+        joint: joint.trim().to_string(),
+    })
 }
 
 fn parse_group_material(s: &str) -> Result<(String, String), String> {
@@ -279,6 +292,7 @@ impl Args {
             s.joint = j.clone();
         }
         s.joint_edges.extend(self.joint_edges.iter().cloned());
+        s.joint_groups.extend(self.joint_groups.iter().cloned());
         if let Some(n) = self.joint_every {
             s.joint_every = n;
         }
