@@ -1,6 +1,7 @@
 //! Writes FoldMold's example meshes (`examples/*.obj`) and, with `--bench DIR`, the benchmark meshes.
 //!
 //! `cargo run -p foldmold-tests --bin gen-meshes` regenerates `examples/cup.obj`, `planter.obj` and `grip.obj`.
+//! The bench meshes include `scan-5800`, an irregular blobby triangle mesh standing in for a scanned animal.
 
 use foldmold_core::primitives;
 use std::path::PathBuf;
@@ -38,7 +39,7 @@ fn main() -> std::io::Result<()> {
     Ok(())
 }
 
-/// Meshes of about 100, 1,000, 5,000, 10,000, 20,000, 75,000 and 100,000 faces.
+/// Meshes of about 100, 1,000, 5,000, 10,000, 20,000, 75,000 and 100,000 faces, and the 5,800-face `scan-5800`.
 fn bench_meshes() -> Vec<(&'static str, primitives::Polyhedron)> {
     vec![
         ("sphere-100", primitives::uv_sphere(80.0, 10, 10)),
@@ -46,7 +47,105 @@ fn bench_meshes() -> Vec<(&'static str, primitives::Polyhedron)> {
         ("torus-5k", primitives::torus(70.0, 30.0, 100, 50)),
         ("sphere-10k", primitives::uv_sphere(80.0, 125, 80)),
         ("torus-20k", primitives::torus(70.0, 30.0, 200, 100)),
+        ("scan-5800", scanned_blob(0x5eed_f01d)),
         ("sphere-75k", primitives::uv_sphere(80.0, 375, 200)),
         ("sphere-100k", primitives::uv_sphere(80.0, 400, 250)),
     ]
+}
+
+/// A closed triangle mesh of 5,800 faces that looks like a rough scan rather than a primitive: a lumpy, stretched
+/// blob (a body with a few limb-like bumps) whose triangles vary in size and shape, with a little radial noise.
+///
+/// It is a triangulated UV sphere (58 segments, 51 rings) whose grid is warped (ring spacing varies 4:1, segment
+/// spacing 2:1), jittered by up to 0.35 of a cell, split along pseudo-random diagonals, and pushed out along
+/// each direction by a smooth positive radius function. The radius is a function of direction, so the surface is
+/// star-shaped around the origin and cannot cross itself. Deterministic for a given `seed`.
+fn scanned_blob(seed: u64) -> primitives::Polyhedron {
+    use std::f64::consts::{PI, TAU};
+    const SEG: usize = 58;
+    const RINGS: usize = 51;
+    let mut rng = SplitMix(seed);
+    // Bumps: (unit direction, height relative to the radius, angular width).
+    let bumps: Vec<([f64; 3], f64, f64)> = (0..9)
+        .map(|_| {
+            let z = rng.range(-1.0, 1.0);
+            let a = rng.range(0.0, TAU);
+            let s = (1.0 - z * z).sqrt();
+            (
+                [s * a.cos(), s * a.sin(), z],
+                rng.range(0.08, 0.45),
+                rng.range(0.05, 0.3),
+            )
+        })
+        .collect();
+    let radius = |d: [f64; 3], noise: f64| {
+        let lump: f64 = bumps
+            .iter()
+            .map(|(c, h, w)| {
+                let cos = d[0] * c[0] + d[1] * c[1] + d[2] * c[2];
+                h * (-(1.0 - cos) / w).exp()
+            })
+            .sum();
+        60.0 * (1.0 + lump) * (1.0 + noise)
+    };
+    let mut m = primitives::Polyhedron::default();
+    let mut point = |theta: f64, phi: f64, noise: f64| {
+        let d = [phi.sin() * theta.cos(), phi.sin() * theta.sin(), -phi.cos()];
+        let r = radius(d, noise);
+        // Stretched like a body: longer along x, flatter along z.
+        m.positions.push([1.5 * r * d[0], r * d[1], 0.8 * r * d[2]]);
+        m.positions.len() - 1
+    };
+    let south = point(0.0, 0.0, 0.0);
+    let mut rings = Vec::with_capacity(RINGS - 1);
+    for k in 1..RINGS {
+        let row: Vec<usize> = (0..SEG)
+            .map(|i| {
+                let v = (k as f64 + rng.range(-0.35, 0.35)) / RINGS as f64 * PI;
+                let phi = v - 0.3 * (2.0 * v).sin();
+                let u = (i as f64 + rng.range(-0.35, 0.35)) / SEG as f64 * TAU;
+                let theta = u + 0.35 * u.sin() + 0.3 * phi.sin();
+                point(theta, phi, rng.range(-0.01, 0.01))
+            })
+            .collect();
+        rings.push(row);
+    }
+    let north = point(0.0, PI, 0.0);
+    let (first, last) = (&rings[0], &rings[RINGS - 2]);
+    for i in 0..SEG {
+        m.faces.push(vec![south, first[(i + 1) % SEG], first[i]]);
+        m.faces.push(vec![last[i], last[(i + 1) % SEG], north]);
+    }
+    for w in rings.windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        for i in 0..SEG {
+            let j = (i + 1) % SEG;
+            if rng.next() & 1 == 0 {
+                m.faces.push(vec![a[i], a[j], b[j]]);
+                m.faces.push(vec![a[i], b[j], b[i]]);
+            } else {
+                m.faces.push(vec![a[i], a[j], b[i]]);
+                m.faces.push(vec![a[j], b[j], b[i]]);
+            }
+        }
+    }
+    m
+}
+
+/// SplitMix64: a tiny seeded generator, so the meshes are the same on every machine and run.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// A number in `lo..hi`.
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
 }
