@@ -6,7 +6,10 @@
 #![deny(missing_docs)]
 
 pub mod cutter;
+pub mod grbl;
 pub mod link;
+pub mod mock;
+pub mod serial;
 pub mod sim;
 
 pub use cutter::{
