@@ -149,3 +149,58 @@ impl SplitMix {
         lo + (hi - lo) * (self.next() >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    #[test]
+    fn scanned_blob_is_a_closed_consistently_wound_5800_triangle_mesh() {
+        let m = scanned_blob(0x5eed_f01d);
+        assert_eq!(m.face_count(), 5800);
+        assert!(m.faces.iter().all(|f| f.len() == 3));
+        // Every directed edge appears once and its reverse once: closed, manifold, consistently wound.
+        let mut directed = BTreeMap::new();
+        for f in &m.faces {
+            for k in 0..3 {
+                *directed.entry((f[k], f[(k + 1) % 3])).or_insert(0) += 1;
+            }
+        }
+        for (&(a, b), &n) in &directed {
+            assert_eq!(n, 1, "edge {a}-{b} used {n} times in one direction");
+            assert_eq!(directed.get(&(b, a)), Some(&1), "edge {a}-{b} has no mate");
+        }
+        assert!(m.signed_volume() > 0.0, "wound inward");
+    }
+
+    #[test]
+    fn scanned_blob_triangles_vary_in_size_and_none_is_degenerate() {
+        let m = scanned_blob(0x5eed_f01d);
+        let mut areas: Vec<f64> = m
+            .faces
+            .iter()
+            .map(|f| {
+                let [a, b, c] = [m.positions[f[0]], m.positions[f[1]], m.positions[f[2]]];
+                let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+                let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+                let n = [
+                    u[1] * v[2] - u[2] * v[1],
+                    u[2] * v[0] - u[0] * v[2],
+                    u[0] * v[1] - u[1] * v[0],
+                ];
+                0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
+            })
+            .collect();
+        areas.sort_by(f64::total_cmp);
+        let (p5, p95) = (areas[areas.len() / 20], areas[areas.len() * 19 / 20]);
+        assert!(areas[0] > 1e-3, "smallest triangle {} mm²", areas[0]);
+        assert!(p95 / p5 > 20.0, "sizes too uniform: p5 {p5}, p95 {p95}");
+    }
+
+    #[test]
+    fn scanned_blob_is_the_same_for_the_same_seed() {
+        assert_eq!(scanned_blob(7), scanned_blob(7));
+        assert_ne!(scanned_blob(7).positions, scanned_blob(8).positions);
+    }
+}
