@@ -794,6 +794,7 @@ fn island_shape(
     let mut neighbours: Vec<(usize, f64)> = Vec::new();
     let mut seen = std::collections::BTreeSet::new();
     let mut too_sharp = 0usize;
+    let mut valleys = 0usize;
     for &f in &isl.faces {
         let nv = mesh.faces[f as usize].verts.len() as u32;
         for c in 0..nv {
@@ -820,6 +821,9 @@ fn island_shape(
                     }
                     if me.angle.abs() > options.max_fold_deg {
                         too_sharp += 1;
+                    }
+                    if me.angle < -SCORE_MIN_ANGLE_DEG {
+                        valleys += 1;
                     }
                 }
                 EdgeClass::Seam => {
@@ -886,6 +890,15 @@ fn island_shape(
                 }
             }
         }
+    }
+    if valleys > 0 {
+        warnings.push(Warning::for_piece(
+            "valley-folds",
+            &id,
+            format!(
+                "{valleys} fold(s) of piece {id} are valley folds seen from the printed side: the cutter scores them on the inside of the fold; fold them gently, or score them by hand from the back"
+            ),
+        ));
     }
     if too_sharp > 0 {
         warnings.push(Warning::for_piece(

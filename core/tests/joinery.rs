@@ -470,3 +470,41 @@ g base\nf 1 4 3 2\ng walls\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 
         .to_string();
     assert!(e.contains("joint_groups") && e.contains("\"lid\""), "{e}");
 }
+
+#[test]
+fn valley_folds_are_named_and_mountain_folds_are_not() {
+    // A cube has only mountain folds seen from outside; the cup's inner wall meets its floor in valleys.
+    let cube = generate(
+        "c.obj",
+        primitives::cube(60.0).to_obj("").as_bytes(),
+        &Settings::default(),
+    )
+    .unwrap();
+    assert!(cube
+        .pattern
+        .warnings
+        .iter()
+        .all(|w| w.code != "valley-folds"));
+    let cup = generate(
+        "c.obj",
+        primitives::cup().to_obj("").as_bytes(),
+        &Settings::default(),
+    )
+    .unwrap();
+    let valleys = cup
+        .pattern
+        .pieces
+        .iter()
+        .flat_map(|p| &p.edges)
+        .filter(|e| {
+            e.kind == foldmold_core::pattern::EdgeKind::Fold && e.angle.is_some_and(|a| a < -1.0)
+        })
+        .count();
+    assert_eq!(
+        cup.pattern
+            .warnings
+            .iter()
+            .any(|w| w.code == "valley-folds"),
+        valleys > 0
+    );
+}
