@@ -59,6 +59,7 @@ fn pattern(pages: usize) -> Pattern {
                 axis: None,
                 offset: None,
                 label: None,
+                material: None,
             });
         }
     }

@@ -153,12 +153,14 @@ pub fn generate_from_mesh(
         .iter()
         .filter(|e| e.class == crate::unfold::EdgeClass::Seam)
         .count();
-    let pattern = assemble(mesh, settings, &sheet, shapes, &page_of, pages, warnings);
+    let mut pattern = assemble(mesh, settings, &sheet, shapes, &page_of, pages, warnings);
+    // Support ribs: their own material, on pages after the islands'.
+    crate::ribs::attach(&mut pattern, mesh, settings, &layout)?;
     let report = Report {
         faces: mesh.faces.len(),
         islands: unfolding.islands.len(),
         seams,
-        sheets: pages,
+        sheets: pattern.pages,
         utilisation: outline_area / (pages as f64 * usable.x * usable.y),
         cut_mm: pattern.length_of(PathKind::Cut),
         score_mm: pattern.length_of(PathKind::Score),
@@ -302,6 +304,7 @@ fn assemble(
             axis: None,
             offset: None,
             label: Some(s.id),
+            material: None,
         });
     }
     Pattern {

@@ -13,6 +13,7 @@ pub mod mesh;
 pub mod pattern;
 pub mod plan;
 pub mod primitives;
+pub mod ribs;
 pub mod settings;
 pub mod shape;
 pub mod tabs;

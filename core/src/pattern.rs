@@ -121,6 +121,9 @@ pub struct Piece {
     /// The name printed on the piece.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub label: Option<String>,
+    /// The piece's material when it is not the pattern's `material` (ribs are cut from cardboard).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub material: Option<MaterialInfo>,
 }
 
 /// A model axis.

@@ -92,6 +92,31 @@ pub struct Settings {
     pub thickness: f64,
     /// Print seam numbers (`true`) or not.
     pub labels: bool,
+    /// Support ribs evenly spaced along X, Y and Z (counts; `[0, 0, 0]` for none). Ignored when `rib_planes`
+    /// lists planes.
+    pub ribs: [u32; 3],
+    /// Ribs at these planes instead of the evenly spaced ones.
+    pub rib_planes: Vec<RibPlane>,
+    /// Border of a rib around the mold's bounding box, mm.
+    pub rib_border: f64,
+    /// Rib material name (recorded on the rib pieces).
+    pub rib_material: String,
+    /// Rib material thickness in mm (the width of the slots where ribs cross, less their play).
+    pub rib_thickness: f64,
+}
+
+/// One rib plane: `axis = offset` in model space (mm, after scaling), its rectangle turned by `rotation`
+/// degrees about the plane's normal.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RibPlane {
+    /// The axis the plane is normal to.
+    pub axis: crate::pattern::Axis,
+    /// Where the plane cuts the axis, mm.
+    pub offset: f64,
+    /// Rotation of the rib's rectangle about the plane's normal, degrees.
+    #[serde(default)]
+    pub rotation: f64,
 }
 
 impl Default for Settings {
@@ -114,6 +139,11 @@ impl Default for Settings {
             material: "chipboard".into(),
             thickness: 0.6,
             labels: true,
+            ribs: [3, 3, 2],
+            rib_planes: Vec::new(),
+            rib_border: 15.0,
+            rib_material: "cardboard".into(),
+            rib_thickness: 1.5,
         }
     }
 }
@@ -246,6 +276,45 @@ impl Settings {
         if self.material.trim().is_empty() || self.material.len() > 64 {
             return Err(bad(
                 "material",
+                "give a material name of 1 to 64 characters",
+            ));
+        }
+        if let Some(n) = self.ribs.iter().find(|&&n| n > 20) {
+            return Err(bad(
+                "ribs",
+                format!("{n} ribs along one axis: give 0 to 20"),
+            ));
+        }
+        if self.rib_planes.len() > 60 {
+            return Err(bad(
+                "rib_planes",
+                format!("{} planes: give at most 60", self.rib_planes.len()),
+            ));
+        }
+        for p in &self.rib_planes {
+            if !p.offset.is_finite() || p.offset.abs() > 1e6 {
+                return Err(bad(
+                    "rib_planes",
+                    format!("offset {} must be a finite number of mm", p.offset),
+                ));
+            }
+            if !p.rotation.is_finite() || p.rotation.abs() > 360.0 {
+                return Err(bad(
+                    "rib_planes",
+                    format!("rotation {} must be from -360 to 360 degrees", p.rotation),
+                ));
+            }
+        }
+        if !self.rib_border.is_finite() || !(3.0..=200.0).contains(&self.rib_border) {
+            return Err(bad(
+                "rib_border",
+                format!("{} must be from 3 to 200 mm", self.rib_border),
+            ));
+        }
+        positive("rib_thickness", self.rib_thickness, 20.0)?;
+        if self.rib_material.trim().is_empty() || self.rib_material.len() > 64 {
+            return Err(bad(
+                "rib_material",
                 "give a material name of 1 to 64 characters",
             ));
         }

@@ -33,6 +33,7 @@ fn piece(
         axis: None,
         offset: None,
         label: None,
+        material: None,
     }
 }
 

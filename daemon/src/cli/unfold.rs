@@ -68,9 +68,59 @@ pub struct Args {
     /// Seam numbers and piece names: all or none.
     #[arg(long, value_parser = ["all", "none"])]
     pub labels: Option<String>,
+    /// Support ribs along X, Y and Z, evenly spaced: `--ribs 3,3,2` (the default), or `--ribs 0` for none.
+    #[arg(long, value_parser = parse_ribs)]
+    pub ribs: Option<[u32; 3]>,
+    /// A rib at a plane instead of the evenly spaced ones: `--rib x=40`, `--rib z=12.5@30` (turned 30° about
+    /// its normal). Repeatable.
+    #[arg(long = "rib", value_parser = parse_rib)]
+    pub rib_planes: Vec<foldmold_core::settings::RibPlane>,
+    /// Border of the ribs around the mold's bounding box, mm.
+    #[arg(long)]
+    pub rib_border: Option<f64>,
     /// Resolution of a PNG preview.
     #[arg(long, default_value_t = 150.0)]
     pub dpi: f64,
+}
+
+fn parse_ribs(s: &str) -> Result<[u32; 3], String> {
+    let n = |t: &str| {
+        t.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("{t:?} is not a rib count"))
+    };
+    match s.split(',').collect::<Vec<_>>()[..] {
+        [one] if n(one)? == 0 => Ok([0, 0, 0]),
+        [x, y, z] => Ok([n(x)?, n(y)?, n(z)?]),
+        _ => Err(format!(
+            "{s:?}: give three counts X,Y,Z (e.g. 3,3,2) or 0 for no ribs"
+        )),
+    }
+}
+
+fn parse_rib(s: &str) -> Result<foldmold_core::settings::RibPlane, String> {
+    use foldmold_core::pattern::Axis;
+    let err = || format!("{s:?}: give a plane as AXIS=OFFSET[@DEGREES], e.g. x=40 or z=12.5@30");
+    let (axis, rest) = s.split_once('=').ok_or_else(err)?;
+    let axis = match axis.trim().to_ascii_lowercase().as_str() {
+        "x" => Axis::X,
+        "y" => Axis::Y,
+        "z" => Axis::Z,
+        _ => return Err(err()),
+    };
+    let (offset, rotation) = rest.split_once('@').unwrap_or((rest, "0"));
+    let num = |t: &str| {
+        t.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(err)
+    };
+    Ok(foldmold_core::settings::RibPlane {
+        axis,
+        offset: num(offset)?,
+        rotation: num(rotation)?,
+    })
 }
 
 fn parse_pair(s: &str) -> Result<[usize; 2], String> {
@@ -135,6 +185,13 @@ impl Args {
             } else {
                 Grouping::Size
             };
+        }
+        if let Some(r) = self.ribs {
+            s.ribs = r;
+        }
+        s.rib_planes.extend(self.rib_planes.iter().cloned());
+        if let Some(b) = self.rib_border {
+            s.rib_border = b;
         }
         if let Some(l) = &self.labels {
             s.labels = l == "all";

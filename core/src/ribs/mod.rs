@@ -1,0 +1,537 @@
+//! Support ribs: sheets of cardboard in axis planes that hold a large or heavy mold and keep its parts in
+//! register (the paper's 3.2 and 4.1.4).
+//!
+//! Each rib is the mold's bounding-box section in its plane plus a border, less the mesh's cross-section
+//! grown by the paper's thickness ([`slice`], [`region`]). Ribs that cross get half-depth slots so they
+//! interlock: of two crossing ribs, the one of the lower axis (X before Y before Z) is slotted from the far
+//! end of each stretch they share, the other from the near end, both to its middle. A rib encloses the mold,
+//! so it is split in two along a straight line chosen so that each half slides on from its own side
+//! ([`split`]); the halves carry matching tongues and notches on the split line. Rib parts are labelled
+//! `X1a`, `X1b`, ... and packed onto their own pages after the islands.
+
+pub mod region;
+pub mod slice;
+pub mod split;
+
+use crate::layout::{pack, LayoutError, LayoutOptions};
+use crate::mesh::Mesh;
+use crate::pattern::{
+    self, Axis, MaterialInfo, Path, PathKind, Pattern, Piece, PieceKind, Warning,
+};
+use crate::settings::{RibPlane, Settings};
+use crate::shape::Shape;
+use glam::DVec2;
+use region::{Region, P2};
+pub use split::Split;
+
+/// Play added to the rib thickness in every slot, mm.
+pub const SLOT_PLAY_MM: f64 = 0.2;
+/// A rib part with a neck thinner than this gets a `rib-too-weak` warning, mm.
+pub const MIN_LIGAMENT_MM: f64 = 3.0;
+/// Crossings shorter than this get no slots, mm.
+const MIN_CROSSING_MM: f64 = 2.0;
+
+/// What ribs to make, from a job's [`Settings`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RibOptions {
+    /// Evenly spaced ribs along X, Y and Z (used when `planes` is empty).
+    pub counts: [u32; 3],
+    /// Explicit planes.
+    pub planes: Vec<RibPlane>,
+    /// Border around the mold's bounding-box section, mm.
+    pub border: f64,
+    /// Gap kept between the mesh's surface and a rib: the mold paper's thickness, mm.
+    pub clearance: f64,
+    /// Rib material thickness, mm.
+    pub thickness: f64,
+}
+
+impl RibOptions {
+    /// The rib options of a job.
+    pub fn from_settings(s: &Settings) -> Self {
+        RibOptions {
+            counts: s.ribs,
+            planes: s.rib_planes.clone(),
+            border: s.rib_border,
+            clearance: s.thickness,
+            thickness: s.rib_thickness,
+        }
+    }
+}
+
+/// A half-depth slot cut into a rib where another rib crosses it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Slot {
+    /// The crossing rib's name (`Y2`).
+    pub other: String,
+    /// The model axis the slot runs along (the axis of neither rib's plane).
+    pub along: Axis,
+    /// Where the slot's centre line is: the crossing rib's offset (model mm on the crossing rib's axis).
+    pub at: f64,
+    /// Start and end of the slot along `along`, model mm (the end at the rib's edge is the edge).
+    pub from: f64,
+    /// See `from`.
+    pub to: f64,
+    /// Slot width, mm.
+    pub width: f64,
+}
+
+/// One cuttable part of a rib.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RibPart {
+    /// The label printed on it (`X1a`).
+    pub label: String,
+    /// Its shape in the rib's plane frame: one outer contour, then holes.
+    pub contours: Vec<Vec<P2>>,
+}
+
+/// A rib in its plane's own 2D frame (see [`slice::frame`]), mm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rib {
+    /// The rib's name (`X1`).
+    pub name: String,
+    /// The plane's axis.
+    pub axis: Axis,
+    /// The plane's offset, model mm.
+    pub offset: f64,
+    /// The rectangle turned by this about the plane's normal, degrees.
+    pub rotation: f64,
+    /// The rectangle (bounding-box section plus border).
+    pub rect: Vec<P2>,
+    /// The mesh's cross-section loops.
+    pub section: Vec<Vec<P2>>,
+    /// The rectangle less the grown cross-section (pockets closed in by the mold dropped).
+    pub conformed: Region,
+    /// Slots where other ribs cross.
+    pub slots: Vec<Slot>,
+    /// `conformed` less the slots.
+    pub full: Region,
+    /// How it is split.
+    pub split: Split,
+    /// The parts, half `a` first.
+    pub parts: Vec<RibPart>,
+}
+
+/// The rib planes of a mesh: the explicit ones, or evenly spaced over its bounding box; named per axis in
+/// order of offset.
+pub fn planes(mesh: &Mesh, options: &RibOptions) -> Vec<(String, RibPlane)> {
+    let (lo, hi) = mesh.bounds();
+    let mut list: Vec<RibPlane> = if options.planes.is_empty() {
+        let mut v = Vec::new();
+        for (k, axis) in [Axis::X, Axis::Y, Axis::Z].into_iter().enumerate() {
+            let n = options.counts[k];
+            for i in 0..n {
+                let f = (i + 1) as f64 / (n + 1) as f64;
+                v.push(RibPlane {
+                    axis,
+                    offset: lo[k] + f * (hi[k] - lo[k]),
+                    rotation: 0.0,
+                });
+            }
+        }
+        v
+    } else {
+        options.planes.clone()
+    };
+    list.sort_by(|a, b| {
+        slice::index(a.axis)
+            .cmp(&slice::index(b.axis))
+            .then(a.offset.total_cmp(&b.offset))
+    });
+    let mut count = [0usize; 3];
+    list.into_iter()
+        .map(|p| {
+            let k = slice::index(p.axis);
+            count[k] += 1;
+            (format!("{}{}", ["X", "Y", "Z"][k], count[k]), p)
+        })
+        .collect()
+}
+
+fn rotate(p: P2, c: P2, a: f64) -> P2 {
+    let (s, co) = a.sin_cos();
+    let (x, y) = (p[0] - c[0], p[1] - c[1]);
+    [c[0] + co * x - s * y, c[1] + s * x + co * y]
+}
+
+/// The rib's rectangle: the bounding box's section, turned by `rotation`, grown by `border`.
+fn rectangle(mesh: &Mesh, axis: Axis, rotation: f64, border: f64) -> Vec<P2> {
+    let (lo, hi) = mesh.bounds();
+    let (iu, iv) = slice::frame(axis);
+    let c = [(lo[iu] + hi[iu]) / 2.0, (lo[iv] + hi[iv]) / 2.0];
+    let a = rotation.to_radians();
+    let corners = [
+        [lo[iu], lo[iv]],
+        [hi[iu], lo[iv]],
+        [hi[iu], hi[iv]],
+        [lo[iu], hi[iv]],
+    ];
+    let turned: Vec<P2> = corners.iter().map(|p| rotate(*p, c, -a)).collect();
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for p in &turned {
+        (x0, y0, x1, y1) = (x0.min(p[0]), y0.min(p[1]), x1.max(p[0]), y1.max(p[1]));
+    }
+    let (x0, y0, x1, y1) = (x0 - border, y0 - border, x1 + border, y1 + border);
+    [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
+        .iter()
+        .map(|p| rotate(*p, c, a))
+        .collect()
+}
+
+/// Builds every rib of a mesh, with its slots, split and parts; and the warnings about them.
+pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
+    let mut warnings = Vec::new();
+    let mut ribs = Vec::new();
+    for (name, plane) in planes(mesh, options) {
+        let section = slice::slice(mesh, plane.axis, plane.offset);
+        let axis_name = ["x", "y", "z"][slice::index(plane.axis)];
+        if section.loops.is_empty() {
+            warnings.push(Warning::new(
+                "rib-misses-mold",
+                format!(
+                    "rib {name} (plane {axis_name} = {:.2} mm) misses the mold and is left out; move it onto the mold",
+                    plane.offset
+                ),
+            ));
+            continue;
+        }
+        if section.closed_open_chains > 0 {
+            warnings.push(Warning::new(
+                "rib-open-section",
+                format!(
+                    "the mesh is open where rib {name} cuts it: {} open outline(s) were closed with a straight line",
+                    section.closed_open_chains
+                ),
+            ));
+        }
+        let grown = region::offset(&region::from_loops(&section.loops), options.clearance);
+        let rect = rectangle(mesh, plane.axis, plane.rotation, options.border);
+        let mut pieces = region::difference(&region::polygon(&rect), &grown);
+        // Keep the part around the mold; pockets the mold closes in cannot be put in place.
+        pieces.sort_by(|a, b| {
+            region::signed_area2(&b[0])
+                .abs()
+                .total_cmp(&region::signed_area2(&a[0]).abs())
+        });
+        pieces.truncate(1);
+        ribs.push(Rib {
+            name,
+            axis: plane.axis,
+            offset: plane.offset,
+            rotation: plane.rotation,
+            rect,
+            section: section.loops,
+            full: pieces.clone(),
+            conformed: pieces,
+            slots: Vec::new(),
+            split: Split {
+                dir: [1.0, 0.0],
+                at: 0.0,
+                margin: 0.0,
+            },
+            parts: Vec::new(),
+        });
+    }
+    cut_slots(&mut ribs, options.thickness + SLOT_PLAY_MM);
+    for rib in &mut ribs {
+        split_rib(rib, &mut warnings);
+    }
+    (ribs, warnings)
+}
+
+/// In rib `r`'s frame: the line where the plane of `other` crosses it, as (origin, direction, the model axis
+/// the line runs along); the parameter along the line is the model coordinate on that axis.
+fn crossing_line(r: &Rib, other: &Rib) -> (P2, P2, Axis) {
+    let (iu, _) = slice::frame(r.axis);
+    let k = 3 - slice::index(r.axis) - slice::index(other.axis);
+    let along = [Axis::X, Axis::Y, Axis::Z][k];
+    if slice::index(other.axis) == iu {
+        ([other.offset, 0.0], [0.0, 1.0], along)
+    } else {
+        ([0.0, other.offset], [1.0, 0.0], along)
+    }
+}
+
+fn slot_rect(origin: P2, dir: P2, from: f64, to: f64, width: f64) -> Region {
+    let n = [-dir[1], dir[0]];
+    let p = |t: f64, w: f64| {
+        [
+            origin[0] + t * dir[0] + w * n[0],
+            origin[1] + t * dir[1] + w * n[1],
+        ]
+    };
+    let h = width / 2.0;
+    region::polygon(&[p(from, -h), p(to, -h), p(to, h), p(from, h)])
+}
+
+fn cut_slots(ribs: &mut [Rib], width: f64) {
+    let ext = width / 2.0 + 1.0;
+    let mut cuts: Vec<Vec<Region>> = vec![Vec::new(); ribs.len()];
+    for i in 0..ribs.len() {
+        for j in i + 1..ribs.len() {
+            if ribs[i].axis == ribs[j].axis {
+                continue;
+            }
+            // Ribs are sorted X, Y, Z: `i` has the lower axis.
+            let (oi, di, along) = crossing_line(&ribs[i], &ribs[j]);
+            let (oj, dj, _) = crossing_line(&ribs[j], &ribs[i]);
+            let pi = region::line_intervals(&ribs[i].conformed, oi, di);
+            let pj = region::line_intervals(&ribs[j].conformed, oj, dj);
+            for &(p0, p1) in &pi {
+                for &(q0, q1) in &pj {
+                    let (t0, t1) = (p0.max(q0), p1.min(q1));
+                    if t1 - t0 < MIN_CROSSING_MM {
+                        continue;
+                    }
+                    let mid = (t0 + t1) / 2.0;
+                    cuts[i].push(slot_rect(oi, di, mid, p1 + ext, width));
+                    cuts[j].push(slot_rect(oj, dj, q0 - ext, mid, width));
+                    let (ni, nj) = (ribs[i].name.clone(), ribs[j].name.clone());
+                    let (ai, aj) = (ribs[i].offset, ribs[j].offset);
+                    ribs[i].slots.push(Slot {
+                        other: nj,
+                        along,
+                        at: aj,
+                        from: mid,
+                        to: p1,
+                        width,
+                    });
+                    ribs[j].slots.push(Slot {
+                        other: ni,
+                        along,
+                        at: ai,
+                        from: q0,
+                        to: mid,
+                        width,
+                    });
+                }
+            }
+        }
+    }
+    for (rib, cut) in ribs.iter_mut().zip(cuts) {
+        let mut all: Region = Vec::new();
+        for c in cut {
+            all = region::union(&all, &c);
+        }
+        rib.full = region::difference(&rib.conformed, &all);
+    }
+}
+
+fn split_rib(rib: &mut Rib, warnings: &mut Vec<Warning>) {
+    let holes: Region = rib
+        .conformed
+        .iter()
+        .flat_map(|s| s.iter().skip(1))
+        .map(|h| vec![h.clone()])
+        .collect();
+    // Ribs standing on the table (X, Y) split across Z, so their halves go on from below and from above and
+    // their slots engage in the same motion.
+    // When no straight split frees both halves, X and Y ribs are halved left and right like the paper's.
+    let upright = rib.axis != Axis::Z;
+    let s = split::choose(
+        &holes,
+        upright.then_some([0.0, 1.0]),
+        upright.then_some([1.0, 0.0]),
+    );
+    rib.split = s;
+    if s.margin < -split::SLIDE_TOLERANCE_MM {
+        warnings.push(Warning::for_piece(
+            "rib-not-slidable",
+            &format!("{}a", rib.name),
+            format!(
+                "no straight split lets both halves of rib {} slide onto the mold (they would cut {:.1} mm into it); cut the halves further before use",
+                rib.name, -s.margin
+            ),
+        ));
+    }
+    let reach = rib
+        .rect
+        .iter()
+        .map(|p| p[0].abs().max(p[1].abs()))
+        .fold(0.0, f64::max)
+        * 2.0
+        + 10.0;
+    let (a, b) = split::halves(&rib.full, &s, reach);
+    let mut parts = Vec::new();
+    for half in [a, b] {
+        let mut shapes = half;
+        shapes.sort_by(|x, y| {
+            region::area(&vec![y.clone()]).total_cmp(&region::area(&vec![x.clone()]))
+        });
+        for shape in shapes {
+            let letter = (b'a' + (parts.len() as u8).min(25)) as char;
+            parts.push(RibPart {
+                label: format!("{}{letter}", rib.name),
+                contours: shape,
+            });
+        }
+    }
+    for part in &parts {
+        let shrunk = region::offset(&vec![part.contours.clone()], -MIN_LIGAMENT_MM / 2.0);
+        if shrunk.len() != 1 {
+            warnings.push(Warning::for_piece(
+                "rib-too-weak",
+                &part.label,
+                format!(
+                    "rib part {} has a neck narrower than {MIN_LIGAMENT_MM} mm; make the border wider (rib_border) or move the rib",
+                    part.label
+                ),
+            ));
+        }
+    }
+    rib.parts = parts;
+}
+
+/// Label height range on rib parts, mm.
+const LABEL_MAX_MM: f64 = 10.0;
+const LABEL_MIN_MM: f64 = 3.0;
+
+fn label_strokes(text: &str, outline: &[DVec2], holes: &[Vec<DVec2>]) -> Vec<Vec<DVec2>> {
+    use crate::text::{box_fits_piece, stroke_text, text_box, Align};
+    let arr = |p: &DVec2| [p.x, p.y];
+    let poly: Vec<[f64; 2]> = outline.iter().map(arr).collect();
+    let hs: Vec<Vec<[f64; 2]>> = holes.iter().map(|h| h.iter().map(arr).collect()).collect();
+    let b = crate::geom::Aabb::of(outline.iter().copied());
+    let centre = (b.min + b.max) / 2.0;
+    let step = 2.0;
+    let mut spots: Vec<DVec2> = Vec::new();
+    let (nx, ny) = (
+        (b.size().x / step) as usize + 1,
+        (b.size().y / step) as usize + 1,
+    );
+    for i in 0..nx {
+        for j in 0..ny {
+            spots.push(b.min + DVec2::new(i as f64 * step, j as f64 * step));
+        }
+    }
+    spots.sort_by(|p, q| {
+        p.distance_squared(centre)
+            .total_cmp(&q.distance_squared(centre))
+    });
+    let mut h = LABEL_MAX_MM;
+    while h >= LABEL_MIN_MM {
+        for s in &spots {
+            if box_fits_piece(
+                &text_box(text, arr(s), h * 1.2, 0.0, Align::Middle),
+                &poly,
+                &hs,
+            ) {
+                return stroke_text(text, arr(s), h, 0.0, Align::Middle)
+                    .into_iter()
+                    .map(|st| st.into_iter().map(|p| DVec2::new(p[0], p[1])).collect())
+                    .collect();
+            }
+        }
+        h *= 0.8;
+    }
+    Vec::new()
+}
+
+fn round4(v: f64) -> f64 {
+    (v * 1e4).round() / 1e4
+}
+
+fn pt(p: &DVec2) -> pattern::Point2 {
+    [round4(p.x), round4(p.y)]
+}
+
+/// Builds the ribs of the mesh the job asks for and adds them to the pattern: their parts packed onto pages
+/// of their own after the pattern's, with cut paths for outlines and holes and the labels as draw paths.
+pub fn attach(
+    pattern: &mut Pattern,
+    mesh: &Mesh,
+    settings: &Settings,
+    layout: &LayoutOptions,
+) -> Result<(), LayoutError> {
+    let options = RibOptions::from_settings(settings);
+    if options.planes.is_empty() && options.counts.iter().all(|&n| n == 0) {
+        return Ok(());
+    }
+    let (ribs, warnings) = build(mesh, &options);
+    pattern.warnings.extend(warnings);
+    let mut shapes = Vec::new();
+    let mut meta = Vec::new();
+    for rib in &ribs {
+        for part in &rib.parts {
+            // The plane's (u, v) onto the page with v up.
+            let to_page = |c: &Vec<P2>| {
+                c.iter()
+                    .map(|p| DVec2::new(p[0], -p[1]))
+                    .collect::<Vec<_>>()
+            };
+            let mut rings = part.contours.iter().map(to_page);
+            shapes.push(Shape {
+                id: part.label.clone(),
+                outline: rings.next().unwrap_or_default(),
+                holes: rings.collect(),
+                scores: Vec::new(),
+                draws: Vec::new(),
+                faces: Vec::new(),
+                edges: Vec::new(),
+                neighbours: Vec::new(),
+                tabs: Vec::new(),
+            });
+            meta.push((rib.axis, rib.offset));
+        }
+    }
+    if shapes.is_empty() {
+        return Ok(());
+    }
+    let mut order: Vec<usize> = (0..shapes.len()).collect();
+    order.sort_by(|&a, &b| {
+        shapes[b]
+            .area()
+            .total_cmp(&shapes[a].area())
+            .then(a.cmp(&b))
+    });
+    let (placements, pages) = pack(&shapes, &order, layout)?;
+    let first = pattern.pages;
+    let material = MaterialInfo {
+        name: settings.rib_material.clone(),
+        thickness: settings.rib_thickness,
+    };
+    let mut idx: Vec<usize> = (0..shapes.len()).collect();
+    idx.sort_by_key(|&i| (placements[i].page, i));
+    for i in idx {
+        let s = &mut shapes[i];
+        s.transform(&placements[i].motion);
+        let page = first + placements[i].page;
+        if settings.labels {
+            s.draws = label_strokes(&s.id, &s.outline, &s.holes);
+        }
+        let piece = Some(s.id.clone());
+        for d in &s.draws {
+            pattern.paths.push(Path {
+                page,
+                kind: PathKind::Draw,
+                piece: piece.clone(),
+                closed: false,
+                points: d.iter().map(pt).collect(),
+            });
+        }
+        for ring in s.holes.iter().chain(std::iter::once(&s.outline)) {
+            pattern.paths.push(Path {
+                page,
+                kind: PathKind::Cut,
+                piece: piece.clone(),
+                closed: true,
+                points: ring.iter().map(pt).collect(),
+            });
+        }
+        pattern.pieces.push(Piece {
+            id: s.id.clone(),
+            kind: PieceKind::Rib,
+            page,
+            outline: s.outline.iter().map(pt).collect(),
+            holes: s.holes.iter().map(|h| h.iter().map(pt).collect()).collect(),
+            faces: Vec::new(),
+            edges: Vec::new(),
+            axis: Some(meta[i].0),
+            offset: Some((meta[i].1 * 1e6).round() / 1e6),
+            label: Some(s.id.clone()),
+            material: Some(material.clone()),
+        });
+    }
+    pattern.pages = first + pages;
+    Ok(())
+}

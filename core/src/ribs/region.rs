@@ -1,0 +1,157 @@
+//! Planar regions (polygons with holes) and the boolean operations ribs need, on top of `i_overlay`.
+
+use i_overlay::core::fill_rule::FillRule;
+use i_overlay::core::overlay_rule::OverlayRule;
+use i_overlay::float::single::SingleFloatOverlay;
+use i_overlay::mesh::float::outline::offset::OutlineOffset;
+use i_overlay::mesh::float::style::{LineJoin, OutlineStyle};
+
+/// A point of a rib's plane, mm.
+pub type P2 = [f64; 2];
+
+/// A region: shapes, each an outer contour (counter-clockwise) followed by its holes (clockwise).
+pub type Region = Vec<Vec<Vec<P2>>>;
+
+/// Twice the signed area of a closed polygon (counter-clockwise positive).
+pub fn signed_area2(c: &[P2]) -> f64 {
+    let n = c.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (c[i], c[(i + 1) % n]);
+            a[0] * b[1] - b[0] * a[1]
+        })
+        .sum()
+}
+
+/// The area of a region, mm² (outer contours less their holes).
+pub fn area(r: &Region) -> f64 {
+    r.iter()
+        .map(|shape| {
+            let mut it = shape.iter();
+            let outer = it.next().map_or(0.0, |c| signed_area2(c).abs());
+            outer - it.map(|c| signed_area2(c).abs()).sum::<f64>()
+        })
+        .sum::<f64>()
+        * 0.5
+}
+
+/// Whether a point lies inside a region (even-odd over all its contours).
+pub fn contains(r: &Region, p: P2) -> bool {
+    let mut inside = false;
+    for c in r.iter().flatten() {
+        let n = c.len();
+        for i in 0..n {
+            let (a, b) = (c[i], c[(i + 1) % n]);
+            if (a[1] > p[1]) != (b[1] > p[1])
+                && p[0] < a[0] + (p[1] - a[1]) / (b[1] - a[1]) * (b[0] - a[0])
+            {
+                inside = !inside;
+            }
+        }
+    }
+    inside
+}
+
+fn clean(r: Region) -> Region {
+    // Drop slivers the integer snapping may leave (under 0.01 mm²).
+    r.into_iter()
+        .filter(|s| {
+            s.first()
+                .is_some_and(|c| c.len() >= 3 && signed_area2(c).abs() > 0.02)
+        })
+        .map(|s| {
+            let mut it = s.into_iter();
+            let outer = it.next().unwrap_or_default();
+            std::iter::once(outer)
+                .chain(it.filter(|h| h.len() >= 3 && signed_area2(h).abs() > 0.02))
+                .collect()
+        })
+        .collect()
+}
+
+fn op(a: &Region, b: &Region, rule: OverlayRule) -> Region {
+    if a.is_empty() && matches!(rule, OverlayRule::Intersect | OverlayRule::Difference) {
+        return Vec::new();
+    }
+    clean(a.overlay(b, rule, FillRule::NonZero))
+}
+
+/// `a` less `b`.
+pub fn difference(a: &Region, b: &Region) -> Region {
+    if b.is_empty() {
+        return a.clone();
+    }
+    op(a, b, OverlayRule::Difference)
+}
+
+/// `a` and `b`.
+pub fn intersection(a: &Region, b: &Region) -> Region {
+    if b.is_empty() {
+        return Vec::new();
+    }
+    op(a, b, OverlayRule::Intersect)
+}
+
+/// `a` or `b`.
+pub fn union(a: &Region, b: &Region) -> Region {
+    if a.is_empty() {
+        return b.clone();
+    }
+    op(a, b, OverlayRule::Union)
+}
+
+/// The region the closed loops enclose by the even-odd rule (loops in any direction, nested for holes).
+pub fn from_loops(loops: &[Vec<P2>]) -> Region {
+    let none: Vec<Vec<P2>> = Vec::new();
+    clean(
+        loops
+            .to_vec()
+            .overlay(&none, OverlayRule::Subject, FillRule::EvenOdd),
+    )
+}
+
+/// The region grown (`d` > 0) or shrunk (`d` < 0) by `d` mm, with round corners.
+pub fn offset(r: &Region, d: f64) -> Region {
+    if r.is_empty() || d == 0.0 {
+        return r.clone();
+    }
+    // Arc segments at most 0.05 × the radius long: within 0.0003 × d of the true arc.
+    let style = OutlineStyle::new(d).line_join(LineJoin::Round(0.05));
+    clean(r.outline(&style))
+}
+
+/// A rectangle (or any convex quad) as a region.
+pub fn polygon(points: &[P2]) -> Region {
+    let mut c = points.to_vec();
+    if signed_area2(&c) < 0.0 {
+        c.reverse();
+    }
+    vec![vec![c]]
+}
+
+/// The parameters `t` at which the line `origin + t·dir` enters and leaves a region, as sorted intervals.
+pub fn line_intervals(r: &Region, origin: P2, dir: P2) -> Vec<(f64, f64)> {
+    let normal = [-dir[1], dir[0]];
+    let side = |p: P2| (p[0] - origin[0]) * normal[0] + (p[1] - origin[1]) * normal[1];
+    let along = |p: P2| (p[0] - origin[0]) * dir[0] + (p[1] - origin[1]) * dir[1];
+    let mut ts = Vec::new();
+    for c in r.iter().flatten() {
+        let n = c.len();
+        for i in 0..n {
+            let (a, b) = (c[i], c[(i + 1) % n]);
+            let (sa, sb) = (side(a), side(b));
+            // Half-open rule: a vertex on the line counts on the positive side.
+            if (sa >= 0.0) != (sb >= 0.0) {
+                let f = sa / (sa - sb);
+                ts.push(along(a) + f * (along(b) - along(a)));
+            }
+        }
+    }
+    ts.sort_by(f64::total_cmp);
+    ts.chunks(2)
+        .filter_map(|w| match w {
+            [a, b] if b - a > 1e-9 => Some((*a, *b)),
+            _ => None,
+        })
+        .collect()
+}

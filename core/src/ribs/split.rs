@@ -1,0 +1,172 @@
+//! Splitting a rib that encloses the mold into two halves that slide on from opposite sides, joined by
+//! matching tongues and notches on the split line.
+
+use super::region::{self, Region, P2};
+
+/// Interference below this (mm) still counts as sliding free: the paper gives that much.
+pub const SLIDE_TOLERANCE_MM: f64 = 0.05;
+/// A split segment shorter than this carries no tongue, mm.
+const TONGUE_MIN_SEGMENT_MM: f64 = 12.0;
+/// Material left around a notch, mm.
+const TONGUE_RIM_MM: f64 = 3.0;
+
+/// Where a rib is split: the halves slide apart along `dir` (half `a` towards `+dir`), the split line is
+/// `p · dir = at`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Split {
+    /// The unit direction half `a` slides off in (half `b` the opposite way).
+    pub dir: P2,
+    /// Where along `dir` the split line lies.
+    pub at: f64,
+    /// How far the split line could move and both halves still slide free (negative: they cannot), mm.
+    pub margin: f64,
+}
+
+fn dot(a: P2, b: P2) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+fn perp(d: P2) -> P2 {
+    [-d[1], d[0]]
+}
+
+/// How well the obstacles (the rib's holes) allow a straight split across `dir`: in every line parallel to
+/// `dir` the obstacles must form one interval (no rib material between two obstacles), and the split line must
+/// cross every such interval. Returns (margin, split position).
+fn evaluate(holes: &Region, dir: P2) -> (f64, f64) {
+    let w = perp(dir);
+    let mut ws: Vec<f64> = holes
+        .iter()
+        .flatten()
+        .flatten()
+        .map(|p| dot(*p, w))
+        .collect();
+    ws.sort_by(f64::total_cmp);
+    ws.dedup_by(|a, b| (*a - *b).abs() < 1e-7);
+    let mut columns = Vec::with_capacity(ws.len() * 3);
+    for (i, &x) in ws.iter().enumerate() {
+        columns.push(x - 1e-6);
+        columns.push(x + 1e-6);
+        if let Some(&y) = ws.get(i + 1) {
+            columns.push((x + y) / 2.0);
+        }
+    }
+    let (mut max_lo, mut min_hi, mut gap) = (f64::NEG_INFINITY, f64::INFINITY, 0.0f64);
+    for c in columns {
+        let iv = region::line_intervals(holes, [c * w[0], c * w[1]], dir);
+        let (Some(first), Some(last)) = (iv.first(), iv.last()) else {
+            continue;
+        };
+        for pair in iv.windows(2) {
+            gap = gap.max(pair[1].0 - pair[0].1);
+        }
+        max_lo = max_lo.max(first.0);
+        min_hi = min_hi.min(last.1);
+    }
+    if !max_lo.is_finite() {
+        return (0.0, 0.0);
+    }
+    let margin = if gap > 1e-6 {
+        (min_hi - max_lo).min(-gap)
+    } else {
+        min_hi - max_lo
+    };
+    (margin, (max_lo + min_hi) / 2.0)
+}
+
+/// Chooses the split: `prefer` first when both halves slide free along it, else the direction (every 15°)
+/// with the most room; when none lets both halves slide free, `fallback` (through the obstacles' middle) if
+/// given.
+pub fn choose(holes: &Region, prefer: Option<P2>, fallback: Option<P2>) -> Split {
+    if let Some(d) = prefer {
+        let (margin, at) = evaluate(holes, d);
+        if margin >= -SLIDE_TOLERANCE_MM {
+            return Split { dir: d, at, margin };
+        }
+    }
+    let mut best: Option<Split> = None;
+    for k in 0..12 {
+        let a = (k as f64 * 15.0).to_radians();
+        let d = [a.cos(), a.sin()];
+        let (margin, at) = evaluate(holes, d);
+        if best.is_none_or(|b| margin > b.margin + 0.01) {
+            best = Some(Split { dir: d, at, margin });
+        }
+    }
+    let best = best.unwrap_or(Split {
+        dir: [1.0, 0.0],
+        at: 0.0,
+        margin: 0.0,
+    });
+    match fallback {
+        Some(d) if best.margin < -SLIDE_TOLERANCE_MM => {
+            let ts: Vec<f64> = holes
+                .iter()
+                .flatten()
+                .flatten()
+                .map(|p| dot(*p, d))
+                .collect();
+            let lo = ts.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = ts.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            Split {
+                dir: d,
+                at: (lo + hi) / 2.0,
+                margin: evaluate(holes, d).0,
+            }
+        }
+        _ => best,
+    }
+}
+
+/// A quad in the split's (t along `dir`, w across it) coordinates.
+fn quad(s: &Split, t0: f64, t1: f64, w0: f64, w1: f64) -> Region {
+    let (d, n) = (s.dir, perp(s.dir));
+    let p = |t: f64, w: f64| [t * d[0] + w * n[0], t * d[1] + w * n[1]];
+    region::polygon(&[p(t0, w0), p(t1, w0), p(t1, w1), p(t0, w1)])
+}
+
+/// The two halves of `full` (half `a` on the `+dir` side), with a tongue on every long enough stretch of the
+/// split line, alternately on `a` and on `b`, and the matching notch in the other half. `reach` bounds the
+/// rib (mm from the origin).
+pub fn halves(full: &Region, s: &Split, reach: f64) -> (Region, Region) {
+    let n = perp(s.dir);
+    let origin = [s.at * s.dir[0], s.at * s.dir[1]];
+    let segments = region::line_intervals(full, origin, n);
+    let mut key = quad(s, s.at, s.at + 2.0 * reach, -2.0 * reach, 2.0 * reach);
+    let mut owner_a = true;
+    for (w0, w1) in segments {
+        let len = w1 - w0;
+        if len < TONGUE_MIN_SEGMENT_MM {
+            continue;
+        }
+        let (wm, half) = ((w0 + w1) / 2.0, (len / 3.0).min(20.0) / 2.0);
+        // A tongue of `a` reaches into `b`'s side (t below the line), one of `b` into `a`'s side.
+        let sign = if owner_a { -1.0 } else { 1.0 };
+        for depth in [6.0, 4.0] {
+            let (t0, t1) = (s.at, s.at + sign * (depth + TONGUE_RIM_MM));
+            let room = quad(
+                s,
+                t0.min(t1),
+                t0.max(t1),
+                wm - half - TONGUE_RIM_MM,
+                wm + half + TONGUE_RIM_MM,
+            );
+            if region::area(&region::intersection(full, &room)) < region::area(&room) - 0.01 {
+                continue;
+            }
+            let end = s.at + sign * depth;
+            let tongue = quad(s, s.at.min(end), s.at.max(end), wm - half, wm + half);
+            key = if owner_a {
+                region::union(&key, &tongue)
+            } else {
+                region::difference(&key, &tongue)
+            };
+            owner_a = !owner_a;
+            break;
+        }
+    }
+    (
+        region::intersection(full, &key),
+        region::difference(full, &key),
+    )
+}
