@@ -172,7 +172,9 @@ fn the_halves_of_a_rib_join_back_to_the_full_rib() {
     for (name, p) in solids() {
         let (ribs, _) = ribs::build(&mesh(&p), &options());
         for rib in &ribs {
-            assert!(rib.parts.len() >= 2, "{name} {}", rib.name);
+            // Two halves, not more: where a slot in the middle of a shared stretch would cut a half apart
+            // (the cup's band above its hollow), the slots meet elsewhere.
+            assert_eq!(rib.parts.len(), 2, "{name} {}", rib.name);
             assert_eq!(rib.parts[0].label, format!("{}a", rib.name));
             assert_eq!(rib.parts[1].label, format!("{}b", rib.name));
             let full = region::area(&rib.full);

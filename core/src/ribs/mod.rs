@@ -232,9 +232,12 @@ pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
             parts: Vec::new(),
         });
     }
+    for rib in &mut ribs {
+        choose_split(rib, &mut warnings);
+    }
     cut_slots(&mut ribs, options.thickness + SLOT_PLAY_MM);
     for rib in &mut ribs {
-        split_rib(rib, &mut warnings);
+        make_parts(rib, &mut warnings);
     }
     (ribs, warnings)
 }
@@ -264,9 +267,41 @@ fn slot_rect(origin: P2, dir: P2, from: f64, to: f64, width: f64) -> Region {
     region::polygon(&[p(from, -h), p(to, -h), p(to, h), p(from, h)])
 }
 
+/// How far a rib reaches from its frame's origin, mm (a bound for half-plane regions).
+fn reach(rib: &Rib) -> f64 {
+    rib.rect
+        .iter()
+        .map(|p| p[0].abs().max(p[1].abs()))
+        .fold(0.0, f64::max)
+        * 2.0
+        + 10.0
+}
+
+/// Number of pieces a region falls into on the two sides of a split.
+fn pieces_by_side(r: &Region, sides: &(Region, Region)) -> usize {
+    let count = |side: &Region| {
+        region::intersection(r, side)
+            .iter()
+            .filter(|s| region::signed_area2(&s[0]).abs() > 2.0)
+            .count()
+    };
+    count(&sides.0) + count(&sides.1)
+}
+
+/// Cuts the slots of every crossing, one crossing after the other. The two slots of a crossing meet at the
+/// middle of the stretch both ribs share, or, when that would cut a half of either rib apart, at the point
+/// nearest the middle that keeps both whole.
 fn cut_slots(ribs: &mut [Rib], width: f64) {
     let ext = width / 2.0 + 1.0;
-    let mut cuts: Vec<Vec<Region>> = vec![Vec::new(); ribs.len()];
+    let sides: Vec<(Region, Region)> = ribs
+        .iter()
+        .map(|r| split::sides(&r.split, reach(r)))
+        .collect();
+    let mut count: Vec<usize> = ribs
+        .iter()
+        .zip(&sides)
+        .map(|(r, s)| pieces_by_side(&r.full, s))
+        .collect();
     for i in 0..ribs.len() {
         for j in i + 1..ribs.len() {
             if ribs[i].axis == ribs[j].axis {
@@ -284,15 +319,44 @@ fn cut_slots(ribs: &mut [Rib], width: f64) {
                         continue;
                     }
                     let mid = (t0 + t1) / 2.0;
-                    cuts[i].push(slot_rect(oi, di, mid, p1 + ext, width));
-                    cuts[j].push(slot_rect(oj, dj, q0 - ext, mid, width));
+                    let room = (t1 - t0) / 2.0 - MIN_CROSSING_MM / 2.0;
+                    let candidates = std::iter::once(mid).chain((1..=4).flat_map(|k| {
+                        let d = room * k as f64 / 4.0;
+                        [mid + d, mid - d]
+                    }));
+                    let mut chosen = None;
+                    for m in candidates {
+                        let a = region::difference(
+                            &ribs[i].full,
+                            &slot_rect(oi, di, m, p1 + ext, width),
+                        );
+                        let b = region::difference(
+                            &ribs[j].full,
+                            &slot_rect(oj, dj, q0 - ext, m, width),
+                        );
+                        let (ca, cb) =
+                            (pieces_by_side(&a, &sides[i]), pieces_by_side(&b, &sides[j]));
+                        let whole = ca <= count[i] && cb <= count[j];
+                        if chosen.is_none() || whole {
+                            chosen = Some((m, a, b, ca, cb));
+                        }
+                        if whole {
+                            break;
+                        }
+                    }
+                    let Some((m, a, b, ca, cb)) = chosen else {
+                        continue;
+                    };
+                    ribs[i].full = a;
+                    ribs[j].full = b;
+                    (count[i], count[j]) = (ca, cb);
                     let (ni, nj) = (ribs[i].name.clone(), ribs[j].name.clone());
                     let (ai, aj) = (ribs[i].offset, ribs[j].offset);
                     ribs[i].slots.push(Slot {
                         other: nj,
                         along,
                         at: aj,
-                        from: mid,
+                        from: m,
                         to: p1,
                         width,
                     });
@@ -301,23 +365,16 @@ fn cut_slots(ribs: &mut [Rib], width: f64) {
                         along,
                         at: ai,
                         from: q0,
-                        to: mid,
+                        to: m,
                         width,
                     });
                 }
             }
         }
     }
-    for (rib, cut) in ribs.iter_mut().zip(cuts) {
-        let mut all: Region = Vec::new();
-        for c in cut {
-            all = region::union(&all, &c);
-        }
-        rib.full = region::difference(&rib.conformed, &all);
-    }
 }
 
-fn split_rib(rib: &mut Rib, warnings: &mut Vec<Warning>) {
+fn choose_split(rib: &mut Rib, warnings: &mut Vec<Warning>) {
     let holes: Region = rib
         .conformed
         .iter()
@@ -344,14 +401,10 @@ fn split_rib(rib: &mut Rib, warnings: &mut Vec<Warning>) {
             ),
         ));
     }
-    let reach = rib
-        .rect
-        .iter()
-        .map(|p| p[0].abs().max(p[1].abs()))
-        .fold(0.0, f64::max)
-        * 2.0
-        + 10.0;
-    let (a, b) = split::halves(&rib.full, &s, reach);
+}
+
+fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
+    let (a, b) = split::halves(&rib.full, &rib.split, reach(rib));
     let mut parts = Vec::new();
     for half in [a, b] {
         let mut shapes = half;

@@ -125,6 +125,14 @@ fn quad(s: &Split, t0: f64, t1: f64, w0: f64, w1: f64) -> Region {
     region::polygon(&[p(t0, w0), p(t1, w0), p(t1, w1), p(t0, w1)])
 }
 
+/// The two sides of the split line as regions (`a`'s first), `reach` mm each way.
+pub fn sides(s: &Split, reach: f64) -> (Region, Region) {
+    (
+        quad(s, s.at, s.at + 2.0 * reach, -2.0 * reach, 2.0 * reach),
+        quad(s, s.at - 2.0 * reach, s.at, -2.0 * reach, 2.0 * reach),
+    )
+}
+
 /// The two halves of `full` (half `a` on the `+dir` side), with a tongue on every long enough stretch of the
 /// split line, alternately on `a` and on `b`, and the matching notch in the other half. `reach` bounds the
 /// rib (mm from the origin).
