@@ -228,6 +228,7 @@ pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
                 dir: [1.0, 0.0],
                 at: 0.0,
                 margin: 0.0,
+                straight: true,
             },
             parts: Vec::new(),
         });
@@ -295,7 +296,7 @@ fn cut_slots(ribs: &mut [Rib], width: f64) {
     let ext = width / 2.0 + 1.0;
     let sides: Vec<(Region, Region)> = ribs
         .iter()
-        .map(|r| split::sides(&r.split, reach(r)))
+        .map(|r| split::sides(&r.split, &holes_of(r), reach(r)))
         .collect();
     let mut count: Vec<usize> = ribs
         .iter()
@@ -374,13 +375,17 @@ fn cut_slots(ribs: &mut [Rib], width: f64) {
     }
 }
 
-fn choose_split(rib: &mut Rib, warnings: &mut Vec<Warning>) {
-    let holes: Region = rib
-        .conformed
+/// The mold's grown cross-section as the rib sees it: the holes of the conformed rib.
+fn holes_of(rib: &Rib) -> Region {
+    rib.conformed
         .iter()
         .flat_map(|s| s.iter().skip(1))
         .map(|h| vec![h.clone()])
-        .collect();
+        .collect()
+}
+
+fn choose_split(rib: &mut Rib, warnings: &mut Vec<Warning>) {
+    let holes = holes_of(rib);
     // Ribs standing on the table (X, Y) split across Z, so their halves go on from below and from above and
     // their slots engage in the same motion.
     // When no straight split frees both halves, X and Y ribs are halved left and right like the paper's.
@@ -404,7 +409,7 @@ fn choose_split(rib: &mut Rib, warnings: &mut Vec<Warning>) {
 }
 
 fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
-    let (a, b) = split::halves(&rib.full, &rib.split, reach(rib));
+    let (a, b) = split::halves(&rib.full, &holes_of(rib), &rib.split, reach(rib));
     let mut parts = Vec::new();
     for half in [a, b] {
         let mut shapes = half;

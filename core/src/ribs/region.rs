@@ -110,6 +110,16 @@ pub fn from_loops(loops: &[Vec<P2>]) -> Region {
     )
 }
 
+/// The region the loops cover by the non-zero rule (loops counter-clockwise: their union).
+pub fn fill_nonzero(loops: &[Vec<P2>]) -> Region {
+    let none: Vec<Vec<P2>> = Vec::new();
+    clean(
+        loops
+            .to_vec()
+            .overlay(&none, OverlayRule::Subject, FillRule::NonZero),
+    )
+}
+
 /// The region grown (`d` > 0) or shrunk (`d` < 0) by `d` mm, with round corners.
 pub fn offset(r: &Region, d: f64) -> Region {
     if r.is_empty() || d == 0.0 {

@@ -20,6 +20,9 @@ pub struct Split {
     pub at: f64,
     /// How far the split line could move and both halves still slide free (negative: they cannot), mm.
     pub margin: f64,
+    /// Whether the halves part along the whole straight line; if not, in the obstacles' columns they part at
+    /// the obstacles (each half takes what lies on its side of them).
+    pub straight: bool,
 }
 
 fn dot(a: P2, b: P2) -> f64 {
@@ -30,10 +33,13 @@ fn perp(d: P2) -> P2 {
     [-d[1], d[0]]
 }
 
-/// How well the obstacles (the rib's holes) allow a straight split across `dir`: in every line parallel to
-/// `dir` the obstacles must form one interval (no rib material between two obstacles), and the split line must
-/// cross every such interval. Returns (margin, split position).
-fn evaluate(holes: &Region, dir: P2) -> (f64, f64) {
+/// How well the obstacles (the rib's holes) allow a split across `dir`: in every line parallel to `dir` (a
+/// column) the obstacles must form one interval, with no rib material between two obstacles. Then the half on
+/// the `+dir` side takes, in every column through the obstacles, what lies beyond them, and the other half what
+/// lies before them; outside those columns the halves meet on the line `p · dir = at`. Returns (margin, at):
+/// the margin is how far a straight line could move and still cross every column's interval (0 when no
+/// straight line does, which is fine), or minus the widest gap between two obstacles (the halves cannot slide).
+fn evaluate(holes: &Region, dir: P2) -> (f64, f64, bool) {
     let w = perp(dir);
     let mut ws: Vec<f64> = holes
         .iter()
@@ -52,6 +58,7 @@ fn evaluate(holes: &Region, dir: P2) -> (f64, f64) {
         }
     }
     let (mut max_lo, mut min_hi, mut gap) = (f64::NEG_INFINITY, f64::INFINITY, 0.0f64);
+    let (mut first_mid, mut last_mid) = (None, 0.0);
     for c in columns {
         let iv = region::line_intervals(holes, [c * w[0], c * w[1]], dir);
         let (Some(first), Some(last)) = (iv.first(), iv.last()) else {
@@ -62,16 +69,48 @@ fn evaluate(holes: &Region, dir: P2) -> (f64, f64) {
         }
         max_lo = max_lo.max(first.0);
         min_hi = min_hi.min(last.1);
+        let mid = (first.0 + last.1) / 2.0;
+        first_mid.get_or_insert(mid);
+        last_mid = mid;
     }
     if !max_lo.is_finite() {
-        return (0.0, 0.0);
+        return (0.0, 0.0, true);
     }
-    let margin = if gap > 1e-6 {
-        (min_hi - max_lo).min(-gap)
+    if gap > 1e-6 {
+        return (-gap, (max_lo + min_hi) / 2.0, true);
+    }
+    if min_hi >= max_lo - SLIDE_TOLERANCE_MM {
+        (min_hi - max_lo, (max_lo + min_hi) / 2.0, true)
     } else {
-        min_hi - max_lo
-    };
-    (margin, (max_lo + min_hi) / 2.0)
+        // No straight line crosses every column: meet the obstacles at their ends.
+        (0.0, (first_mid.unwrap_or(0.0) + last_mid) / 2.0, false)
+    }
+}
+
+/// The obstacles swept along `dir` for `len` mm: every point that has an obstacle point behind it.
+fn sweep(holes: &Region, dir: P2, len: f64) -> Region {
+    let mut loops: Vec<Vec<P2>> = Vec::new();
+    for c in holes.iter().flatten() {
+        let mut own = c.clone();
+        if region::signed_area2(&own) < 0.0 {
+            own.reverse();
+        }
+        loops.push(own);
+        for i in 0..c.len() {
+            let (a, b) = (c[i], c[(i + 1) % c.len()]);
+            let shift = |p: P2| [p[0] + len * dir[0], p[1] + len * dir[1]];
+            let mut q = vec![a, b, shift(b), shift(a)];
+            let area = region::signed_area2(&q);
+            if area.abs() < 1e-9 {
+                continue;
+            }
+            if area < 0.0 {
+                q.reverse();
+            }
+            loops.push(q);
+        }
+    }
+    region::fill_nonzero(&loops)
 }
 
 /// Chooses the split: `prefer` first when both halves slide free along it, else the direction (every 15°)
@@ -79,24 +118,35 @@ fn evaluate(holes: &Region, dir: P2) -> (f64, f64) {
 /// given.
 pub fn choose(holes: &Region, prefer: Option<P2>, fallback: Option<P2>) -> Split {
     if let Some(d) = prefer {
-        let (margin, at) = evaluate(holes, d);
+        let (margin, at, straight) = evaluate(holes, d);
         if margin >= -SLIDE_TOLERANCE_MM {
-            return Split { dir: d, at, margin };
+            return Split {
+                dir: d,
+                at,
+                margin,
+                straight,
+            };
         }
     }
     let mut best: Option<Split> = None;
     for k in 0..12 {
         let a = (k as f64 * 15.0).to_radians();
         let d = [a.cos(), a.sin()];
-        let (margin, at) = evaluate(holes, d);
+        let (margin, at, straight) = evaluate(holes, d);
         if best.is_none_or(|b| margin > b.margin + 0.01) {
-            best = Some(Split { dir: d, at, margin });
+            best = Some(Split {
+                dir: d,
+                at,
+                margin,
+                straight,
+            });
         }
     }
     let best = best.unwrap_or(Split {
         dir: [1.0, 0.0],
         at: 0.0,
         margin: 0.0,
+        straight: true,
     });
     match fallback {
         Some(d) if best.margin < -SLIDE_TOLERANCE_MM => {
@@ -112,6 +162,7 @@ pub fn choose(holes: &Region, prefer: Option<P2>, fallback: Option<P2>) -> Split
                 dir: d,
                 at: (lo + hi) / 2.0,
                 margin: evaluate(holes, d).0,
+                straight: true,
             }
         }
         _ => best,
@@ -125,22 +176,61 @@ fn quad(s: &Split, t0: f64, t1: f64, w0: f64, w1: f64) -> Region {
     region::polygon(&[p(t0, w0), p(t1, w0), p(t1, w1), p(t0, w1)])
 }
 
-/// The two sides of the split line as regions (`a`'s first), `reach` mm each way.
-pub fn sides(s: &Split, reach: f64) -> (Region, Region) {
-    (
-        quad(s, s.at, s.at + 2.0 * reach, -2.0 * reach, 2.0 * reach),
-        quad(s, s.at - 2.0 * reach, s.at, -2.0 * reach, 2.0 * reach),
-    )
+/// The side of half `a` (before tongues): beyond the split line, and in the obstacles' columns beyond them.
+fn side_a(s: &Split, holes: &Region, reach: f64) -> Region {
+    let half_a = quad(s, s.at, s.at + 2.0 * reach, -2.0 * reach, 2.0 * reach);
+    if s.straight {
+        return half_a;
+    }
+    let len = 4.0 * reach;
+    let beyond = sweep(holes, s.dir, len);
+    let before = sweep(holes, [-s.dir[0], -s.dir[1]], len);
+    region::difference(&region::union(&half_a, &beyond), &before)
+}
+
+/// The two sides of the split as regions (`a`'s first), `reach` mm each way.
+pub fn sides(s: &Split, holes: &Region, reach: f64) -> (Region, Region) {
+    let a = side_a(s, holes, reach);
+    let all = quad(
+        s,
+        s.at - 2.0 * reach,
+        s.at + 2.0 * reach,
+        -2.0 * reach,
+        2.0 * reach,
+    );
+    let b = region::difference(&all, &a);
+    (a, b)
 }
 
 /// The two halves of `full` (half `a` on the `+dir` side), with a tongue on every long enough stretch of the
 /// split line, alternately on `a` and on `b`, and the matching notch in the other half. `reach` bounds the
 /// rib (mm from the origin).
-pub fn halves(full: &Region, s: &Split, reach: f64) -> (Region, Region) {
+pub fn halves(full: &Region, holes: &Region, s: &Split, reach: f64) -> (Region, Region) {
     let n = perp(s.dir);
     let origin = [s.at * s.dir[0], s.at * s.dir[1]];
-    let segments = region::line_intervals(full, origin, n);
-    let mut key = quad(s, s.at, s.at + 2.0 * reach, -2.0 * reach, 2.0 * reach);
+    // In the obstacles' columns the halves part at the obstacles; the split line only runs outside them.
+    let ws: Vec<f64> = holes
+        .iter()
+        .flatten()
+        .flatten()
+        .map(|p| dot(*p, n))
+        .collect();
+    let (wmin, wmax) = (
+        ws.iter().copied().fold(f64::INFINITY, f64::min),
+        ws.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    );
+    let segments: Vec<(f64, f64)> = region::line_intervals(full, origin, n)
+        .into_iter()
+        .flat_map(|(w0, w1)| {
+            if wmin > wmax || s.straight {
+                [(w0, w1), (0.0, 0.0)]
+            } else {
+                [(w0, w1.min(wmin)), (w0.max(wmax), w1)]
+            }
+        })
+        .filter(|(w0, w1)| w1 > w0)
+        .collect();
+    let mut key = side_a(s, holes, reach);
     let mut owner_a = true;
     for (w0, w1) in segments {
         let len = w1 - w0;
