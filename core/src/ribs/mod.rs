@@ -410,6 +410,9 @@ fn choose_split(rib: &mut Rib, warnings: &mut Vec<Warning>) {
 
 fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
     let (a, b) = split::halves(&rib.full, &holes_of(rib), &rib.split, reach(rib));
+    // A scrap that came off a half (a tongue whose root a slot took) goes to the other half it touches.
+    let (a, b) = give_scraps(a, b);
+    let (b, a) = give_scraps(b, a);
     let mut parts = Vec::new();
     for half in [a, b] {
         let mut shapes = half;
@@ -438,6 +441,30 @@ fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
         }
     }
     rib.parts = parts;
+}
+
+/// Parts of `from` smaller than this go to the other half when they touch it, mm².
+const SCRAP_MM2: f64 = 200.0;
+
+fn give_scraps(from: Region, to: Region) -> (Region, Region) {
+    let (mut keep, mut to) = (Vec::new(), to);
+    let largest = from
+        .iter()
+        .map(|s| region::area(&vec![s.clone()]))
+        .fold(0.0, f64::max);
+    for shape in from {
+        let one = vec![shape];
+        let area = region::area(&one);
+        if area < SCRAP_MM2 && area < largest {
+            let merged = region::union(&to, &one);
+            if merged.len() <= to.len() {
+                to = merged;
+                continue;
+            }
+        }
+        keep.extend(one);
+    }
+    (keep, to)
 }
 
 /// Label height range on rib parts, mm.

@@ -249,7 +249,12 @@ pub fn halves(full: &Region, holes: &Region, s: &Split, reach: f64) -> (Region, 
                 wm - half - TONGUE_RIM_MM,
                 wm + half + TONGUE_RIM_MM,
             );
-            if region::area(&region::intersection(full, &room)) < region::area(&room) - 0.01 {
+            // And the tongue's root on its own half is whole (no slot there), or it would come off.
+            let r1 = s.at - sign * TONGUE_RIM_MM;
+            let root = quad(s, s.at.min(r1), s.at.max(r1), wm - half, wm + half);
+            let inside =
+                |q: &Region| region::area(&region::intersection(full, q)) >= region::area(q) - 0.01;
+            if !inside(&room) || !inside(&root) {
                 continue;
             }
             let end = s.at + sign * depth;
