@@ -406,3 +406,65 @@ fn rib_settings_are_checked_and_errors_name_the_field() {
         }]
     );
 }
+
+/// Whether every corner of a part can travel to infinity along `dir` without meeting the grown section.
+fn slides_free(rib: &Rib, part: usize, dir: [f64; 2]) -> Result<(), String> {
+    let holes: region::Region = rib
+        .conformed
+        .iter()
+        .flat_map(|s| s[1..].iter().map(|h| vec![h.clone()]))
+        .collect();
+    let n = [-dir[1], dir[0]];
+    for c in &rib.parts[part].contours {
+        for p in c {
+            let t = p[0] * dir[0] + p[1] * dir[1];
+            // A corner on the mold's side edge, exactly in line with it, grazes it: look just beside, both ways.
+            let hits = [-0.02, 0.02].map(|side| {
+                let origin = [
+                    p[0] - t * dir[0] + side * n[0],
+                    p[1] - t * dir[1] + side * n[1],
+                ];
+                region::line_intervals(&holes, origin, dir)
+                    .into_iter()
+                    .find(|&(t0, t1)| t1 > t + 0.05 && t1 - t0 > 0.05)
+            });
+            if let [Some((t0, t1)), Some(_)] = hits {
+                return Err(format!(
+                    "{}: corner {p:?} meets the mold at {t0:.2}..{t1:.2} (it is at {t:.2})",
+                    rib.parts[part].label
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn each_half_slides_onto_the_mold_from_its_own_side_even_on_a_flared_pot() {
+    let mut all = solids();
+    all.push(("planter", primitives::planter()));
+    for (name, p) in all {
+        let (ribs, warnings) = ribs::build(&mesh(&p), &options());
+        assert!(warnings.is_empty(), "{name}: {warnings:?}");
+        for rib in &ribs {
+            assert_eq!(rib.parts.len(), 2, "{name} {}", rib.name);
+            let d = rib.split.dir;
+            slides_free(rib, 0, d).unwrap_or_else(|e| panic!("{name}: {e}"));
+            slides_free(rib, 1, [-d[0], -d[1]]).unwrap_or_else(|e| panic!("{name}: {e}"));
+            // ... and not the other way, through the mold.
+            assert!(
+                slides_free(rib, 0, [-d[0], -d[1]]).is_err(),
+                "{name} {}",
+                rib.name
+            );
+            assert!(slides_free(rib, 1, d).is_err(), "{name} {}", rib.name);
+        }
+        // The planter flares: no straight line frees its X and Y halves, they part at the pot's wall.
+        if name == "planter" {
+            assert!(ribs
+                .iter()
+                .filter(|r| r.axis != Axis::Z)
+                .all(|r| !r.split.straight));
+        }
+    }
+}
