@@ -4,10 +4,13 @@
 //! Each rib is the mold's bounding-box section in its plane plus a border, less the mesh's cross-section
 //! grown by the paper's thickness ([`slice`], [`region`]). Ribs that cross get half-depth slots so they
 //! interlock: of two crossing ribs, the one of the lower axis (X before Y before Z) is slotted from the far
-//! end of each stretch they share, the other from the near end, both to its middle. A rib encloses the mold,
-//! so it is split in two along a straight line chosen so that each half slides on from its own side
-//! ([`split`]); the halves carry matching tongues and notches on the split line. Rib parts are labelled
-//! `X1a`, `X1b`, ... and packed onto their own pages after the islands.
+//! end of each stretch they share, the other from the near end, both to the middle (or, where that would cut a
+//! half apart, to the nearest point that keeps both halves whole). A rib encloses the mold, so it is split in
+//! two so that each half slides on from its own side ([`split`]): X and Y ribs across Z when they can (halves
+//! from below and from above, the way their slots engage), Z ribs in the direction with the most room. The
+//! halves meet on a straight line, or, where the mold is in the way of every straight line (a flared pot), at
+//! the mold in its columns and on the line outside them; they carry matching tongues and notches where they
+//! meet. Rib parts are labelled `X1a`, `X1b`, ... and packed onto their own pages after the islands.
 
 pub mod region;
 pub mod slice;

@@ -52,9 +52,43 @@ pub fn contains(r: &Region, p: P2) -> bool {
     inside
 }
 
+/// Drops points within 1 µm of the point before (the integer snapping leaves such pairs; rounded to the
+/// pattern's 0.1 µm they would fold the outline onto itself).
+fn dedupe(c: Vec<P2>) -> Vec<P2> {
+    let near = |a: &P2, b: &P2| (a[0] - b[0]).hypot(a[1] - b[1]) < 1e-3;
+    let mut out: Vec<P2> = Vec::with_capacity(c.len());
+    for p in c {
+        if out.last().is_none_or(|q| !near(q, &p)) {
+            out.push(p);
+        }
+    }
+    while out.len() > 1 && near(&out[0], &out[out.len() - 1]) {
+        out.pop();
+    }
+    // Zero-width spikes: a point whose neighbours coincide goes, with one of them.
+    let mut changed = true;
+    while changed && out.len() > 3 {
+        changed = false;
+        let n = out.len();
+        for i in 0..n {
+            let (prev, next) = (out[(i + n - 1) % n], out[(i + 1) % n]);
+            if near(&prev, &next) {
+                let j = (i + 1) % n;
+                let (hi, lo) = (i.max(j), i.min(j));
+                out.remove(hi);
+                out.remove(lo);
+                changed = true;
+                break;
+            }
+        }
+    }
+    out
+}
+
 fn clean(r: Region) -> Region {
     // Drop slivers the integer snapping may leave (under 0.01 mm²).
     r.into_iter()
+        .map(|s| s.into_iter().map(dedupe).collect::<Vec<_>>())
         .filter(|s| {
             s.first()
                 .is_some_and(|c| c.len() >= 3 && signed_area2(c).abs() > 0.02)
