@@ -8,7 +8,9 @@
 
 pub mod export;
 pub mod geom;
+pub mod joinery;
 pub mod layout;
+pub mod material;
 pub mod mesh;
 pub mod pattern;
 pub mod plan;
@@ -23,4 +25,7 @@ pub mod validate;
 
 mod assemble;
 
-pub use assemble::{generate, generate_from_mesh, Error, Generated, Report};
+pub use assemble::{
+    generate, generate_from_mesh, generate_from_mesh_with, generate_with_tiles, Error, Generated,
+    Report,
+};

@@ -121,9 +121,10 @@ pub struct Piece {
     /// The name printed on the piece.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub label: Option<String>,
-    /// The piece's material when it is not the pattern's `material` (ribs are cut from cardboard).
+    /// The piece's material when the mold uses several (every page holds one material); absent: the
+    /// pattern's `material`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub material: Option<MaterialInfo>,
+    pub material: Option<String>,
 }
 
 /// A model axis.
@@ -197,9 +198,9 @@ pub struct Edge {
     /// Dihedral fold angle in degrees, positive = mountain as seen from the printed side (folds only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub angle: Option<f64>,
-    /// The joinery (joints only).
+    /// The joinery (joints only): `glue_tab`, `sawtooth`, `pin`, `plain`, or another joint kind of the tile set.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub joint: Option<JointKind>,
+    pub joint: Option<String>,
     /// The piece on the other side of the seam (joints only; absent on a free border).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mate: Option<String>,

@@ -65,7 +65,8 @@ fn distance(q: [f64; 2], segs: &[[[f64; 2]; 2]]) -> f64 {
 
 #[test]
 fn every_rib_follows_the_cross_section_at_the_clearance() {
-    let clearance = Settings::default().thickness;
+    let clearance = options().clearance;
+    assert_eq!(clearance, Settings::default().material().unwrap().thickness);
     for (name, p) in solids() {
         let (ribs, warnings) = ribs::build(&mesh(&p), &options());
         assert_eq!(ribs.len(), 8, "{name}: 3 + 3 + 2 ribs");
@@ -257,8 +258,7 @@ fn ribbed_patterns_are_valid_with_ribs_on_their_own_cardboard_pages() {
             );
             assert!(r.axis.is_some() && r.offset.is_some());
             assert_eq!(r.label.as_deref(), Some(r.id.as_str()));
-            let mat = r.material.as_ref().unwrap();
-            assert_eq!((mat.name.as_str(), mat.thickness), ("cardboard", 1.5));
+            assert_eq!(r.material.as_deref(), Some("cardboard"));
         }
         assert_eq!(g.report.sheets, g.pattern.pages);
         // Labels are drawn on every rib part.

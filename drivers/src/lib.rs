@@ -6,8 +6,13 @@
 #![deny(missing_docs)]
 
 pub mod cutter;
+pub mod gpgl;
+pub mod grbl;
 pub mod link;
+pub mod mock;
+pub mod serial;
 pub mod sim;
+pub mod usb;
 
 pub use cutter::{
     CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, DeviceState, Progress,

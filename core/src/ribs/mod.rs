@@ -18,15 +18,15 @@ pub mod split;
 
 use crate::layout::{pack, LayoutError, LayoutOptions};
 use crate::mesh::Mesh;
-use crate::pattern::{
-    self, Axis, MaterialInfo, Path, PathKind, Pattern, Piece, PieceKind, Warning,
-};
+use crate::pattern::{self, Axis, Path, PathKind, Pattern, Piece, PieceKind, Warning};
 use crate::settings::{RibPlane, Settings};
 use crate::shape::Shape;
 use glam::DVec2;
 use region::{Region, P2};
 pub use split::Split;
 
+/// The clearance when the settings name no known material, mm.
+const DEFAULT_CLEARANCE_MM: f64 = 0.6;
 /// Play added to the rib thickness in every slot, mm.
 pub const SLOT_PLAY_MM: f64 = 0.2;
 /// A rib part with a neck thinner than this gets a `rib-too-weak` warning, mm.
@@ -56,7 +56,7 @@ impl RibOptions {
             counts: s.ribs,
             planes: s.rib_planes.clone(),
             border: s.rib_border,
-            clearance: s.thickness,
+            clearance: s.material().map_or(DEFAULT_CLEARANCE_MM, |m| m.thickness),
             thickness: s.rib_thickness,
         }
     }
@@ -525,13 +525,18 @@ fn pt(p: &DVec2) -> pattern::Point2 {
 
 /// Builds the ribs of the mesh the job asks for and adds them to the pattern: their parts packed onto pages
 /// of their own after the pattern's, with cut paths for outlines and holes and the labels as draw paths.
+/// `clearance` is the gap from the mesh's surface to a rib (the paper and any compensation offset), mm.
 pub fn attach(
     pattern: &mut Pattern,
     mesh: &Mesh,
     settings: &Settings,
+    clearance: f64,
     layout: &LayoutOptions,
 ) -> Result<(), LayoutError> {
-    let options = RibOptions::from_settings(settings);
+    let options = RibOptions {
+        clearance,
+        ..RibOptions::from_settings(settings)
+    };
     if options.planes.is_empty() && options.counts.iter().all(|&n| n == 0) {
         return Ok(());
     }
@@ -558,6 +563,7 @@ pub fn attach(
                 edges: Vec::new(),
                 neighbours: Vec::new(),
                 tabs: Vec::new(),
+                edge_labels: Vec::new(),
             });
             meta.push((rib.axis, rib.offset));
         }
@@ -574,10 +580,6 @@ pub fn attach(
     });
     let (placements, pages) = pack(&shapes, &order, layout)?;
     let first = pattern.pages;
-    let material = MaterialInfo {
-        name: settings.rib_material.clone(),
-        thickness: settings.rib_thickness,
-    };
     let mut idx: Vec<usize> = (0..shapes.len()).collect();
     idx.sort_by_key(|&i| (placements[i].page, i));
     for i in idx {
@@ -617,7 +619,7 @@ pub fn attach(
             axis: Some(meta[i].0),
             offset: Some((meta[i].1 * 1e6).round() / 1e6),
             label: Some(s.id.clone()),
-            material: Some(material.clone()),
+            material: Some(settings.rib_material.clone()),
         });
     }
     pattern.pages = first + pages;

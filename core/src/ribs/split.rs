@@ -117,29 +117,74 @@ fn sweep(holes: &Region, dir: P2, len: f64) -> Region {
 /// with the most room; when none lets both halves slide free, `fallback` (through the obstacles' middle) if
 /// given.
 pub fn choose(holes: &Region, prefer: Option<P2>, fallback: Option<P2>) -> Split {
-    if let Some(d) = prefer {
+    // How near the middle of the obstacles a split runs, 0 (at their end) to 0.5 (through the middle).
+    let centrality = |d: P2, at: f64| {
+        let ts: Vec<f64> = holes
+            .iter()
+            .flatten()
+            .flatten()
+            .map(|p| dot(*p, d))
+            .collect();
+        let lo = ts.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = ts.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if hi > lo {
+            ((at - lo).min(hi - at) / (hi - lo)).max(0.0)
+        } else {
+            0.5
+        }
+    };
+    let make = |d: P2| {
         let (margin, at, straight) = evaluate(holes, d);
-        if margin >= -SLIDE_TOLERANCE_MM {
-            return Split {
-                dir: d,
-                at,
-                margin,
-                straight,
-            };
+        Split {
+            dir: d,
+            at,
+            margin,
+            straight,
+        }
+    };
+    let preferred = prefer.map(make);
+    if let Some(p) = preferred {
+        if p.margin >= -SLIDE_TOLERANCE_MM && centrality(p.dir, p.at) >= 0.2 {
+            return p;
         }
     }
+    // Among the directions that free both halves, the split nearest the middle (halves of like size, no
+    // sliver along an edge of the mold); the preferred one unless another is clearly more central.
+    let candidates: Vec<Split> = (0..12)
+        .map(|k| {
+            let a = (k as f64 * 15.0).to_radians();
+            make([a.cos(), a.sin()])
+        })
+        .collect();
+    let mut free: Option<Split> = None;
+    for c in candidates.iter().copied() {
+        if c.margin < -SLIDE_TOLERANCE_MM {
+            continue;
+        }
+        // Straight splits first, then the more central (in steps of 5 %), then the most room, then the first.
+        let key = |x: &Split| (x.straight, (centrality(x.dir, x.at) * 20.0).floor());
+        if free.is_none_or(|f| {
+            let (kc, kf) = (key(&c), key(&f));
+            kc > kf || (kc == kf && c.margin > f.margin + 0.01)
+        }) {
+            free = Some(c);
+        }
+    }
+    match (preferred, free) {
+        (Some(p), Some(f))
+            if p.margin >= -SLIDE_TOLERANCE_MM
+                && centrality(f.dir, f.at) <= centrality(p.dir, p.at) + 0.1 =>
+        {
+            return p
+        }
+        (Some(p), None) if p.margin >= -SLIDE_TOLERANCE_MM => return p,
+        (_, Some(f)) => return f,
+        _ => {}
+    }
     let mut best: Option<Split> = None;
-    for k in 0..12 {
-        let a = (k as f64 * 15.0).to_radians();
-        let d = [a.cos(), a.sin()];
-        let (margin, at, straight) = evaluate(holes, d);
-        if best.is_none_or(|b| margin > b.margin + 0.01) {
-            best = Some(Split {
-                dir: d,
-                at,
-                margin,
-                straight,
-            });
+    for c in candidates {
+        if best.is_none_or(|b| c.margin > b.margin + 0.01) {
+            best = Some(c);
         }
     }
     let best = best.unwrap_or(Split {

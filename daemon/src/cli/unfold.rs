@@ -2,6 +2,7 @@
 
 use anyhow::{bail, Context};
 use foldmold_core::export;
+use foldmold_core::material::Materials;
 use foldmold_core::settings::{Grouping, OpenFaces, Settings, Units};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -59,15 +60,55 @@ pub struct Args {
     /// `assembly` keeps islands that join each other near each other.
     #[arg(long, value_parser = ["size", "assembly"])]
     pub group: Option<String>,
-    /// Material name.
+    /// Material: a preset (chipboard, cardstock, cardboard, kraft-board, ...) or one of --material-file.
     #[arg(long)]
     pub material: Option<String>,
-    /// Material thickness, mm.
+    /// A TOML file of materials (the shape of core/data/materials.toml): adds materials, overrides fields.
+    #[arg(long)]
+    pub material_file: Option<PathBuf>,
+    /// Material thickness, mm (default: the material's).
     #[arg(long)]
     pub thickness: Option<f64>,
+    /// Wax coat inside the mold, mm (default: the material's).
+    #[arg(long)]
+    pub wax_coat: Option<f64>,
+    /// Do not offset the surface for the paper's thickness and the wax coat.
+    #[arg(long)]
+    pub no_compensation: bool,
+    /// The material of an OBJ group's faces: `--group-material lid=cardstock`. Repeatable.
+    #[arg(long = "group-material", value_parser = parse_group_material)]
+    pub group_materials: Vec<(String, String)>,
+    /// Simplify the mesh to at most this many faces before unfolding.
+    #[arg(long, conflicts_with = "facet_size")]
+    pub faces: Option<usize>,
+    /// Simplify the mesh to faces of about this size, mm.
+    #[arg(long)]
+    pub facet_size: Option<f64>,
+    /// Split every face this many times before unfolding (finer facets, same surface).
+    #[arg(long)]
+    pub subdivide: Option<u32>,
     /// Seam numbers and piece names: all or none.
     #[arg(long, value_parser = ["all", "none"])]
     pub labels: Option<String>,
+    /// The joint on every seam: glue_tab, sawtooth, pin, plain, auto (pins on curved seams, sawtooth on long
+    /// straight ones, glue tabs elsewhere), or a joint kind of the tiles.
+    #[arg(long)]
+    pub joint: Option<String>,
+    /// A joint for one edge: `--joint-edge 3,7=pin` (file vertex indices, 0-based). Repeatable.
+    #[arg(long = "joint-edge", value_parser = parse_joint_edge)]
+    pub joint_edges: Vec<foldmold_core::settings::JointEdge>,
+    /// Only every Nth tile of a seam carries its feature (thins joints along a curve).
+    #[arg(long)]
+    pub joint_every: Option<usize>,
+    /// Length of one joint tile, mm.
+    #[arg(long)]
+    pub tile_pitch: Option<f64>,
+    /// How much wider teeth are than their gaps (and slots shorter than pin flanges), mm.
+    #[arg(long)]
+    pub fit_interference: Option<f64>,
+    /// A folder of tile SVG files and a joints.toml that replace or add to the built-in ones.
+    #[arg(long)]
+    pub tiles: Option<PathBuf>,
     /// Support ribs along X, Y and Z, evenly spaced: `--ribs 3,3,2` (the default), or `--ribs 0` for none.
     #[arg(long, value_parser = parse_ribs)]
     pub ribs: Option<[u32; 3]>,
@@ -81,6 +122,59 @@ pub struct Args {
     /// Resolution of a PNG preview.
     #[arg(long, default_value_t = 150.0)]
     pub dpi: f64,
+}
+
+fn parse_joint_edge(s: &str) -> Result<foldmold_core::settings::JointEdge, String> {
+    let (edge, joint) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?}: give A,B=JOINT, e.g. 3,7=pin"))?;
+    Ok(foldmold_core::settings::JointEdge {
+        edge: parse_pair(edge)?,
+        joint: joint.trim().to_string(),
+    })
+}
+
+/// The built-in tiles, with the files of `dir` (its `*.svg` and `joints.toml`) replacing or adding to them.
+fn tiles_from(dir: &Path) -> anyhow::Result<foldmold_core::joinery::TileSet> {
+    let mut files: std::collections::BTreeMap<String, String> = foldmold_tiles::TILES
+        .iter()
+        .map(|(n, t)| (n.to_string(), t.to_string()))
+        .collect();
+    let mut joints = foldmold_tiles::JOINTS.to_string();
+    for entry in
+        std::fs::read_dir(dir).with_context(|| format!("reading tiles from {}", dir.display()))?
+    {
+        let path = entry?.path();
+        let name = path
+            .file_stem()
+            .and_then(|n| n.to_str())
+            .unwrap_or_default()
+            .to_string();
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("svg") => {
+                files.insert(
+                    name,
+                    std::fs::read_to_string(&path)
+                        .with_context(|| format!("reading {}", path.display()))?,
+                );
+            }
+            Some("toml") if name == "joints" => {
+                joints = std::fs::read_to_string(&path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+            }
+            _ => {}
+        }
+    }
+    Ok(foldmold_core::joinery::TileSet::from_sources(
+        files, &joints,
+    )?)
+}
+
+fn parse_group_material(s: &str) -> Result<(String, String), String> {
+    let (g, m) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s:?}: give GROUP=MATERIAL, e.g. lid=cardstock"))?;
+    Ok((g.trim().to_string(), m.trim().to_string()))
 }
 
 fn parse_ribs(s: &str) -> Result<[u32; 3], String> {
@@ -138,13 +232,25 @@ fn parse_pair(s: &str) -> Result<[usize; 2], String> {
 impl Args {
     /// The job's settings: the file's, then the flags.
     pub fn settings(&self) -> anyhow::Result<Settings> {
+        let mut materials = Materials::builtin();
+        if let Some(path) = &self.material_file {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading {}", path.display()))?;
+            materials = materials
+                .with_file(&text, &path.display().to_string())
+                .map_err(|e| anyhow::anyhow!("--material-file: {e}"))?;
+        }
         let mut s = match &self.settings {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
                     .with_context(|| format!("reading {}", path.display()))?;
-                Settings::from_json(&text).with_context(|| format!("in {}", path.display()))?
+                Settings::from_json_with(&text, materials)
+                    .with_context(|| format!("in {}", path.display()))?
             }
-            None => Settings::default(),
+            None => Settings {
+                materials,
+                ..Settings::default()
+            },
         };
         if let Some(u) = &self.units {
             s.units = match u.as_str() {
@@ -157,7 +263,28 @@ impl Args {
         macro_rules! set {
             ($($f:ident),*) => { $( if let Some(v) = &self.$f { s.$f = v.clone(); } )* };
         }
-        set!(scale, sheet, margin, spacing, tab_height, material, thickness);
+        set!(scale, sheet, margin, spacing, tab_height, material);
+        if self.thickness.is_some() {
+            s.thickness = self.thickness;
+        }
+        if self.wax_coat.is_some() {
+            s.wax_coat = self.wax_coat;
+        }
+        s.no_compensation |= self.no_compensation;
+        for (g, m) in &self.group_materials {
+            s.group_materials.insert(g.clone(), m.clone());
+        }
+        if self.faces.is_some() {
+            s.faces = self.faces;
+            s.facet_size = None;
+        }
+        if self.facet_size.is_some() {
+            s.facet_size = self.facet_size;
+            s.faces = None;
+        }
+        if let Some(n) = self.subdivide {
+            s.subdivide = n;
+        }
         if self.fit_height.is_some() {
             s.fit_height = self.fit_height;
             s.fit_size = None;
@@ -195,6 +322,19 @@ impl Args {
         }
         if let Some(l) = &self.labels {
             s.labels = l == "all";
+        }
+        if let Some(j) = &self.joint {
+            s.joint = j.clone();
+        }
+        s.joint_edges.extend(self.joint_edges.iter().cloned());
+        if let Some(n) = self.joint_every {
+            s.joint_every = n;
+        }
+        if self.tile_pitch.is_some() {
+            s.tile_pitch = self.tile_pitch;
+        }
+        if let Some(f) = self.fit_interference {
+            s.fit_interference = f;
         }
         s.validate()
             .map_err(|e| anyhow::anyhow!("--{}: {}", e.field.replace('_', "-"), e.message))?;
@@ -247,7 +387,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .to_string();
     let spinner = progress(&format!("unfolding {name}"));
     let start = Instant::now();
-    let generated = foldmold_core::generate(&name, &bytes, &settings);
+    let tiles = match &args.tiles {
+        Some(dir) => tiles_from(dir)?,
+        None => foldmold_core::joinery::TileSet::builtin()?,
+    };
+    let generated = foldmold_core::generate_with_tiles(&name, &bytes, &settings, &tiles);
     spinner.finish_and_clear();
     let generated =
         generated.with_context(|| format!("cannot make a pattern of {}", args.mesh.display()))?;
@@ -278,6 +422,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.unfold_s * 1e3,
         r.layout_s * 1e3
     );
+    if r.offset_mm > 0.0 {
+        eprintln!(
+            "offset {:.2} mm outward for {}: model {:.1} mL, pattern {:.1} mL, cavity {:.1} mL",
+            r.offset_mm,
+            pattern.material.name,
+            r.model_volume_mm3 / 1e3,
+            r.pattern_volume_mm3 / 1e3,
+            r.cavity_volume_mm3 / 1e3
+        );
+    } else {
+        eprintln!(
+            "no compensation: model {:.1} mL, cavity inside the paper {:.1} mL",
+            r.model_volume_mm3 / 1e3,
+            r.cavity_volume_mm3 / 1e3
+        );
+    }
+    if let (Some(from), Some(dev)) = (r.simplified_from, r.deviation_mm) {
+        eprintln!(
+            "face resolution: {from} → {} faces, largest deviation {dev:.2} mm",
+            r.faces
+        );
+    }
     for w in &pattern.warnings {
         eprintln!("warning [{}]: {}", w.code, w.message);
     }
