@@ -242,11 +242,15 @@ pub fn generate_from_mesh_with(
     pattern.mesh.offset = prepared.offset;
     pattern.mesh.simplified_from = prepared.simplified_from;
     pattern.mesh.deviation = prepared.deviation.map(r6);
+    // Support ribs: their own material, on pages after the islands'. They fit around the model's surface
+    // with the paper (and any compensation offset) in between.
+    let clearance = prepared.offset + prepared.materials[0].thickness;
+    crate::ribs::attach(&mut pattern, imported, settings, clearance, &layout)?;
     let report = Report {
         faces: mesh.faces.len(),
         islands: unfolding.islands.len(),
         seams,
-        sheets: pages,
+        sheets: pattern.pages,
         utilisation: outline_area / (pages as f64 * usable.x * usable.y),
         cut_mm: pattern.length_of(PathKind::Cut),
         score_mm: pattern.length_of(PathKind::Score),

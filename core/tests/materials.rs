@@ -238,7 +238,13 @@ fn each_material_gets_its_own_islands_and_its_own_pages() {
         .iter()
         .filter(|x| x.material.as_deref() == Some("chipboard"))
         .collect();
-    assert_eq!(lid.len() + body.len(), p.pieces.len());
+    // Rib pieces (on by default) are cut from cardboard; count the islands.
+    let islands = p
+        .pieces
+        .iter()
+        .filter(|x| x.kind == foldmold_core::pattern::PieceKind::Island)
+        .count();
+    assert_eq!(lid.len() + body.len(), islands);
     assert_eq!(lid.iter().map(|x| x.faces.len()).sum::<usize>(), 1);
     assert_eq!(body.iter().map(|x| x.faces.len()).sum::<usize>(), 5);
     let pages = |xs: &[&foldmold_core::pattern::Piece]| -> BTreeSet<usize> {
@@ -248,7 +254,8 @@ fn each_material_gets_its_own_islands_and_its_own_pages() {
         pages(&lid).is_disjoint(&pages(&body)),
         "a page holds one material"
     );
-    assert_eq!(p.pages, 2);
+    // Two pages of islands (the ribs, on by default, follow on pages of their own).
+    assert_eq!(pages(&lid).len() + pages(&body).len(), 2);
     // The lid (cardstock, 0.15 + 0.2 mm) moves up less than the walls (chipboard, 0.3 + 0.2 mm) move out.
     let lid_z = lid[0].faces[0].xyz[0][2];
     assert!((lid_z - 60.35).abs() < 1e-4, "{lid_z}");

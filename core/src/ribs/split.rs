@@ -1,0 +1,320 @@
+//! Splitting a rib that encloses the mold into two halves that slide on from opposite sides, joined by
+//! matching tongues and notches on the split line.
+
+use super::region::{self, Region, P2};
+
+/// Interference below this (mm) still counts as sliding free: the paper gives that much.
+pub const SLIDE_TOLERANCE_MM: f64 = 0.05;
+/// A split segment shorter than this carries no tongue, mm.
+const TONGUE_MIN_SEGMENT_MM: f64 = 12.0;
+/// Material left around a notch, mm.
+const TONGUE_RIM_MM: f64 = 3.0;
+
+/// Where a rib is split: the halves slide apart along `dir` (half `a` towards `+dir`), the split line is
+/// `p · dir = at`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Split {
+    /// The unit direction half `a` slides off in (half `b` the opposite way).
+    pub dir: P2,
+    /// Where along `dir` the split line lies.
+    pub at: f64,
+    /// How far the split line could move and both halves still slide free (negative: they cannot), mm.
+    pub margin: f64,
+    /// Whether the halves part along the whole straight line; if not, in the obstacles' columns they part at
+    /// the obstacles (each half takes what lies on its side of them).
+    pub straight: bool,
+}
+
+fn dot(a: P2, b: P2) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+fn perp(d: P2) -> P2 {
+    [-d[1], d[0]]
+}
+
+/// How well the obstacles (the rib's holes) allow a split across `dir`: in every line parallel to `dir` (a
+/// column) the obstacles must form one interval, with no rib material between two obstacles. Then the half on
+/// the `+dir` side takes, in every column through the obstacles, what lies beyond them, and the other half what
+/// lies before them; outside those columns the halves meet on the line `p · dir = at`. Returns (margin, at):
+/// the margin is how far a straight line could move and still cross every column's interval (0 when no
+/// straight line does, which is fine), or minus the widest gap between two obstacles (the halves cannot slide).
+fn evaluate(holes: &Region, dir: P2) -> (f64, f64, bool) {
+    let w = perp(dir);
+    let mut ws: Vec<f64> = holes
+        .iter()
+        .flatten()
+        .flatten()
+        .map(|p| dot(*p, w))
+        .collect();
+    ws.sort_by(f64::total_cmp);
+    ws.dedup_by(|a, b| (*a - *b).abs() < 1e-7);
+    let mut columns = Vec::with_capacity(ws.len() * 3);
+    for (i, &x) in ws.iter().enumerate() {
+        columns.push(x - 1e-6);
+        columns.push(x + 1e-6);
+        if let Some(&y) = ws.get(i + 1) {
+            columns.push((x + y) / 2.0);
+        }
+    }
+    let (mut max_lo, mut min_hi, mut gap) = (f64::NEG_INFINITY, f64::INFINITY, 0.0f64);
+    let (mut first_mid, mut last_mid) = (None, 0.0);
+    for c in columns {
+        let iv = region::line_intervals(holes, [c * w[0], c * w[1]], dir);
+        let (Some(first), Some(last)) = (iv.first(), iv.last()) else {
+            continue;
+        };
+        for pair in iv.windows(2) {
+            gap = gap.max(pair[1].0 - pair[0].1);
+        }
+        max_lo = max_lo.max(first.0);
+        min_hi = min_hi.min(last.1);
+        let mid = (first.0 + last.1) / 2.0;
+        first_mid.get_or_insert(mid);
+        last_mid = mid;
+    }
+    if !max_lo.is_finite() {
+        return (0.0, 0.0, true);
+    }
+    if gap > 1e-6 {
+        return (-gap, (max_lo + min_hi) / 2.0, true);
+    }
+    if min_hi >= max_lo - SLIDE_TOLERANCE_MM {
+        (min_hi - max_lo, (max_lo + min_hi) / 2.0, true)
+    } else {
+        // No straight line crosses every column: meet the obstacles at their ends.
+        (0.0, (first_mid.unwrap_or(0.0) + last_mid) / 2.0, false)
+    }
+}
+
+/// The obstacles swept along `dir` for `len` mm: every point that has an obstacle point behind it.
+fn sweep(holes: &Region, dir: P2, len: f64) -> Region {
+    let mut loops: Vec<Vec<P2>> = Vec::new();
+    for c in holes.iter().flatten() {
+        let mut own = c.clone();
+        if region::signed_area2(&own) < 0.0 {
+            own.reverse();
+        }
+        loops.push(own);
+        for i in 0..c.len() {
+            let (a, b) = (c[i], c[(i + 1) % c.len()]);
+            let shift = |p: P2| [p[0] + len * dir[0], p[1] + len * dir[1]];
+            let mut q = vec![a, b, shift(b), shift(a)];
+            let area = region::signed_area2(&q);
+            if area.abs() < 1e-9 {
+                continue;
+            }
+            if area < 0.0 {
+                q.reverse();
+            }
+            loops.push(q);
+        }
+    }
+    region::fill_nonzero(&loops)
+}
+
+/// Chooses the split: `prefer` first when both halves slide free along it, else the direction (every 15°)
+/// with the most room; when none lets both halves slide free, `fallback` (through the obstacles' middle) if
+/// given.
+pub fn choose(holes: &Region, prefer: Option<P2>, fallback: Option<P2>) -> Split {
+    // How near the middle of the obstacles a split runs, 0 (at their end) to 0.5 (through the middle).
+    let centrality = |d: P2, at: f64| {
+        let ts: Vec<f64> = holes
+            .iter()
+            .flatten()
+            .flatten()
+            .map(|p| dot(*p, d))
+            .collect();
+        let lo = ts.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = ts.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if hi > lo {
+            ((at - lo).min(hi - at) / (hi - lo)).max(0.0)
+        } else {
+            0.5
+        }
+    };
+    let make = |d: P2| {
+        let (margin, at, straight) = evaluate(holes, d);
+        Split {
+            dir: d,
+            at,
+            margin,
+            straight,
+        }
+    };
+    let preferred = prefer.map(make);
+    if let Some(p) = preferred {
+        if p.margin >= -SLIDE_TOLERANCE_MM && centrality(p.dir, p.at) >= 0.2 {
+            return p;
+        }
+    }
+    // Among the directions that free both halves, the split nearest the middle (halves of like size, no
+    // sliver along an edge of the mold); the preferred one unless another is clearly more central.
+    let candidates: Vec<Split> = (0..12)
+        .map(|k| {
+            let a = (k as f64 * 15.0).to_radians();
+            make([a.cos(), a.sin()])
+        })
+        .collect();
+    let mut free: Option<Split> = None;
+    for c in candidates.iter().copied() {
+        if c.margin < -SLIDE_TOLERANCE_MM {
+            continue;
+        }
+        // Straight splits first, then the more central (in steps of 5 %), then the most room, then the first.
+        let key = |x: &Split| (x.straight, (centrality(x.dir, x.at) * 20.0).floor());
+        if free.is_none_or(|f| {
+            let (kc, kf) = (key(&c), key(&f));
+            kc > kf || (kc == kf && c.margin > f.margin + 0.01)
+        }) {
+            free = Some(c);
+        }
+    }
+    match (preferred, free) {
+        (Some(p), Some(f))
+            if p.margin >= -SLIDE_TOLERANCE_MM
+                && centrality(f.dir, f.at) <= centrality(p.dir, p.at) + 0.1 =>
+        {
+            return p
+        }
+        (Some(p), None) if p.margin >= -SLIDE_TOLERANCE_MM => return p,
+        (_, Some(f)) => return f,
+        _ => {}
+    }
+    let mut best: Option<Split> = None;
+    for c in candidates {
+        if best.is_none_or(|b| c.margin > b.margin + 0.01) {
+            best = Some(c);
+        }
+    }
+    let best = best.unwrap_or(Split {
+        dir: [1.0, 0.0],
+        at: 0.0,
+        margin: 0.0,
+        straight: true,
+    });
+    match fallback {
+        Some(d) if best.margin < -SLIDE_TOLERANCE_MM => {
+            let ts: Vec<f64> = holes
+                .iter()
+                .flatten()
+                .flatten()
+                .map(|p| dot(*p, d))
+                .collect();
+            let lo = ts.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = ts.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            Split {
+                dir: d,
+                at: (lo + hi) / 2.0,
+                margin: evaluate(holes, d).0,
+                straight: true,
+            }
+        }
+        _ => best,
+    }
+}
+
+/// A quad in the split's (t along `dir`, w across it) coordinates.
+fn quad(s: &Split, t0: f64, t1: f64, w0: f64, w1: f64) -> Region {
+    let (d, n) = (s.dir, perp(s.dir));
+    let p = |t: f64, w: f64| [t * d[0] + w * n[0], t * d[1] + w * n[1]];
+    region::polygon(&[p(t0, w0), p(t1, w0), p(t1, w1), p(t0, w1)])
+}
+
+/// The side of half `a` (before tongues): beyond the split line, and in the obstacles' columns beyond them.
+fn side_a(s: &Split, holes: &Region, reach: f64) -> Region {
+    let half_a = quad(s, s.at, s.at + 2.0 * reach, -2.0 * reach, 2.0 * reach);
+    if s.straight {
+        return half_a;
+    }
+    let len = 4.0 * reach;
+    let beyond = sweep(holes, s.dir, len);
+    let before = sweep(holes, [-s.dir[0], -s.dir[1]], len);
+    region::difference(&region::union(&half_a, &beyond), &before)
+}
+
+/// The two sides of the split as regions (`a`'s first), `reach` mm each way.
+pub fn sides(s: &Split, holes: &Region, reach: f64) -> (Region, Region) {
+    let a = side_a(s, holes, reach);
+    let all = quad(
+        s,
+        s.at - 2.0 * reach,
+        s.at + 2.0 * reach,
+        -2.0 * reach,
+        2.0 * reach,
+    );
+    let b = region::difference(&all, &a);
+    (a, b)
+}
+
+/// The two halves of `full` (half `a` on the `+dir` side), with a tongue on every long enough stretch of the
+/// split line, alternately on `a` and on `b`, and the matching notch in the other half. `reach` bounds the
+/// rib (mm from the origin).
+pub fn halves(full: &Region, holes: &Region, s: &Split, reach: f64) -> (Region, Region) {
+    let n = perp(s.dir);
+    let origin = [s.at * s.dir[0], s.at * s.dir[1]];
+    // In the obstacles' columns the halves part at the obstacles; the split line only runs outside them.
+    let ws: Vec<f64> = holes
+        .iter()
+        .flatten()
+        .flatten()
+        .map(|p| dot(*p, n))
+        .collect();
+    let (wmin, wmax) = (
+        ws.iter().copied().fold(f64::INFINITY, f64::min),
+        ws.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    );
+    let segments: Vec<(f64, f64)> = region::line_intervals(full, origin, n)
+        .into_iter()
+        .flat_map(|(w0, w1)| {
+            if wmin > wmax || s.straight {
+                [(w0, w1), (0.0, 0.0)]
+            } else {
+                [(w0, w1.min(wmin)), (w0.max(wmax), w1)]
+            }
+        })
+        .filter(|(w0, w1)| w1 > w0)
+        .collect();
+    let mut key = side_a(s, holes, reach);
+    let mut owner_a = true;
+    for (w0, w1) in segments {
+        let len = w1 - w0;
+        if len < TONGUE_MIN_SEGMENT_MM {
+            continue;
+        }
+        let (wm, half) = ((w0 + w1) / 2.0, (len / 3.0).min(20.0) / 2.0);
+        // A tongue of `a` reaches into `b`'s side (t below the line), one of `b` into `a`'s side.
+        let sign = if owner_a { -1.0 } else { 1.0 };
+        for depth in [6.0, 4.0] {
+            let (t0, t1) = (s.at, s.at + sign * (depth + TONGUE_RIM_MM));
+            let room = quad(
+                s,
+                t0.min(t1),
+                t0.max(t1),
+                wm - half - TONGUE_RIM_MM,
+                wm + half + TONGUE_RIM_MM,
+            );
+            // And the tongue's root on its own half is whole (no slot there), or it would come off.
+            let r1 = s.at - sign * TONGUE_RIM_MM;
+            let root = quad(s, s.at.min(r1), s.at.max(r1), wm - half, wm + half);
+            let inside =
+                |q: &Region| region::area(&region::intersection(full, q)) >= region::area(q) - 0.01;
+            if !inside(&room) || !inside(&root) {
+                continue;
+            }
+            let end = s.at + sign * depth;
+            let tongue = quad(s, s.at.min(end), s.at.max(end), wm - half, wm + half);
+            key = if owner_a {
+                region::union(&key, &tongue)
+            } else {
+                region::difference(&key, &tongue)
+            };
+            owner_a = !owner_a;
+            break;
+        }
+    }
+    (
+        region::intersection(full, &key),
+        region::difference(full, &key),
+    )
+}
