@@ -1,0 +1,95 @@
+//! `/api/v1/events`: server-sent events for every job and device change.
+//!
+//! Stored events carry their id (`id:`) and are named by subject (`event: job` or `event: device`); a client
+//! that reconnects with `Last-Event-ID` (or `?after=ID`) first gets every stored event after that id, then the live
+//! ones, each once and in order. Progress notes (`event: progress`) have no id: they are not history.
+
+use super::{Caller, State};
+use crate::bus::Live;
+use crate::error::Error;
+use crate::model::Event;
+use axum::http::HeaderMap;
+use axum::response::sse::{Event as SseEvent, KeepAlive, Sse};
+use futures::Stream;
+use std::collections::BTreeMap;
+use std::convert::Infallible;
+use tokio::sync::broadcast::error::RecvError;
+use tokio::sync::mpsc;
+
+const BATCH: i64 = 500;
+
+fn stored(e: &Event) -> SseEvent {
+    let data = serde_json::to_string(e).unwrap_or_else(|_| "{}".into());
+    SseEvent::default()
+        .id(e.id.to_string())
+        .event(e.subject.as_str())
+        .data(data)
+}
+
+/// The event stream.
+#[utoipa::path(get, path = "/api/v1/events", tag = "events",
+    params(("Last-Event-ID" = Option<i64>, Header, description = "Replay every event after this id"),
+           ("after" = Option<i64>, Query, description = "The same as Last-Event-ID, for clients that cannot set headers")),
+    responses((status = 200, description = "text/event-stream of `job`, `device` and `progress` events", body = Event),
+        (status = 401, body = super::ErrorBody)), security(("bearer" = [])))]
+pub async fn stream(
+    _caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    headers: HeaderMap,
+    axum::extract::Query(q): axum::extract::Query<BTreeMap<String, String>>,
+) -> Result<Sse<impl Stream<Item = Result<SseEvent, Infallible>>>, Error> {
+    let given = headers
+        .get("last-event-id")
+        .and_then(|v| v.to_str().ok())
+        .map(str::to_string)
+        .or_else(|| q.get("after").cloned());
+    let after = match given {
+        Some(text) => text
+            .trim()
+            .parse::<i64>()
+            .map_err(|_| Error::invalid("Last-Event-ID", format!("{text:?} is not an event id")))?,
+        None => app.store.last_event_id().await?,
+    };
+    // Listen before reading the store, so nothing stored in between is missed.
+    let mut live = app.bus.subscribe();
+    let (tx, rx) = mpsc::channel::<Result<SseEvent, Infallible>>(64);
+    let app = app.clone();
+    tokio::spawn(async move {
+        let mut last = after;
+        loop {
+            loop {
+                let batch = match app.store.events_after(last, BATCH).await {
+                    Ok(b) => b,
+                    Err(e) => {
+                        tracing::error!("events stream: {e}");
+                        return;
+                    }
+                };
+                for e in &batch {
+                    if tx.send(Ok(stored(e))).await.is_err() {
+                        return;
+                    }
+                    last = e.id;
+                }
+                if (batch.len() as i64) < BATCH {
+                    break;
+                }
+            }
+            tokio::select! {
+                msg = live.recv() => match msg {
+                    Ok(Live::Stored) | Err(RecvError::Lagged(_)) => {}
+                    Ok(Live::Progress(note)) => {
+                        let data = serde_json::to_string(&note).unwrap_or_else(|_| "{}".into());
+                        if tx.send(Ok(SseEvent::default().event("progress").data(data))).await.is_err() {
+                            return;
+                        }
+                    }
+                    Err(RecvError::Closed) => return,
+                },
+                _ = app.shutdown.cancelled() => return,
+                _ = tx.closed() => return,
+            }
+        }
+    });
+    Ok(Sse::new(tokio_stream::wrappers::ReceiverStream::new(rx)).keep_alive(KeepAlive::default()))
+}

@@ -1,0 +1,497 @@
+//! `/api/v1/jobs`: submit, list, show, download, cut, pause, resume, cancel, delete.
+
+use super::error::parse_json;
+use super::{Caller, State};
+use crate::app::{require, CutRequest};
+use crate::error::Error;
+use crate::export::Format;
+use crate::model::{Event, Job, JobState, MeshRef, Role};
+use crate::store::{JobFilter, NewJob, PatternRef};
+use axum::body::Bytes;
+use axum::extract::{FromRequest, Multipart, Path, Query, Request};
+use axum::http::{header, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use foldmold_core::pattern::Pattern;
+use foldmold_core::settings::Settings;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// A page of jobs.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct JobList {
+    /// The jobs, oldest first.
+    pub jobs: Vec<Job>,
+    /// How many match in all.
+    pub total: i64,
+    /// Page size.
+    pub limit: i64,
+    /// Jobs skipped.
+    pub offset: i64,
+}
+
+/// A job's history.
+#[derive(Debug, Serialize, utoipa::ToSchema)]
+pub struct EventList {
+    /// Oldest first.
+    pub events: Vec<Event>,
+}
+
+/// A ready pattern submitted as JSON.
+#[derive(Debug, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PatternSubmission {
+    /// A `foldmold.pattern/1` document.
+    #[schema(value_type = Object)]
+    pub pattern: serde_json::Value,
+}
+
+const MESH_EXTENSIONS: [&str; 3] = ["obj", "stl", "ply"];
+
+fn accepted(job: Job) -> Response {
+    let location = format!("/api/v1/jobs/{}", job.id);
+    (
+        StatusCode::ACCEPTED,
+        [(header::LOCATION, location)],
+        Json(job),
+    )
+        .into_response()
+}
+
+/// Submit a mold.
+#[utoipa::path(post, path = "/api/v1/jobs", tag = "jobs",
+    request_body(description = "multipart/form-data with a `mesh` file part (OBJ, STL or PLY) and a `settings` JSON part \
+        (the long options of `foldmold unfold` in snake_case; `{}` for the defaults), or application/json \
+        `{\"pattern\": {...}}` with a ready pattern", content = PatternSubmission),
+    responses(
+        (status = 202, description = "Queued (or ready, for a pattern); `Location` names the job", body = Job),
+        (status = 400, body = super::ErrorBody), (status = 401, body = super::ErrorBody),
+        (status = 413, body = super::ErrorBody), (status = 422, description = "A bad setting, named in `field`", body = super::ErrorBody),
+        (status = 429, description = "Over the person's queued-jobs limit", body = super::ErrorBody)),
+    security(("bearer" = [])))]
+pub async fn submit(
+    caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    request: Request,
+) -> Result<Response, Error> {
+    let person = caller.0;
+    let content_type = request
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let limit = app.config.limits.upload_bytes_of(&person.name);
+    let too_large = || {
+        Error::TooLarge(format!(
+            "the upload is larger than {} MiB, the limit for {}; simplify or decimate the mesh",
+            limit >> 20,
+            person.name
+        ))
+    };
+    let declared = request
+        .headers()
+        .get(header::CONTENT_LENGTH)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > limit.saturating_add(64 << 10)) {
+        return Err(too_large());
+    }
+    app.check_job_limit(&person).await?;
+
+    if content_type.starts_with("application/json") {
+        let bytes = Bytes::from_request(request, &app).await.map_err(|e| {
+            if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                too_large()
+            } else {
+                Error::BadRequest(e.body_text())
+            }
+        })?;
+        let submission: PatternSubmission = parse_json(&bytes)?;
+        let text = submission.pattern.to_string();
+        let pattern =
+            Pattern::from_json(&text).map_err(|e| Error::invalid("pattern", e.to_string()))?;
+        let files = app.files.clone();
+        let json = pattern.to_json();
+        let sha = tokio::task::spawn_blocking(move || files.put_pattern(&json))
+            .await
+            .map_err(|e| Error::Internal(e.to_string()))??;
+        let warnings = pattern
+            .warnings
+            .iter()
+            .filter_map(|w| serde_json::to_value(w).ok())
+            .collect();
+        let job = app
+            .submit(NewJob {
+                state: JobState::Ready,
+                owner: person.name.clone(),
+                mesh: None,
+                settings: serde_json::json!({}),
+                pattern: Some(PatternRef {
+                    sha256: sha,
+                    pages: pattern.pages as i64,
+                    warnings,
+                }),
+            })
+            .await?;
+        return Ok(accepted(job));
+    }
+    if !content_type.starts_with("multipart/form-data") {
+        return Err(Error::UnsupportedMediaType(
+            "send multipart/form-data with `mesh` and `settings` parts, or application/json with a `pattern`".into(),
+        ));
+    }
+    let mut multipart = Multipart::from_request(request, &app)
+        .await
+        .map_err(|e| Error::BadRequest(e.body_text()))?;
+    let mut mesh: Option<(String, Vec<u8>)> = None;
+    let mut settings_text: Option<String> = None;
+    loop {
+        let field = match multipart.next_field().await {
+            Ok(Some(f)) => f,
+            Ok(None) => break,
+            Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => return Err(too_large()),
+            Err(e) => {
+                return Err(Error::BadRequest(format!(
+                    "the multipart body is broken: {}",
+                    e.body_text()
+                )))
+            }
+        };
+        let name = field.name().unwrap_or("").to_string();
+        match name.as_str() {
+            "mesh" => {
+                let file = field.file_name().map(base_name).unwrap_or_default();
+                if file.is_empty() {
+                    return Err(Error::invalid(
+                        "mesh",
+                        "the mesh part needs a file name (e.g. cup.obj)",
+                    ));
+                }
+                let ext = file
+                    .rsplit_once('.')
+                    .map(|(_, e)| e.to_ascii_lowercase())
+                    .unwrap_or_default();
+                if !MESH_EXTENSIONS.contains(&ext.as_str()) {
+                    return Err(Error::invalid(
+                        "mesh",
+                        format!("{file:?} is not an OBJ, STL or PLY file (by its extension)"),
+                    ));
+                }
+                let mut bytes = Vec::new();
+                let mut field = field;
+                loop {
+                    match field.chunk().await {
+                        Ok(Some(chunk)) => {
+                            if (bytes.len() + chunk.len()) as u64 > limit {
+                                return Err(too_large());
+                            }
+                            bytes.extend_from_slice(&chunk);
+                        }
+                        Ok(None) => break,
+                        Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+                            return Err(too_large())
+                        }
+                        Err(e) => {
+                            return Err(Error::BadRequest(format!(
+                                "the mesh part is broken: {}",
+                                e.body_text()
+                            )))
+                        }
+                    }
+                }
+                if bytes.is_empty() {
+                    return Err(Error::invalid("mesh", format!("{file} is empty")));
+                }
+                mesh = Some((file, bytes));
+            }
+            "settings" => {
+                let text = field.text().await.map_err(|e| {
+                    if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+                        too_large()
+                    } else {
+                        Error::BadRequest(e.body_text())
+                    }
+                })?;
+                settings_text = Some(text);
+            }
+            other => {
+                return Err(Error::invalid(
+                    other,
+                    format!("unknown part {other:?}: send a `mesh` file and `settings` JSON"),
+                ));
+            }
+        }
+    }
+    let (file, bytes) = mesh.ok_or_else(|| {
+        Error::invalid(
+            "mesh",
+            "the `mesh` part (the OBJ, STL or PLY file) is missing",
+        )
+    })?;
+    let text = settings_text.unwrap_or_else(|| "{}".into());
+    let settings = Settings::from_json(if text.trim().is_empty() { "{}" } else { &text })
+        .map_err(|e| Error::invalid(&e.field, e.to_string()))?;
+    let size = bytes.len() as i64;
+    let files = app.files.clone();
+    let sha = tokio::task::spawn_blocking(move || files.put_upload(&bytes))
+        .await
+        .map_err(|e| Error::Internal(e.to_string()))??;
+    let settings = serde_json::to_value(&settings).map_err(|e| Error::Internal(e.to_string()))?;
+    let job = app
+        .submit(NewJob {
+            state: JobState::Queued,
+            owner: person.name.clone(),
+            mesh: Some(MeshRef {
+                file,
+                sha256: sha,
+                bytes: size,
+            }),
+            settings,
+            pattern: None,
+        })
+        .await?;
+    Ok(accepted(job))
+}
+
+fn base_name(name: &str) -> String {
+    name.rsplit(['/', '\\'])
+        .next()
+        .unwrap_or("")
+        .trim()
+        .to_string()
+}
+
+fn query_i64(
+    q: &BTreeMap<String, String>,
+    key: &str,
+    default: i64,
+    min: i64,
+    max: i64,
+) -> Result<i64, Error> {
+    match q.get(key) {
+        None => Ok(default),
+        Some(v) => match v.parse::<i64>() {
+            Ok(n) if (min..=max).contains(&n) => Ok(n),
+            _ => Err(Error::invalid(
+                key,
+                format!("{v:?} must be a whole number from {min} to {max}"),
+            )),
+        },
+    }
+}
+
+/// List jobs.
+#[utoipa::path(get, path = "/api/v1/jobs", tag = "jobs",
+    params(("state" = Option<String>, Query, description = "Comma-separated states"),
+           ("owner" = Option<String>, Query), ("device" = Option<String>, Query),
+           ("limit" = Option<i64>, Query, description = "1–500, default 100"), ("offset" = Option<i64>, Query)),
+    responses((status = 200, body = JobList), (status = 401, body = super::ErrorBody), (status = 422, body = super::ErrorBody)),
+    security(("bearer" = [])))]
+pub async fn list(
+    _caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    Query(q): Query<BTreeMap<String, String>>,
+) -> Result<Json<JobList>, Error> {
+    for key in q.keys() {
+        if !["state", "owner", "device", "limit", "offset"].contains(&key.as_str()) {
+            return Err(Error::invalid(
+                key,
+                format!("unknown parameter {key:?}: use state, owner, device, limit, offset"),
+            ));
+        }
+    }
+    let mut states = Vec::new();
+    if let Some(text) = q.get("state") {
+        for s in text.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+            let names: Vec<&str> = JobState::ALL.iter().map(|s| s.as_str()).collect();
+            states.push(JobState::parse(s).ok_or_else(|| {
+                Error::invalid(
+                    "state",
+                    format!("{s:?} is not a state: {}", names.join(", ")),
+                )
+            })?);
+        }
+    }
+    let limit = query_i64(&q, "limit", 100, 1, 500)?;
+    let offset = query_i64(&q, "offset", 0, 0, i64::MAX)?;
+    let filter = JobFilter {
+        states,
+        owner: q.get("owner").cloned(),
+        device: q.get("device").cloned(),
+        limit,
+        offset,
+    };
+    let (jobs, total) = app.store.jobs(&filter).await?;
+    Ok(Json(JobList {
+        jobs,
+        total,
+        limit,
+        offset,
+    }))
+}
+
+fn job_id(text: &str) -> Result<i64, Error> {
+    text.parse::<i64>()
+        .map_err(|_| Error::NotFound(format!("there is no job {text:?}: job ids are numbers")))
+}
+
+/// One job.
+#[utoipa::path(get, path = "/api/v1/jobs/{id}", tag = "jobs", params(("id" = i64, Path)),
+    responses((status = 200, body = Job), (status = 401, body = super::ErrorBody), (status = 404, body = super::ErrorBody)),
+    security(("bearer" = [])))]
+pub async fn show(
+    _caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path(id): Path<String>,
+) -> Result<Json<Job>, Error> {
+    Ok(Json(app.job(job_id(&id)?).await?))
+}
+
+/// A job's history (who did what, when).
+#[utoipa::path(get, path = "/api/v1/jobs/{id}/events", tag = "jobs", params(("id" = i64, Path)),
+    responses((status = 200, body = EventList), (status = 404, body = super::ErrorBody)), security(("bearer" = [])))]
+pub async fn history(
+    _caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path(id): Path<String>,
+) -> Result<Json<EventList>, Error> {
+    let id = job_id(&id)?;
+    let events = app.store.job_events(id).await?;
+    if events.is_empty() {
+        return Err(Error::NotFound(format!("there is no job {id}")));
+    }
+    Ok(Json(EventList { events }))
+}
+
+/// Delete a job (its owner or an operator; not while cutting).
+#[utoipa::path(delete, path = "/api/v1/jobs/{id}", tag = "jobs", params(("id" = i64, Path)),
+    responses((status = 204), (status = 403, body = super::ErrorBody), (status = 404, body = super::ErrorBody),
+        (status = 409, body = super::ErrorBody)), security(("bearer" = [])))]
+pub async fn delete(
+    caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path(id): Path<String>,
+) -> Result<StatusCode, Error> {
+    app.delete(&caller.0, job_id(&id)?).await?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+/// Download the pattern: `pattern.json`, `pattern.svg`, `pattern.pdf` or `pattern.png` (`?dpi=`).
+#[utoipa::path(get, path = "/api/v1/jobs/{id}/{file}", tag = "jobs",
+    params(("id" = i64, Path), ("file" = String, Path, description = "pattern.json, pattern.svg, pattern.pdf or pattern.png"),
+           ("dpi" = Option<f64>, Query, description = "PNG resolution, 10–1200, default 96")),
+    responses((status = 200, description = "The file"), (status = 404, body = super::ErrorBody),
+        (status = 409, description = "No pattern yet", body = super::ErrorBody)), security(("bearer" = [])))]
+pub async fn download(
+    _caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path((id, file)): Path<(String, String)>,
+    Query(q): Query<BTreeMap<String, String>>,
+) -> Result<Response, Error> {
+    let format = match file.as_str() {
+        "pattern.json" => None,
+        "pattern.svg" => Some(Format::Svg),
+        "pattern.pdf" => Some(Format::Pdf),
+        "pattern.png" => {
+            let dpi = match q.get("dpi") {
+                None => 96.0,
+                Some(v) => match v.parse::<f64>() {
+                    Ok(d) if (10.0..=1200.0).contains(&d) => d,
+                    _ => {
+                        return Err(Error::invalid(
+                            "dpi",
+                            format!("{v:?} must be a number from 10 to 1200"),
+                        ))
+                    }
+                },
+            };
+            Some(Format::Png { dpi })
+        }
+        _ => {
+            return Err(Error::NotFound(format!(
+                "no {file:?} here: try pattern.json, pattern.svg, pattern.pdf or pattern.png"
+            )))
+        }
+    };
+    let job = app.job(job_id(&id)?).await?;
+    let sha = job.pattern_sha256.clone().ok_or_else(|| {
+        Error::Conflict(format!(
+            "job {} has no pattern yet: it is {}",
+            job.id, job.state
+        ))
+    })?;
+    let text = app.files.pattern(&sha)?;
+    let Some(format) = format else {
+        return Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response());
+    };
+    let exported = tokio::task::spawn_blocking(move || {
+        let pattern = Pattern::from_json(&text)
+            .map_err(|e| Error::Internal(format!("the stored pattern is unreadable: {e}")))?;
+        crate::export::export(&pattern, format).map_err(Error::NotImplemented)
+    })
+    .await
+    .map_err(|e| Error::Internal(e.to_string()))??;
+    Ok((
+        [(header::CONTENT_TYPE, exported.content_type)],
+        exported.bytes,
+    )
+        .into_response())
+}
+
+/// Start cutting (operator): `{device, material_loaded: true, page?, overrides?}`.
+#[utoipa::path(post, path = "/api/v1/jobs/{id}/cut", tag = "cutting", params(("id" = i64, Path)), request_body = CutRequest,
+    responses((status = 202, body = Job), (status = 403, body = super::ErrorBody), (status = 404, body = super::ErrorBody),
+        (status = 409, body = super::ErrorBody), (status = 422, body = super::ErrorBody),
+        (status = 503, description = "The device is busy or unavailable", body = super::ErrorBody)),
+    security(("bearer" = [])))]
+pub async fn cut(
+    caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path(id): Path<String>,
+    body: Bytes,
+) -> Result<Response, Error> {
+    require(&caller.0, Role::Operator, "start a cut")?;
+    let id = job_id(&id)?;
+    let req: CutRequest = parse_json(&body)?;
+    let job = app.start_cut(&caller.0, id, req).await?;
+    Ok((StatusCode::ACCEPTED, Json(job)).into_response())
+}
+
+/// Pause a running cut (operator).
+#[utoipa::path(post, path = "/api/v1/jobs/{id}/pause", tag = "cutting", params(("id" = i64, Path)),
+    responses((status = 200, body = Job), (status = 403, body = super::ErrorBody), (status = 409, body = super::ErrorBody)),
+    security(("bearer" = [])))]
+pub async fn pause(
+    caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path(id): Path<String>,
+) -> Result<Json<Job>, Error> {
+    Ok(Json(app.pause(&caller.0, job_id(&id)?, true).await?))
+}
+
+/// Resume a paused cut (operator).
+#[utoipa::path(post, path = "/api/v1/jobs/{id}/resume", tag = "cutting", params(("id" = i64, Path)),
+    responses((status = 200, body = Job), (status = 403, body = super::ErrorBody), (status = 409, body = super::ErrorBody)),
+    security(("bearer" = [])))]
+pub async fn resume(
+    caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path(id): Path<String>,
+) -> Result<Json<Job>, Error> {
+    Ok(Json(app.pause(&caller.0, job_id(&id)?, false).await?))
+}
+
+/// Cancel: a job before cutting (its owner or an operator) or a running cut (operator; the job becomes
+/// `cancelled` once the cutter has stopped safely, announced on `/events`).
+#[utoipa::path(post, path = "/api/v1/jobs/{id}/cancel", tag = "cutting", params(("id" = i64, Path)),
+    responses((status = 202, body = Job), (status = 403, body = super::ErrorBody), (status = 409, body = super::ErrorBody)),
+    security(("bearer" = [])))]
+pub async fn cancel(
+    caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path(id): Path<String>,
+) -> Result<Response, Error> {
+    let job = app.cancel(&caller.0, job_id(&id)?).await?;
+    Ok((StatusCode::ACCEPTED, Json(job)).into_response())
+}

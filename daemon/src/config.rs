@@ -1,0 +1,334 @@
+//! The daemon's configuration: defaults, a TOML file and `FOLDMOLD_` environment variables, in that order.
+//!
+//! Nested keys in the environment use a double underscore: `FOLDMOLD_LIMITS__MAX_QUEUED_JOBS=5`.
+
+use crate::model::Role;
+use figment::providers::{Env, Format, Serialized, Toml};
+use figment::Figment;
+use foldmold_drivers::ToolSettings;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+
+/// Everything the daemon is configured with.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Address and port to listen on.
+    pub listen: SocketAddr,
+    /// Directory of the database, uploads and patterns.
+    pub data_dir: PathBuf,
+    /// Logging.
+    pub log: LogConfig,
+    /// The cutters this daemon drives.
+    pub devices: Vec<DeviceConfig>,
+    /// Limits on work and people.
+    pub limits: Limits,
+    /// Tokens given in the configuration (as SHA-256 hashes), added to the store at start.
+    pub tokens: Vec<TokenConfig>,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            listen: SocketAddr::from(([127, 0, 0, 1], 8080)),
+            data_dir: PathBuf::from("foldmold-data"),
+            log: LogConfig::default(),
+            devices: vec![DeviceConfig::default()],
+            limits: Limits::default(),
+            tokens: Vec::new(),
+        }
+    }
+}
+
+/// How logs are written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogConfig {
+    /// `human` (the default) or `json` (one object a line).
+    pub format: LogFormat,
+    /// A tracing filter (`info`, `foldmold_daemon=debug,info`); `RUST_LOG` wins when set.
+    pub level: String,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        LogConfig {
+            format: LogFormat::Human,
+            level: "info".into(),
+        }
+    }
+}
+
+/// The log line format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LogFormat {
+    /// Readable lines.
+    Human,
+    /// JSON lines.
+    Json,
+}
+
+/// Which kind of cutter a device is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DeviceKind {
+    /// The simulated cutter (no hardware).
+    Sim,
+    /// A Silhouette Cameo over USB.
+    Cameo,
+    /// A GRBL laser over a serial port.
+    Grbl,
+}
+
+/// One cutter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DeviceConfig {
+    /// What it is.
+    pub kind: DeviceKind,
+    /// The id shown in the API (defaults to the driver's id, e.g. `sim`, `cameo:SERIAL`).
+    #[serde(default)]
+    pub id: Option<String>,
+    /// Sim: how many times faster than a real machine it runs.
+    #[serde(default)]
+    pub speedup: Option<f64>,
+    /// Cameo: the USB serial number (the first Cameo found when absent).
+    #[serde(default)]
+    pub serial: Option<String>,
+    /// GRBL: the serial port (`/dev/ttyUSB0`).
+    #[serde(default)]
+    pub port: Option<String>,
+    /// GRBL: the baud rate (115200 when absent).
+    #[serde(default)]
+    pub baud: Option<u32>,
+    /// Default tool settings per line kind (the operator may override them per cut).
+    #[serde(default)]
+    pub tools: Option<ToolDefaults>,
+}
+
+impl Default for DeviceConfig {
+    fn default() -> Self {
+        DeviceConfig {
+            kind: DeviceKind::Sim,
+            id: None,
+            speedup: None,
+            serial: None,
+            port: None,
+            baud: None,
+            tools: None,
+        }
+    }
+}
+
+/// Tool settings for each line kind.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ToolDefaults {
+    /// Draw paths.
+    #[schema(value_type = Object)]
+    pub draw: ToolSettings,
+    /// Score paths.
+    #[schema(value_type = Object)]
+    pub score: ToolSettings,
+    /// Cut paths.
+    #[schema(value_type = Object)]
+    pub cut: ToolSettings,
+}
+
+fn tool(speed: f64, force: Option<u32>, power_pct: Option<f64>) -> ToolSettings {
+    ToolSettings {
+        holder: 1,
+        speed,
+        force,
+        depth: None,
+        power_pct,
+        passes: 1,
+        air_assist: false,
+    }
+}
+
+impl ToolDefaults {
+    /// Settings that suit a model: a Cameo (speed 1–10, force 1–33), a laser (mm/min and power) or anything else.
+    pub fn for_model(model: &str) -> ToolDefaults {
+        let m = model.to_ascii_lowercase();
+        if m.contains("grbl") || m.contains("laser") {
+            ToolDefaults {
+                draw: tool(3000.0, None, Some(5.0)),
+                score: tool(1500.0, None, Some(20.0)),
+                cut: tool(400.0, None, Some(80.0)),
+            }
+        } else {
+            ToolDefaults {
+                draw: tool(5.0, Some(8), None),
+                score: tool(5.0, Some(10), None),
+                cut: tool(3.0, Some(20), None),
+            }
+        }
+    }
+}
+
+/// Limits on work and people.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Limits {
+    /// Jobs a person may have queued, generating or ready at once.
+    pub max_queued_jobs: u32,
+    /// Largest upload a person may send, in MiB.
+    pub max_upload_mib: u64,
+    /// Generation workers running at once.
+    pub generation_workers: usize,
+    /// Seconds one generation may take before it is failed.
+    pub generation_seconds: u64,
+    /// Per-person overrides, by name.
+    pub people: BTreeMap<String, PersonLimits>,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_queued_jobs: 20,
+            max_upload_mib: 64,
+            generation_workers: 1,
+            generation_seconds: 300,
+            people: BTreeMap::new(),
+        }
+    }
+}
+
+/// One person's limits (unset fields take the general limit).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct PersonLimits {
+    /// Jobs queued, generating or ready at once.
+    #[serde(default)]
+    pub max_queued_jobs: Option<u32>,
+    /// Largest upload, in MiB.
+    #[serde(default)]
+    pub max_upload_mib: Option<u64>,
+}
+
+impl Limits {
+    /// How many open jobs `name` may have.
+    pub fn queued_jobs_of(&self, name: &str) -> u32 {
+        self.people
+            .get(name)
+            .and_then(|p| p.max_queued_jobs)
+            .unwrap_or(self.max_queued_jobs)
+    }
+    /// The largest upload of `name`, in bytes.
+    pub fn upload_bytes_of(&self, name: &str) -> u64 {
+        self.people
+            .get(name)
+            .and_then(|p| p.max_upload_mib)
+            .unwrap_or(self.max_upload_mib)
+            .saturating_mul(1 << 20)
+    }
+    /// The largest upload of anyone, in bytes.
+    pub fn largest_upload_bytes(&self) -> u64 {
+        let most = self
+            .people
+            .values()
+            .filter_map(|p| p.max_upload_mib)
+            .max()
+            .unwrap_or(0)
+            .max(self.max_upload_mib);
+        most.saturating_mul(1 << 20)
+    }
+}
+
+/// A token given in the configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TokenConfig {
+    /// The person.
+    pub name: String,
+    /// Their role.
+    pub role: Role,
+    /// SHA-256 of the token, hex (`printf %s TOKEN | sha256sum`).
+    pub sha256: String,
+}
+
+/// Why the configuration could not be read.
+#[derive(Debug, thiserror::Error)]
+#[error("configuration: {0}")]
+pub struct ConfigError(#[from] Box<figment::Error>);
+
+const TOP_LEVEL: [&str; 6] = ["listen", "data_dir", "log", "devices", "limits", "tokens"];
+
+impl Config {
+    /// Reads the defaults, then `file` (when given), then `FOLDMOLD_*` variables.
+    pub fn load(file: Option<&Path>) -> Result<Config, ConfigError> {
+        let mut figment = Figment::from(Serialized::defaults(Config::default()));
+        if let Some(path) = file {
+            figment = figment.merge(Toml::file_exact(path));
+        }
+        let env = Env::prefixed("FOLDMOLD_")
+            .split("__")
+            .filter(|key| TOP_LEVEL.contains(&key.as_str().split('.').next().unwrap_or("")));
+        figment = figment.merge(env);
+        figment.extract().map_err(|e| ConfigError(Box::new(e)))
+    }
+
+    /// Reads a configuration from TOML text alone (no environment).
+    pub fn from_toml(text: &str) -> Result<Config, ConfigError> {
+        Figment::from(Serialized::defaults(Config::default()))
+            .merge(Toml::string(text))
+            .extract()
+            .map_err(|e| ConfigError(Box::new(e)))
+    }
+
+    /// The SQLite database file.
+    pub fn database_path(&self) -> PathBuf {
+        self.data_dir.join("foldmold.db")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_listen_on_loopback_with_one_sim_cutter() {
+        let c = Config::from_toml("").unwrap();
+        assert_eq!(c.listen.to_string(), "127.0.0.1:8080");
+        assert_eq!(c.data_dir, PathBuf::from("foldmold-data"));
+        assert_eq!(c.devices.len(), 1);
+        assert_eq!(c.devices[0].kind, DeviceKind::Sim);
+        assert_eq!(c.limits.upload_bytes_of("anyone"), 64 << 20);
+    }
+
+    #[test]
+    fn toml_sets_devices_and_person_limits() {
+        let c = Config::from_toml(
+            r#"
+            listen = "0.0.0.0:9000"
+            [[devices]]
+            kind = "grbl"
+            port = "/dev/ttyUSB0"
+            baud = 115200
+            [limits]
+            max_queued_jobs = 3
+            [limits.people.ana]
+            max_upload_mib = 1
+            "#,
+        )
+        .unwrap();
+        assert_eq!(c.listen.port(), 9000);
+        assert_eq!(c.devices[0].kind, DeviceKind::Grbl);
+        assert_eq!(c.devices[0].port.as_deref(), Some("/dev/ttyUSB0"));
+        assert_eq!(c.limits.queued_jobs_of("ana"), 3);
+        assert_eq!(c.limits.upload_bytes_of("ana"), 1 << 20);
+        assert_eq!(c.limits.upload_bytes_of("bo"), 64 << 20);
+    }
+
+    #[test]
+    fn a_misspelt_key_is_an_error_naming_it() {
+        let err = Config::from_toml("[limits]\nmax_queued = 3\n")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("max_queued"), "{err}");
+    }
+}

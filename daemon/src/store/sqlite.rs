@@ -1,0 +1,667 @@
+//! The SQLite store: one database file in WAL mode, migrations embedded in the binary.
+
+use super::{DeviceRow, JobFilter, JobUpdate, NewEvent, NewJob, Store, StoreError};
+use crate::model::{now, Event, Job, JobState, MeshRef, Person, Role, Timings, SYSTEM};
+use async_trait::async_trait;
+use sqlx::sqlite::{
+    SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow, SqliteSynchronous,
+};
+use sqlx::{Row, Sqlite, SqlitePool, Transaction};
+use std::path::Path;
+use std::time::Duration;
+
+static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
+
+/// The SQLite implementation of [`Store`].
+#[derive(Debug, Clone)]
+pub struct SqliteStore {
+    pool: SqlitePool,
+}
+
+const JOB_COLUMNS: &str = "id, state, owner, created_at, updated_at, mesh_file, mesh_sha256, mesh_bytes, settings, \
+     pattern_sha256, device, progress, paused, pages, pages_cut, warnings, report, error, generation_started_at, \
+     generated_at, generation_s, cut_started_at, finished_at, cut_s";
+
+const EVENT_COLUMNS: &str =
+    "id, at, actor, subject, subject_id, kind, from_state, to_state, message";
+
+impl SqliteStore {
+    /// Opens (creating if needed) the database at `path` and applies the migrations.
+    pub async fn open(path: &Path) -> Result<SqliteStore, StoreError> {
+        let options = SqliteConnectOptions::new()
+            .filename(path)
+            .create_if_missing(true)
+            .journal_mode(SqliteJournalMode::Wal)
+            .synchronous(SqliteSynchronous::Full)
+            .foreign_keys(true)
+            .busy_timeout(Duration::from_secs(10));
+        let pool = SqlitePoolOptions::new()
+            .max_connections(4)
+            .connect_with(options)
+            .await?;
+        MIGRATOR.run(&pool).await?;
+        Ok(SqliteStore { pool })
+    }
+
+    /// A write transaction that takes the lock at once (`BEGIN IMMEDIATE`), so a read inside it never has to be
+    /// upgraded (which WAL refuses without waiting when another writer got in first).
+    async fn write(&self) -> Result<Transaction<'static, Sqlite>, sqlx::Error> {
+        self.pool.begin_with("BEGIN IMMEDIATE").await
+    }
+
+    async fn append(tx: &mut Transaction<'_, Sqlite>, e: &NewEvent) -> Result<Event, StoreError> {
+        let at = now();
+        let row = sqlx::query(&format!(
+            "INSERT INTO events (at, actor, subject, subject_id, kind, from_state, to_state, message) \
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?) RETURNING {EVENT_COLUMNS}"
+        ))
+        .bind(&at)
+        .bind(&e.actor)
+        .bind(e.subject)
+        .bind(&e.subject_id)
+        .bind(e.kind)
+        .bind(&e.from)
+        .bind(&e.to)
+        .bind(&e.message)
+        .fetch_one(&mut **tx)
+        .await?;
+        event_from_row(&row)
+    }
+
+    async fn job_in(tx: &mut Transaction<'_, Sqlite>, id: i64) -> Result<Option<Job>, StoreError> {
+        let row = sqlx::query(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?"))
+            .bind(id)
+            .fetch_optional(&mut **tx)
+            .await?;
+        row.as_ref().map(job_from_row).transpose()
+    }
+}
+
+fn state_event(
+    id: i64,
+    actor: &str,
+    from: JobState,
+    to: JobState,
+    message: Option<String>,
+) -> NewEvent {
+    NewEvent {
+        actor: actor.to_string(),
+        subject: "job",
+        subject_id: id.to_string(),
+        kind: "state",
+        from: Some(from.as_str().into()),
+        to: Some(to.as_str().into()),
+        message,
+    }
+}
+
+fn json_text(v: &serde_json::Value) -> String {
+    v.to_string()
+}
+
+fn job_from_row(row: &SqliteRow) -> Result<Job, StoreError> {
+    let state_text: String = row.try_get("state")?;
+    let state = JobState::parse(&state_text)
+        .ok_or_else(|| StoreError::Corrupt(format!("job state {state_text:?}")))?;
+    let mesh = match (
+        row.try_get::<Option<String>, _>("mesh_file")?,
+        row.try_get::<Option<String>, _>("mesh_sha256")?,
+    ) {
+        (Some(file), Some(sha256)) => Some(MeshRef {
+            file,
+            sha256,
+            bytes: row.try_get::<Option<i64>, _>("mesh_bytes")?.unwrap_or(0),
+        }),
+        _ => None,
+    };
+    let parse = |col: &str, text: String| {
+        serde_json::from_str::<serde_json::Value>(&text)
+            .map_err(|e| StoreError::Corrupt(format!("job {col}: {e}")))
+    };
+    let settings = parse("settings", row.try_get("settings")?)?;
+    let warnings = match parse("warnings", row.try_get("warnings")?)? {
+        serde_json::Value::Array(items) => items,
+        _ => Vec::new(),
+    };
+    let report = match row.try_get::<Option<String>, _>("report")? {
+        Some(text) => Some(parse("report", text)?),
+        None => None,
+    };
+    Ok(Job {
+        id: row.try_get("id")?,
+        state,
+        owner: row.try_get("owner")?,
+        created_at: row.try_get("created_at")?,
+        updated_at: row.try_get("updated_at")?,
+        mesh,
+        settings,
+        device: row.try_get("device")?,
+        progress: row.try_get("progress")?,
+        paused: row.try_get::<i64, _>("paused")? != 0,
+        pages: row.try_get("pages")?,
+        pages_cut: row.try_get("pages_cut")?,
+        warnings,
+        report,
+        error: row.try_get("error")?,
+        timings: Timings {
+            generation_started_at: row.try_get("generation_started_at")?,
+            generated_at: row.try_get("generated_at")?,
+            generation_s: row.try_get("generation_s")?,
+            cut_started_at: row.try_get("cut_started_at")?,
+            finished_at: row.try_get("finished_at")?,
+            cut_s: row.try_get("cut_s")?,
+        },
+        pattern_sha256: row.try_get("pattern_sha256")?,
+    })
+}
+
+fn event_from_row(row: &SqliteRow) -> Result<Event, StoreError> {
+    Ok(Event {
+        id: row.try_get("id")?,
+        at: row.try_get("at")?,
+        actor: row.try_get("actor")?,
+        subject: row.try_get("subject")?,
+        subject_id: row.try_get("subject_id")?,
+        kind: row.try_get("kind")?,
+        from: row.try_get("from_state")?,
+        to: row.try_get("to_state")?,
+        message: row.try_get("message")?,
+    })
+}
+
+fn person_from_row(row: &SqliteRow) -> Result<Person, StoreError> {
+    let role_text: String = row.try_get("role")?;
+    Ok(Person {
+        name: row.try_get("name")?,
+        role: Role::parse(&role_text)
+            .ok_or_else(|| StoreError::Corrupt(format!("role {role_text:?}")))?,
+        created_at: row.try_get("created_at")?,
+        revoked_at: row.try_get("revoked_at")?,
+    })
+}
+
+fn in_list(n: usize) -> String {
+    vec!["?"; n.max(1)].join(", ")
+}
+
+/// Applies the optional fields of an update, one statement each (columns are fixed names, values bound).
+async fn apply_update(
+    tx: &mut Transaction<'_, Sqlite>,
+    id: i64,
+    u: &JobUpdate,
+) -> Result<(), sqlx::Error> {
+    macro_rules! set {
+        ($col:literal, $val:expr) => {
+            sqlx::query(concat!("UPDATE jobs SET ", $col, " = ? WHERE id = ?"))
+                .bind($val)
+                .bind(id)
+                .execute(&mut **tx)
+                .await?;
+        };
+    }
+    if let Some(v) = &u.device {
+        set!("device", v);
+    }
+    if let Some(v) = &u.error {
+        set!("error", v);
+    }
+    if let Some(v) = u.progress {
+        set!("progress", v);
+    }
+    if let Some(v) = u.paused {
+        set!("paused", v as i64);
+    }
+    if let Some(p) = &u.pattern {
+        set!("pattern_sha256", &p.sha256);
+        set!("pages", p.pages);
+        set!(
+            "warnings",
+            json_text(&serde_json::Value::Array(p.warnings.clone()))
+        );
+    }
+    if let Some(v) = &u.report {
+        set!("report", json_text(v));
+    }
+    if let Some(v) = u.pages_cut {
+        set!("pages_cut", v);
+    }
+    if let Some(v) = &u.generation_started_at {
+        set!("generation_started_at", v);
+    }
+    if let Some(v) = &u.generated_at {
+        set!("generated_at", v);
+    }
+    if let Some(v) = u.generation_s {
+        set!("generation_s", v);
+    }
+    if let Some(v) = &u.cut_started_at {
+        set!("cut_started_at", v);
+    }
+    if let Some(v) = &u.finished_at {
+        set!("finished_at", v);
+    }
+    if let Some(v) = u.add_cut_s {
+        set!(
+            "cut_s",
+            sqlx::query_scalar::<_, Option<f64>>("SELECT cut_s FROM jobs WHERE id = ?")
+                .bind(id)
+                .fetch_one(&mut **tx)
+                .await?
+                .unwrap_or(0.0)
+                + v
+        );
+    }
+    Ok(())
+}
+
+#[async_trait]
+impl Store for SqliteStore {
+    async fn create_person(
+        &self,
+        name: &str,
+        role: Role,
+        token_sha256: &str,
+    ) -> Result<Person, StoreError> {
+        let mut tx = self.write().await?;
+        let existing = sqlx::query("SELECT revoked_at FROM people WHERE name = ?")
+            .bind(name)
+            .fetch_optional(&mut *tx)
+            .await?;
+        if let Some(row) = existing {
+            if row.try_get::<Option<String>, _>("revoked_at")?.is_none() {
+                return Err(StoreError::PersonExists(name.to_string()));
+            }
+            sqlx::query("DELETE FROM people WHERE name = ?")
+                .bind(name)
+                .execute(&mut *tx)
+                .await?;
+        }
+        let row = sqlx::query(
+            "INSERT INTO people (name, role, token_sha256, created_at) VALUES (?, ?, ?, ?) \
+             RETURNING name, role, created_at, revoked_at",
+        )
+        .bind(name)
+        .bind(role.as_str())
+        .bind(token_sha256)
+        .bind(now())
+        .fetch_one(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        person_from_row(&row)
+    }
+
+    async fn revoke_person(&self, name: &str) -> Result<bool, StoreError> {
+        let done =
+            sqlx::query("UPDATE people SET revoked_at = ? WHERE name = ? AND revoked_at IS NULL")
+                .bind(now())
+                .bind(name)
+                .execute(&self.pool)
+                .await?;
+        Ok(done.rows_affected() == 1)
+    }
+
+    async fn person_by_token(&self, token_sha256: &str) -> Result<Option<Person>, StoreError> {
+        let row = sqlx::query(
+            "SELECT name, role, created_at, revoked_at FROM people WHERE token_sha256 = ? AND revoked_at IS NULL",
+        )
+        .bind(token_sha256)
+        .fetch_optional(&self.pool)
+        .await?;
+        row.as_ref().map(person_from_row).transpose()
+    }
+
+    async fn people(&self) -> Result<Vec<Person>, StoreError> {
+        let rows =
+            sqlx::query("SELECT name, role, created_at, revoked_at FROM people ORDER BY name")
+                .fetch_all(&self.pool)
+                .await?;
+        rows.iter().map(person_from_row).collect()
+    }
+
+    async fn insert_job(&self, job: NewJob) -> Result<(Job, Event), StoreError> {
+        let mut tx = self.write().await?;
+        let at = now();
+        let (pattern_sha, pages, warnings) = match &job.pattern {
+            Some(p) => (
+                Some(p.sha256.clone()),
+                Some(p.pages),
+                serde_json::Value::Array(p.warnings.clone()),
+            ),
+            None => (None, None, serde_json::Value::Array(Vec::new())),
+        };
+        let id: i64 = sqlx::query_scalar(
+            "INSERT INTO jobs (state, owner, created_at, updated_at, mesh_file, mesh_sha256, mesh_bytes, settings, \
+             pattern_sha256, pages, warnings, progress) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, 0) RETURNING id",
+        )
+        .bind(job.state.as_str())
+        .bind(&job.owner)
+        .bind(&at)
+        .bind(&at)
+        .bind(job.mesh.as_ref().map(|m| m.file.clone()))
+        .bind(job.mesh.as_ref().map(|m| m.sha256.clone()))
+        .bind(job.mesh.as_ref().map(|m| m.bytes))
+        .bind(json_text(&job.settings))
+        .bind(pattern_sha)
+        .bind(pages)
+        .bind(json_text(&warnings))
+        .fetch_one(&mut *tx)
+        .await?;
+        let event = Self::append(
+            &mut tx,
+            &NewEvent {
+                actor: job.owner.clone(),
+                subject: "job",
+                subject_id: id.to_string(),
+                kind: "created",
+                from: None,
+                to: Some(job.state.as_str().into()),
+                message: job.mesh.as_ref().map(|m| format!("submitted {}", m.file)),
+            },
+        )
+        .await?;
+        let stored = Self::job_in(&mut tx, id)
+            .await?
+            .ok_or(StoreError::NoJob(id))?;
+        tx.commit().await?;
+        Ok((stored, event))
+    }
+
+    async fn job(&self, id: i64) -> Result<Option<Job>, StoreError> {
+        let row = sqlx::query(&format!("SELECT {JOB_COLUMNS} FROM jobs WHERE id = ?"))
+            .bind(id)
+            .fetch_optional(&self.pool)
+            .await?;
+        row.as_ref().map(job_from_row).transpose()
+    }
+
+    async fn jobs(&self, filter: &JobFilter) -> Result<(Vec<Job>, i64), StoreError> {
+        let mut clauses = Vec::new();
+        if !filter.states.is_empty() {
+            clauses.push(format!("state IN ({})", in_list(filter.states.len())));
+        }
+        if filter.owner.is_some() {
+            clauses.push("owner = ?".to_string());
+        }
+        if filter.device.is_some() {
+            clauses.push("device = ?".to_string());
+        }
+        let where_sql = if clauses.is_empty() {
+            String::new()
+        } else {
+            format!(" WHERE {}", clauses.join(" AND "))
+        };
+        let list_sql =
+            format!("SELECT {JOB_COLUMNS} FROM jobs{where_sql} ORDER BY id LIMIT ? OFFSET ?");
+        let count_sql = format!("SELECT COUNT(*) FROM jobs{where_sql}");
+        let mut list = sqlx::query(&list_sql);
+        let mut count = sqlx::query_scalar::<_, i64>(&count_sql);
+        for s in &filter.states {
+            list = list.bind(s.as_str());
+            count = count.bind(s.as_str());
+        }
+        if let Some(o) = &filter.owner {
+            list = list.bind(o);
+            count = count.bind(o);
+        }
+        if let Some(d) = &filter.device {
+            list = list.bind(d);
+            count = count.bind(d);
+        }
+        let rows = list
+            .bind(filter.limit)
+            .bind(filter.offset)
+            .fetch_all(&self.pool)
+            .await?;
+        let total = count.fetch_one(&self.pool).await?;
+        let jobs = rows
+            .iter()
+            .map(job_from_row)
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok((jobs, total))
+    }
+
+    async fn transition(
+        &self,
+        id: i64,
+        from: &[JobState],
+        to: JobState,
+        actor: &str,
+        message: Option<String>,
+        update: JobUpdate,
+    ) -> Result<(Job, Event), StoreError> {
+        let mut tx = self.write().await?;
+        let before = Self::job_in(&mut tx, id)
+            .await?
+            .ok_or(StoreError::NoJob(id))?;
+        if !from.contains(&before.state) {
+            return Err(StoreError::Conflict {
+                id,
+                current: before.state,
+                wanted: to.as_str().into(),
+            });
+        }
+        let sql = format!(
+            "UPDATE jobs SET state = ?, updated_at = ? WHERE id = ? AND state IN ({})",
+            in_list(from.len())
+        );
+        let mut q = sqlx::query(&sql).bind(to.as_str()).bind(now()).bind(id);
+        for s in from {
+            q = q.bind(s.as_str());
+        }
+        if q.execute(&mut *tx).await?.rows_affected() != 1 {
+            return Err(StoreError::Conflict {
+                id,
+                current: before.state,
+                wanted: to.as_str().into(),
+            });
+        }
+        apply_update(&mut tx, id, &update).await?;
+        let event =
+            Self::append(&mut tx, &state_event(id, actor, before.state, to, message)).await?;
+        let job = Self::job_in(&mut tx, id)
+            .await?
+            .ok_or(StoreError::NoJob(id))?;
+        tx.commit().await?;
+        Ok((job, event))
+    }
+
+    async fn claim_queued(&self) -> Result<Option<(Job, Event)>, StoreError> {
+        loop {
+            let next: Option<i64> = sqlx::query_scalar(
+                "SELECT id FROM jobs WHERE state = 'queued' ORDER BY id LIMIT 1",
+            )
+            .fetch_optional(&self.pool)
+            .await?;
+            let Some(id) = next else { return Ok(None) };
+            let update = JobUpdate {
+                generation_started_at: Some(now()),
+                progress: Some(0.0),
+                ..JobUpdate::default()
+            };
+            match self
+                .transition(
+                    id,
+                    &[JobState::Queued],
+                    JobState::Generating,
+                    SYSTEM,
+                    None,
+                    update,
+                )
+                .await
+            {
+                Ok(done) => return Ok(Some(done)),
+                // Someone else changed it (cancelled it) in between: try the next one.
+                Err(StoreError::Conflict { .. }) | Err(StoreError::NoJob(_)) => continue,
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    async fn set_progress(&self, id: i64, progress: f64, paused: bool) -> Result<(), StoreError> {
+        sqlx::query("UPDATE jobs SET progress = ?, paused = ? WHERE id = ?")
+            .bind(progress)
+            .bind(paused as i64)
+            .bind(id)
+            .execute(&self.pool)
+            .await?;
+        Ok(())
+    }
+
+    async fn delete_job(&self, id: i64, actor: &str) -> Result<Event, StoreError> {
+        let mut tx = self.write().await?;
+        let job = Self::job_in(&mut tx, id)
+            .await?
+            .ok_or(StoreError::NoJob(id))?;
+        if job.state == JobState::Cutting {
+            return Err(StoreError::Conflict {
+                id,
+                current: job.state,
+                wanted: "deleted".into(),
+            });
+        }
+        let done = sqlx::query("DELETE FROM jobs WHERE id = ? AND state <> 'cutting'")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        if done.rows_affected() != 1 {
+            return Err(StoreError::Conflict {
+                id,
+                current: JobState::Cutting,
+                wanted: "deleted".into(),
+            });
+        }
+        let event = Self::append(
+            &mut tx,
+            &NewEvent {
+                actor: actor.to_string(),
+                subject: "job",
+                subject_id: id.to_string(),
+                kind: "deleted",
+                from: Some(job.state.as_str().into()),
+                to: None,
+                message: None,
+            },
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(event)
+    }
+
+    async fn open_jobs_of(&self, owner: &str) -> Result<i64, StoreError> {
+        Ok(sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE owner = ? AND state IN ('queued', 'generating', 'ready')")
+            .bind(owner)
+            .fetch_one(&self.pool)
+            .await?)
+    }
+
+    async fn count_by_state(&self) -> Result<Vec<(JobState, i64)>, StoreError> {
+        let rows = sqlx::query("SELECT state, COUNT(*) AS n FROM jobs GROUP BY state")
+            .fetch_all(&self.pool)
+            .await?;
+        let mut out: Vec<(JobState, i64)> = JobState::ALL.iter().map(|s| (*s, 0)).collect();
+        for row in rows {
+            let state: String = row.try_get("state")?;
+            if let Some(slot) = out.iter_mut().find(|(s, _)| s.as_str() == state) {
+                slot.1 = row.try_get("n")?;
+            }
+        }
+        Ok(out)
+    }
+
+    async fn recover(&self) -> Result<Vec<Event>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT id, state FROM jobs WHERE state IN ('generating', 'cutting') ORDER BY id",
+        )
+        .fetch_all(&self.pool)
+        .await?;
+        let mut events = Vec::new();
+        for row in rows {
+            let id: i64 = row.try_get("id")?;
+            let state: String = row.try_get("state")?;
+            let (from, to, update, message) = if state == "generating" {
+                let u = JobUpdate {
+                    progress: Some(0.0),
+                    ..JobUpdate::default()
+                };
+                (
+                    JobState::Generating,
+                    JobState::Queued,
+                    u,
+                    "the daemon restarted during generation; queued again",
+                )
+            } else {
+                let msg = "the daemon stopped during the cut; check the material, then cut again or cancel";
+                let u = JobUpdate {
+                    paused: Some(false),
+                    error: Some(Some(msg.into())),
+                    finished_at: Some(now()),
+                    ..JobUpdate::default()
+                };
+                (JobState::Cutting, JobState::Interrupted, u, msg)
+            };
+            match self
+                .transition(id, &[from], to, SYSTEM, Some(message.into()), update)
+                .await
+            {
+                Ok((_, e)) => events.push(e),
+                Err(StoreError::Conflict { .. }) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(events)
+    }
+
+    async fn record(&self, event: NewEvent) -> Result<Event, StoreError> {
+        let mut tx = self.write().await?;
+        let e = Self::append(&mut tx, &event).await?;
+        tx.commit().await?;
+        Ok(e)
+    }
+
+    async fn events_after(&self, after_id: i64, limit: i64) -> Result<Vec<Event>, StoreError> {
+        let rows = sqlx::query(&format!(
+            "SELECT {EVENT_COLUMNS} FROM events WHERE id > ? ORDER BY id LIMIT ?"
+        ))
+        .bind(after_id)
+        .bind(limit)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter().map(event_from_row).collect()
+    }
+
+    async fn job_events(&self, id: i64) -> Result<Vec<Event>, StoreError> {
+        let rows = sqlx::query(&format!(
+            "SELECT {EVENT_COLUMNS} FROM events WHERE subject = 'job' AND subject_id = ? ORDER BY id"
+        ))
+        .bind(id.to_string())
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter().map(event_from_row).collect()
+    }
+
+    async fn last_event_id(&self) -> Result<i64, StoreError> {
+        Ok(
+            sqlx::query_scalar::<_, Option<i64>>("SELECT MAX(id) FROM events")
+                .fetch_one(&self.pool)
+                .await?
+                .unwrap_or(0),
+        )
+    }
+
+    async fn save_device(&self, d: &DeviceRow) -> Result<(), StoreError> {
+        sqlx::query(
+            "INSERT INTO devices (id, model, state, current_job, last_error, updated_at) VALUES (?, ?, ?, ?, ?, ?) \
+             ON CONFLICT (id) DO UPDATE SET model = excluded.model, state = excluded.state, \
+             current_job = excluded.current_job, last_error = excluded.last_error, updated_at = excluded.updated_at",
+        )
+        .bind(&d.id)
+        .bind(&d.model)
+        .bind(&d.state)
+        .bind(d.current_job)
+        .bind(&d.last_error)
+        .bind(now())
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+}
