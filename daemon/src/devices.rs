@@ -19,10 +19,15 @@ pub fn state_name(s: DeviceState) -> &'static str {
     }
 }
 
+/// How much faster than a real machine the default simulated cutter runs, so a job cuts in seconds.
+pub const DEFAULT_SIM_SPEEDUP: f64 = 20.0;
+
 /// Opens the cutter a configuration entry names.
 pub fn open(config: &DeviceConfig) -> Result<Box<dyn Cutter>, String> {
     match config.kind {
-        DeviceKind::Sim => Err("the simulated cutter is not in this build yet".into()),
+        DeviceKind::Sim => Ok(Box::new(foldmold_drivers::sim::SimCutter::new(
+            config.speedup.unwrap_or(DEFAULT_SIM_SPEEDUP),
+        ))),
         DeviceKind::Cameo => Err("the Cameo driver is not in this build yet".into()),
         DeviceKind::Grbl => Err("the GRBL driver is not in this build yet".into()),
     }

@@ -43,9 +43,6 @@ pub enum Error {
     /// The device is offline or in error.
     #[error("{0}")]
     DeviceUnavailable(String),
-    /// This build cannot do it.
-    #[error("{0}")]
-    NotImplemented(String),
     /// A fault of the daemon (database, disk), not of the request.
     #[error("{0}")]
     Internal(String),

@@ -1,5 +1,6 @@
 //! The one place the daemon calls the pattern exporters of `foldmold-core`.
 
+use foldmold_core::export::{pdf, png, svg, ExportError};
 use foldmold_core::pattern::Pattern;
 
 /// An exported file: its bytes and media type.
@@ -18,18 +19,36 @@ pub enum Format {
     Svg,
     /// PDF, one page per sheet.
     Pdf,
-    /// PNG at a resolution.
+    /// PNG at a resolution: one page, or every page side by side.
     Png {
         /// Dots per inch.
         dpi: f64,
+        /// One page (0-based), or all.
+        page: Option<usize>,
     },
 }
 
-/// Renders a pattern. Blocking: call it from a blocking thread.
-pub fn export(pattern: &Pattern, format: Format) -> Result<Exported, String> {
-    let _ = (pattern, format);
-    Err(
-        "this build of FoldMold has no pattern exporters yet (foldmold_core::export is missing)"
-            .to_string(),
-    )
+/// Renders a pattern. Blocking: call it from a blocking thread. The error says what to change (a resolution, a
+/// page number).
+pub fn export(pattern: &Pattern, format: Format) -> Result<Exported, ExportError> {
+    Ok(match format {
+        Format::Svg => Exported {
+            bytes: svg::document(pattern).into_bytes(),
+            content_type: "image/svg+xml",
+        },
+        Format::Pdf => Exported {
+            bytes: pdf::document(pattern),
+            content_type: "application/pdf",
+        },
+        Format::Png { dpi, page } => {
+            let bytes = match page {
+                Some(p) => png::page_png(pattern, p, dpi),
+                None => png::render(pattern, dpi),
+            }?;
+            Exported {
+                bytes,
+                content_type: "image/png",
+            }
+        }
+    })
 }

@@ -14,8 +14,10 @@ pub struct Made {
 
 /// Makes the pattern of a mesh file. Blocking and CPU-bound: call it from a blocking thread.
 pub fn generate(file_name: &str, bytes: &[u8], settings: &Settings) -> Result<Made, String> {
-    let _ = (file_name, bytes, settings);
-    Err("this build of FoldMold cannot make patterns from meshes yet (foldmold_core::generate is missing); \
-         submit a ready pattern as JSON instead"
-        .to_string())
+    let made = foldmold_core::generate(file_name, bytes, settings).map_err(|e| e.to_string())?;
+    let report = serde_json::to_value(&made.report).unwrap_or(serde_json::Value::Null);
+    Ok(Made {
+        pattern: made.pattern,
+        report,
+    })
 }

@@ -9,7 +9,7 @@ use serde::Serialize;
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct ErrorBody {
     /// A stable code: `bad_request`, `unauthorized`, `forbidden`, `not_found`, `conflict`, `too_large`,
-    /// `invalid`, `too_many_jobs`, `device_busy`, `device_unavailable`, `not_implemented`, `internal`.
+    /// `invalid`, `too_many_jobs`, `device_busy`, `device_unavailable`, `unsupported_media_type`, `internal`.
     pub error: &'static str,
     /// What is wrong and what to do.
     pub message: String,
@@ -35,7 +35,6 @@ impl Error {
             Error::TooMany(_) => (StatusCode::TOO_MANY_REQUESTS, "too_many_jobs"),
             Error::DeviceBusy(_) => (StatusCode::SERVICE_UNAVAILABLE, "device_busy"),
             Error::DeviceUnavailable(_) => (StatusCode::SERVICE_UNAVAILABLE, "device_unavailable"),
-            Error::NotImplemented(_) => (StatusCode::NOT_IMPLEMENTED, "not_implemented"),
             Error::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal"),
         }
     }

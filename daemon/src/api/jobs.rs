@@ -12,6 +12,7 @@ use axum::extract::{FromRequest, Multipart, Path, Query, Request};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
+use foldmold_core::export::ExportError;
 use foldmold_core::pattern::Pattern;
 use foldmold_core::settings::Settings;
 use serde::{Deserialize, Serialize};
@@ -380,7 +381,8 @@ pub async fn delete(
 /// Download the pattern: `pattern.json`, `pattern.svg`, `pattern.pdf` or `pattern.png` (`?dpi=`).
 #[utoipa::path(get, path = "/api/v1/jobs/{id}/{file}", tag = "jobs",
     params(("id" = i64, Path), ("file" = String, Path, description = "pattern.json, pattern.svg, pattern.pdf or pattern.png"),
-           ("dpi" = Option<f64>, Query, description = "PNG resolution, 10–1200, default 96")),
+           ("dpi" = Option<f64>, Query, description = "PNG resolution, 10–1200, default 96"),
+           ("page" = Option<usize>, Query, description = "PNG: one page (0-based) instead of all")),
     responses((status = 200, description = "The file"), (status = 404, body = super::ErrorBody),
         (status = 409, description = "No pattern yet", body = super::ErrorBody)), security(("bearer" = [])))]
 pub async fn download(
@@ -406,7 +408,14 @@ pub async fn download(
                     }
                 },
             };
-            Some(Format::Png { dpi })
+            let page =
+                match q.get("page") {
+                    None => None,
+                    Some(v) => Some(v.parse::<usize>().map_err(|_| {
+                        Error::invalid("page", format!("{v:?} is not a page number"))
+                    })?),
+                };
+            Some(Format::Png { dpi, page })
         }
         _ => {
             return Err(Error::NotFound(format!(
@@ -428,7 +437,12 @@ pub async fn download(
     let exported = tokio::task::spawn_blocking(move || {
         let pattern = Pattern::from_json(&text)
             .map_err(|e| Error::Internal(format!("the stored pattern is unreadable: {e}")))?;
-        crate::export::export(&pattern, format).map_err(Error::NotImplemented)
+        crate::export::export(&pattern, format).map_err(|e| match e {
+            ExportError::NoSuchPage { .. } => Error::invalid("page", e.to_string()),
+            ExportError::NoPages | ExportError::BadSheet { .. } => Error::Conflict(e.to_string()),
+            ExportError::Encode(_) => Error::Internal(e.to_string()),
+            other => Error::invalid("dpi", other.to_string()),
+        })
     })
     .await
     .map_err(|e| Error::Internal(e.to_string()))??;
