@@ -79,16 +79,16 @@ pub async fn serve(
     run(listener, config, devices, shutdown).await
 }
 
-/// Runs the daemon with the given cutters (in place of the configured devices) until `shutdown` resolves.
+/// Runs the daemon with the given cutters, by id, in place of the configured devices, until `shutdown` resolves.
 pub async fn serve_with_cutters(
     listener: tokio::net::TcpListener,
     config: Config,
-    cutters: Vec<Box<dyn Cutter>>,
+    cutters: Vec<(String, Box<dyn Cutter>)>,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> Result<(), ServeError> {
     let devices = cutters
         .into_iter()
-        .map(|c| Device::new(c, None, None, None))
+        .map(|(id, c)| Device::new(c, Some(id), None, None))
         .collect();
     run(listener, config, devices, shutdown).await
 }

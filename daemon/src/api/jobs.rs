@@ -231,6 +231,23 @@ pub async fn submit(
         )
     })?;
     let text = settings_text.unwrap_or_else(|| "{}".into());
+    match serde_json::from_str::<serde_json::Value>(&text) {
+        Ok(serde_json::Value::Object(_)) => {}
+        Ok(_) if text.trim().is_empty() => {}
+        Ok(_) => {
+            return Err(Error::invalid(
+                "settings",
+                "the settings part must be a JSON object, e.g. {\"fit_size\": 150}",
+            ))
+        }
+        Err(_) if text.trim().is_empty() => {}
+        Err(e) => {
+            return Err(Error::invalid(
+                "settings",
+                format!("the settings part is not JSON: {e}"),
+            ))
+        }
+    }
     let settings = Settings::from_json(if text.trim().is_empty() { "{}" } else { &text })
         .map_err(|e| Error::invalid(&e.field, e.to_string()))?;
     let size = bytes.len() as i64;

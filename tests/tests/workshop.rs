@@ -1,0 +1,347 @@
+//! The workshop story over real HTTP: two makers submit molds, watch them become ready over SSE, an operator
+//! cuts them on two devices, pauses, resumes and cancels, and the cutters' records match the patterns.
+
+use foldmold_core::pattern::{PathKind, Pattern};
+use foldmold_core::plan::{Plan, PlanOptions};
+use foldmold_daemon::model::Role;
+use foldmold_daemon::Store;
+use foldmold_tests::{box_obj, reached, Options, TestDaemon};
+use serde_json::json;
+use std::time::Duration;
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_makers_submit_and_an_operator_cuts_pauses_resumes_and_cancels() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.client(&d.token("ana", Role::Maker).await);
+    let bo = d.client(&d.token("bo", Role::Maker).await);
+    let op = d.client(&d.token("olga", Role::Operator).await);
+    let mut events = ana.events(None).await;
+
+    let a = ana
+        .submit_mesh(
+            "box.obj",
+            box_obj(60.0, 40.0, 30.0),
+            r#"{"fit_size": 80, "sheet": "cameo-12x12"}"#,
+        )
+        .await;
+    assert_eq!(a.status, 202, "{:?}", a.json);
+    let a_id = a.json["id"].as_i64().unwrap();
+    assert_eq!(
+        a.location.as_deref(),
+        Some(format!("/api/v1/jobs/{a_id}").as_str())
+    );
+    assert_eq!(a.json["owner"], "ana");
+    assert_eq!(a.json["state"], "queued");
+    assert_eq!(a.json["mesh"]["file"], "box.obj");
+    assert_eq!(a.json["settings"]["fit_size"], 80.0);
+    let cube = std::fs::read("/work/shared/meshes/cube_quad_ascii.ply")
+        .unwrap_or_else(|_| box_obj(30.0, 30.0, 30.0));
+    let name = if cube.starts_with(b"ply") {
+        "cube.ply"
+    } else {
+        "cube.obj"
+    };
+    let b = bo.submit_mesh(name, cube, "{}").await;
+    assert_eq!(b.status, 202, "{:?}", b.json);
+    let b_id = b.json["id"].as_i64().unwrap();
+
+    // Both reach `ready`, and the stream tells of every step on the way.
+    let seen = events
+        .until("both jobs ready", |f| {
+            reached(f, a_id, "ready") && reached(f, b_id, "ready")
+        })
+        .await;
+    for id in [a_id, b_id] {
+        assert!(
+            reached(&seen, id, "queued") && reached(&seen, id, "generating"),
+            "{seen:#?}"
+        );
+    }
+    let ids: Vec<i64> = seen.iter().filter_map(|f| f.id).collect();
+    assert!(ids.windows(2).all(|w| w[0] < w[1]), "ids increase: {ids:?}");
+    let job_a = ana.job(a_id).await;
+    let pages_a = job_a["pages"].as_i64().unwrap();
+    assert!(pages_a >= 1);
+    assert!(job_a["report"]["islands"].as_u64().unwrap() >= 1);
+    assert!(job_a["timings"]["generation_s"].as_f64().unwrap() > 0.0);
+
+    // The maker cannot start a cut; the operator can.
+    let body = json!({"device": "sim-a", "material_loaded": true});
+    assert_eq!(
+        ana.post(&format!("/api/v1/jobs/{a_id}/cut"), body.clone())
+            .await
+            .status,
+        403
+    );
+    let started = op.post(&format!("/api/v1/jobs/{a_id}/cut"), body).await;
+    assert_eq!(started.status, 202, "{:?}", started.json);
+    assert_eq!(started.json["state"], "cutting");
+    assert_eq!(started.json["device"], "sim-a");
+
+    // Pause holds the cutter; resume lets it go on.
+    let paused = op
+        .post(&format!("/api/v1/jobs/{a_id}/pause"), json!({}))
+        .await;
+    assert_eq!(paused.status, 200, "{:?}", paused.json);
+    assert_eq!(paused.json["paused"], true);
+    let dev = op.get("/api/v1/devices/sim-a").await;
+    assert_eq!(dev.json["state"], "paused");
+    assert_eq!(dev.json["current_job"], a_id);
+    tokio::time::sleep(Duration::from_millis(150)).await;
+    let held = d.sim("sim-a").last_cut().map_or(0, |c| c.strokes.len());
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(
+        d.sim("sim-a").last_cut().map_or(0, |c| c.strokes.len()),
+        held,
+        "no strokes while paused"
+    );
+    assert_eq!(
+        op.post(&format!("/api/v1/jobs/{a_id}/pause"), json!({}))
+            .await
+            .status,
+        409,
+        "already paused"
+    );
+    let resumed = op
+        .post(&format!("/api/v1/jobs/{a_id}/resume"), json!({}))
+        .await;
+    assert_eq!(resumed.status, 200, "{:?}", resumed.json);
+    assert_eq!(resumed.json["paused"], false);
+
+    // Meanwhile job B goes on the other device, and is cancelled mid-cut.
+    let started_b = op
+        .post(
+            &format!("/api/v1/jobs/{b_id}/cut"),
+            json!({"device": "sim-b", "material_loaded": true}),
+        )
+        .await;
+    assert_eq!(started_b.status, 202, "{:?}", started_b.json);
+    assert_eq!(
+        bo.post(&format!("/api/v1/jobs/{b_id}/cancel"), json!({}))
+            .await
+            .status,
+        403,
+        "makers cannot stop a cut"
+    );
+    let cancel = op
+        .post(&format!("/api/v1/jobs/{b_id}/cancel"), json!({}))
+        .await;
+    assert_eq!(cancel.status, 202, "{:?}", cancel.json);
+    let b_end = op
+        .wait_job(b_id, "cancelled", |j| j["state"] == "cancelled")
+        .await;
+    assert!(b_end["timings"]["finished_at"].is_string());
+    let b_cut = d.sim("sim-b").last_cut().expect("sim-b cut something");
+    assert!(!b_cut.complete, "the cancelled cut stopped early");
+
+    // Every page of A gets cut, one sheet at a time.
+    for page in 0..pages_a {
+        if page > 0 {
+            op.wait_state(a_id, "ready").await;
+            let next = op
+                .post(
+                    &format!("/api/v1/jobs/{a_id}/cut"),
+                    json!({"device": "sim-a", "material_loaded": true}),
+                )
+                .await;
+            assert_eq!(next.status, 202, "{:?}", next.json);
+        }
+        let j = op
+            .wait_job(a_id, "page cut", |j| {
+                j["pages_cut"].as_i64() == Some(page + 1)
+            })
+            .await;
+        assert_eq!(j["pages_cut"], page + 1);
+    }
+    let done = op.wait_state(a_id, "done").await;
+    assert_eq!(done["progress"], 1.0);
+    assert!(done["timings"]["cut_s"].as_f64().unwrap() > 0.0);
+
+    // The simulator cut exactly the plan of the last page: scores before cuts, every stroke.
+    let text = String::from_utf8(
+        op.get(&format!("/api/v1/jobs/{a_id}/pattern.json"))
+            .await
+            .bytes,
+    )
+    .unwrap();
+    let pattern = Pattern::from_json(&text).unwrap();
+    let plan = Plan::build(&pattern, (pages_a - 1) as usize, &PlanOptions::default());
+    let cut = d.sim("sim-a").last_cut().unwrap();
+    assert!(cut.complete);
+    assert_eq!(cut.page, (pages_a - 1) as usize);
+    assert_eq!(cut.strokes.len(), plan.stroke_count());
+    let kinds: Vec<PathKind> = cut.strokes.iter().map(|s| s.kind).collect();
+    let first_cut = kinds.iter().position(|k| *k == PathKind::Cut).unwrap();
+    assert!(
+        kinds[first_cut..].iter().all(|k| *k == PathKind::Cut),
+        "scores come before cuts: {kinds:?}"
+    );
+
+    // The history of A says who did what.
+    let history = op.get(&format!("/api/v1/jobs/{a_id}/events")).await.json;
+    let steps: Vec<(String, String, String)> = history["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["actor"].as_str().unwrap().into(),
+                e["kind"].as_str().unwrap().into(),
+                e["to"].as_str().unwrap_or("").into(),
+            )
+        })
+        .collect();
+    assert_eq!(steps[0], ("ana".into(), "created".into(), "queued".into()));
+    assert!(
+        steps.contains(&("olga".into(), "paused".into(), String::new())),
+        "{steps:?}"
+    );
+    assert!(
+        steps.contains(&("olga".into(), "resumed".into(), String::new())),
+        "{steps:?}"
+    );
+    assert!(
+        steps.contains(&("olga".into(), "state".into(), "cutting".into())),
+        "{steps:?}"
+    );
+    assert_eq!(
+        steps.last().unwrap(),
+        &("system".into(), "state".into(), "done".into())
+    );
+
+    // Downloads in every format.
+    for (file, kind) in [
+        ("pattern.svg", "image/svg+xml"),
+        ("pattern.pdf", "application/pdf"),
+        ("pattern.png", "image/png"),
+    ] {
+        let r = ana.get(&format!("/api/v1/jobs/{a_id}/{file}")).await;
+        assert_eq!((r.status, r.content_type.as_str()), (200, kind), "{file}");
+        assert!(r.bytes.len() > 100);
+    }
+
+    // Metrics count the jobs by state and the devices.
+    let m = String::from_utf8(op.get("/metrics").await.bytes).unwrap();
+    assert!(m.contains("foldmold_jobs{state=\"done\"} 1"), "{m}");
+    assert!(m.contains("foldmold_jobs{state=\"cancelled\"} 1"), "{m}");
+    assert!(m.contains("foldmold_generation_seconds_count 2"), "{m}");
+    assert!(
+        m.contains("foldmold_device_state{device=\"sim-a\",state=\"idle\"} 1"),
+        "{m}"
+    );
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_ready_pattern_can_be_submitted_as_json_and_one_device_runs_one_cut_at_a_time() {
+    let d = TestDaemon::start(Options {
+        sims: vec![("sim-a".into(), 2.0)],
+        ..Options::default()
+    })
+    .await;
+    let ana = d.client(&d.token("ana", Role::Maker).await);
+    let op = d.client(&d.token("olga", Role::Operator).await);
+    let one = ana
+        .submit_pattern(foldmold_tests::squares_pattern(1, 100.0))
+        .await;
+    assert_eq!(one.status, 202, "{:?}", one.json);
+    assert_eq!(one.json["state"], "ready");
+    assert_eq!(one.json["pages"], 1);
+    assert_eq!(one.json["warnings"][0]["code"], "test-warning");
+    let two = ana
+        .submit_pattern(foldmold_tests::squares_pattern(1, 50.0))
+        .await;
+    let (one, two) = (
+        one.json["id"].as_i64().unwrap(),
+        two.json["id"].as_i64().unwrap(),
+    );
+
+    let body = json!({"device": "sim-a", "material_loaded": true});
+    assert_eq!(
+        op.post(&format!("/api/v1/jobs/{one}/cut"), body.clone())
+            .await
+            .status,
+        202
+    );
+    let busy = op
+        .post(&format!("/api/v1/jobs/{two}/cut"), body.clone())
+        .await;
+    assert_eq!(
+        (busy.status, busy.code()),
+        (503, "device_busy"),
+        "{:?}",
+        busy.json
+    );
+    assert_eq!(
+        op.job(two).await["state"],
+        "ready",
+        "a refused cut leaves the job as it was"
+    );
+    let del = ana.delete(&format!("/api/v1/jobs/{one}")).await;
+    assert_eq!(del.status, 409, "not while cutting: {:?}", del.json);
+    op.post(&format!("/api/v1/jobs/{one}/cancel"), json!({}))
+        .await;
+    op.wait_state(one, "cancelled").await;
+    assert_eq!(
+        op.post(&format!("/api/v1/jobs/{two}/cut"), body)
+            .await
+            .status,
+        202
+    );
+    op.post(&format!("/api/v1/jobs/{two}/cancel"), json!({}))
+        .await;
+    op.wait_state(two, "cancelled").await;
+    assert_eq!(ana.delete(&format!("/api/v1/jobs/{one}")).await.status, 204);
+    assert_eq!(ana.get(&format!("/api/v1/jobs/{one}")).await.status, 404);
+    let listed = ana.get("/api/v1/jobs?state=cancelled").await.json;
+    assert_eq!(listed["total"], 1);
+    assert_eq!(listed["jobs"][0]["id"], two);
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stopping_the_daemon_mid_cut_leaves_the_job_interrupted() {
+    let d = TestDaemon::start(Options {
+        sims: vec![("sim-a".into(), 1.0)],
+        ..Options::default()
+    })
+    .await;
+    let ana = d.client(&d.token("ana", Role::Maker).await);
+    let op = d.client(&d.token("olga", Role::Operator).await);
+    let id = ana
+        .submit_pattern(foldmold_tests::squares_pattern(1, 200.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    assert_eq!(
+        op.post(
+            &format!("/api/v1/jobs/{id}/cut"),
+            json!({"device": "sim-a", "material_loaded": true})
+        )
+        .await
+        .status,
+        202
+    );
+    op.wait_job(id, "progress", |j| {
+        j["progress"].as_f64().unwrap_or(0.0) > 0.0
+    })
+    .await;
+    let watch = d.sim("sim-a").clone();
+    let dir = d.stop().await;
+    assert!(
+        !watch.last_cut().unwrap().complete,
+        "the cut was stopped, not finished"
+    );
+    let store = foldmold_daemon::SqliteStore::open(&dir.path().join("foldmold.db"))
+        .await
+        .unwrap();
+    let job = store.job(id).await.unwrap().unwrap();
+    assert_eq!(job.state.as_str(), "interrupted");
+    assert!(job.error.unwrap().contains("stopped"));
+    let last = store.job_events(id).await.unwrap().pop().unwrap();
+    assert_eq!(
+        (last.actor.as_str(), last.to.as_deref()),
+        ("system", Some("interrupted"))
+    );
+}
