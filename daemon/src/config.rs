@@ -265,9 +265,15 @@ impl Config {
         if let Some(path) = file {
             figment = figment.merge(Toml::file_exact(path));
         }
-        let env = Env::prefixed("FOLDMOLD_")
-            .split("__")
-            .filter(|key| TOP_LEVEL.contains(&key.as_str().split('.').next().unwrap_or("")));
+        let env = Env::prefixed("FOLDMOLD_").split("__").filter(|key| {
+            let first = key
+                .as_str()
+                .split('.')
+                .next()
+                .unwrap_or("")
+                .to_ascii_lowercase();
+            TOP_LEVEL.contains(&first.as_str())
+        });
         figment = figment.merge(env);
         figment.extract().map_err(|e| ConfigError(Box::new(e)))
     }

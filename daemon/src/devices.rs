@@ -29,7 +29,26 @@ pub fn open(config: &DeviceConfig) -> Result<Box<dyn Cutter>, String> {
             config.speedup.unwrap_or(DEFAULT_SIM_SPEEDUP),
         ))),
         DeviceKind::Cameo => Err("the Cameo driver is not in this build yet".into()),
-        DeviceKind::Grbl => Err("the GRBL driver is not in this build yet".into()),
+        DeviceKind::Grbl => {
+            use foldmold_drivers::grbl::{GrblCutter, GrblOptions};
+            use foldmold_drivers::serial::{SerialConfig, SerialLink};
+            let port = config
+                .port
+                .as_deref()
+                .ok_or("set `port` (e.g. \"/dev/ttyUSB0\") for a GRBL device")?;
+            let serial = SerialConfig {
+                baud: config.baud.unwrap_or(115_200),
+                ..SerialConfig::default()
+            };
+            let link =
+                SerialLink::open(port, &serial).map_err(|e| format!("cannot open {port}: {e}"))?;
+            let options = GrblOptions {
+                id: format!("grbl:{port}"),
+                ..GrblOptions::default()
+            };
+            let cutter = GrblCutter::connect(link, options).map_err(|e| format!("{port}: {e}"))?;
+            Ok(Box::new(cutter))
+        }
     }
 }
 

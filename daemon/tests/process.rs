@@ -420,3 +420,68 @@ fn the_systemd_unit_passes_systemd_analyze_verify() {
         "systemd-analyze verify: {stderr}"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn flags_and_foldmold_environment_variables_configure_a_daemon_without_a_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let maker = token(dir.path(), "ana", "maker");
+    let port = free_port();
+    let log = dir.path().join("serve.log");
+    let child = Command::new(BIN)
+        .args([
+            "serve",
+            "--listen",
+            &format!("127.0.0.1:{port}"),
+            "--data-dir",
+            dir.path().to_str().unwrap(),
+        ])
+        .env_remove("FOLDMOLD_CONFIG")
+        .env("FOLDMOLD_LIMITS__MAX_QUEUED_JOBS", "1")
+        .env("FOLDMOLD_LOG__FORMAT", "json")
+        .env("FOLDMOLD_LISTEN", "127.0.0.1:1")
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&log).unwrap())
+        .spawn()
+        .unwrap();
+    let base = format!("http://127.0.0.1:{port}");
+    wait_healthy(&base).await;
+    let daemon = Daemon { child, base };
+    let ana = Api::new(&daemon.base, Some(&maker));
+    let devices = ana.get("/api/v1/devices").await.json;
+    assert_eq!(
+        devices["devices"][0]["id"], "sim",
+        "one simulated cutter by default"
+    );
+    assert_eq!(devices["devices"][0]["state"], "idle");
+    assert_eq!(
+        ana.submit_pattern(squares_pattern(1, 30.0)).await.status,
+        202
+    );
+    assert_eq!(
+        ana.submit_pattern(squares_pattern(1, 30.0)).await.status,
+        429,
+        "FOLDMOLD_LIMITS__MAX_QUEUED_JOBS=1"
+    );
+    assert!(daemon.term().success());
+    let text = std::fs::read_to_string(&log).unwrap();
+    let first = text.lines().next().unwrap();
+    assert!(
+        serde_json::from_str::<serde_json::Value>(first).is_ok(),
+        "JSON log lines: {first}"
+    );
+}
+
+#[test]
+fn a_broken_config_file_is_an_error_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("bad.toml");
+    std::fs::write(
+        &config,
+        "listen = \"127.0.0.1:0\"\n[limits]\nmax_jobs = 3\n",
+    )
+    .unwrap();
+    let out = foldmold(&["serve", "--config", config.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("max_jobs"), "{err}");
+}

@@ -23,6 +23,8 @@ pub struct TestDaemon {
     pub dir: tempfile::TempDir,
     /// The simulated cutters by id, with a handle on what each cut.
     pub sims: Vec<(String, SimWatch)>,
+    /// The mock GRBL laser (device id `laser`), when asked for.
+    pub grbl: Option<foldmold_drivers::mock::grbl::MockGrbl>,
     stop: Option<tokio::sync::oneshot::Sender<()>>,
     task: Option<tokio::task::JoinHandle<Result<(), foldmold_daemon::ServeError>>>,
 }
@@ -34,6 +36,10 @@ pub struct Options {
     pub sims: Vec<(String, f64)>,
     /// TOML for the rest of the configuration (limits, ...); `data_dir` and devices are set by the helper.
     pub toml: String,
+    /// Add a strict mock GRBL laser as device `laser` (a 400 × 300 mm bed, moves 200 times real speed).
+    pub grbl: bool,
+    /// Faults the mock GRBL produces.
+    pub grbl_faults: foldmold_drivers::mock::grbl::Faults,
 }
 
 impl Default for Options {
@@ -41,6 +47,8 @@ impl Default for Options {
         Options {
             sims: vec![("sim-a".into(), 20.0), ("sim-b".into(), 20.0)],
             toml: String::new(),
+            grbl: false,
+            grbl_faults: Default::default(),
         }
     }
 }
@@ -62,6 +70,28 @@ impl TestDaemon {
             sims.push((id.clone(), sim.watch()));
             cutters.push((id, Box::new(sim)));
         }
+        let mut grbl = None;
+        if options.grbl {
+            use foldmold_drivers::grbl::{GrblCutter, GrblOptions};
+            use foldmold_drivers::mock::grbl::{MockConfig, MockGrbl};
+            let (mock, link) = MockGrbl::in_process(MockConfig {
+                motion_speedup: 200.0,
+                faults: options.grbl_faults.clone(),
+                ..MockConfig::default()
+            });
+            let options = GrblOptions {
+                id: "laser".into(),
+                banner_wait: Duration::from_millis(400),
+                poll_interval: Duration::from_millis(40),
+                ..GrblOptions::default()
+            };
+            let cutter = tokio::task::spawn_blocking(move || GrblCutter::connect(link, options))
+                .await
+                .expect("connect thread")
+                .expect("the mock GRBL answers");
+            cutters.push(("laser".into(), Box::new(cutter)));
+            grbl = Some(mock);
+        }
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();
         let task = tokio::spawn(foldmold_daemon::serve_with_cutters(
             listener,
@@ -75,6 +105,7 @@ impl TestDaemon {
             base,
             dir,
             sims,
+            grbl,
             stop: Some(tx),
             task: Some(task),
         };

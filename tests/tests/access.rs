@@ -172,3 +172,55 @@ async fn each_role_is_refused_what_it_may_not_do() {
     );
     let _ = d.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_openapi_document_describes_every_endpoint() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.client(&d.token("ana", Role::Maker).await);
+    let doc = ana.get("/api/v1/openapi.json").await.json;
+    assert!(doc["openapi"].as_str().unwrap().starts_with("3."));
+    let paths: Vec<&str> = doc["paths"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(|k| k.as_str())
+        .collect();
+    for p in [
+        "/api/v1/jobs",
+        "/api/v1/jobs/{id}",
+        "/api/v1/jobs/{id}/{file}",
+        "/api/v1/jobs/{id}/events",
+        "/api/v1/jobs/{id}/cut",
+        "/api/v1/jobs/{id}/pause",
+        "/api/v1/jobs/{id}/resume",
+        "/api/v1/jobs/{id}/cancel",
+        "/api/v1/devices",
+        "/api/v1/devices/{id}",
+        "/api/v1/devices/{id}/reset",
+        "/api/v1/events",
+        "/api/v1/tokens",
+        "/api/v1/tokens/{name}",
+        "/healthz",
+        "/metrics",
+    ] {
+        assert!(paths.contains(&p), "{p} is described: {paths:?}");
+    }
+    for schema in [
+        "Job",
+        "JobState",
+        "Event",
+        "ErrorBody",
+        "CutRequest",
+        "DeviceView",
+    ] {
+        assert!(
+            doc["components"]["schemas"][schema].is_object(),
+            "schema {schema}"
+        );
+    }
+    assert_eq!(
+        doc["components"]["securitySchemes"]["bearer"]["scheme"],
+        "bearer"
+    );
+    let _ = d.stop().await;
+}

@@ -345,3 +345,158 @@ async fn stopping_the_daemon_mid_cut_leaves_the_job_interrupted() {
         ("system", Some("interrupted"))
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_cut_on_the_mock_grbl_burns_the_pattern_and_a_cancel_leaves_the_laser_off() {
+    let d = TestDaemon::start(Options {
+        sims: Vec::new(),
+        grbl: true,
+        ..Options::default()
+    })
+    .await;
+    let ana = d.client(&d.token("ana", Role::Maker).await);
+    let op = d.client(&d.token("olga", Role::Operator).await);
+    let devices = op.get("/api/v1/devices").await.json;
+    assert_eq!(devices["devices"][0]["id"], "laser");
+    assert_eq!(
+        devices["devices"][0]["tools"]["cut"]["power_pct"], 80.0,
+        "laser defaults for a GRBL model"
+    );
+
+    let small = ana
+        .submit_pattern(foldmold_tests::squares_pattern(1, 40.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let r = op
+        .post(
+            &format!("/api/v1/jobs/{small}/cut"),
+            json!({"device": "laser", "material_loaded": true}),
+        )
+        .await;
+    assert_eq!(r.status, 202, "{:?}", r.json);
+    op.wait_state(small, "done").await;
+    let mock = d.grbl.as_ref().unwrap();
+    let paths = mock.burn_paths();
+    assert!(!mock.laser_firing(), "the laser is off after the job");
+    // The 40 mm square's outline (cut at 80 % power) and its score line (20 %) were burnt, in that order of kinds.
+    let s_max = mock.setting(30).unwrap();
+    let powers: Vec<f64> = paths
+        .iter()
+        .map(|p| (p.s / s_max * 100.0).round())
+        .collect();
+    assert!(
+        powers.contains(&20.0) && powers.contains(&80.0),
+        "{powers:?}"
+    );
+    let first_cut = powers.iter().position(|p| *p == 80.0).unwrap();
+    assert!(
+        powers[..first_cut].iter().all(|p| *p == 20.0),
+        "scores before cuts: {powers:?}"
+    );
+    let cut_len: f64 = paths
+        .iter()
+        .filter(|p| (p.s / s_max * 100.0).round() == 80.0)
+        .flat_map(|p| {
+            p.points
+                .windows(2)
+                .map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt())
+        })
+        .sum();
+    assert!(
+        (cut_len - 160.0).abs() < 2.0,
+        "the outline is 160 mm (plus a short overcut): {cut_len}"
+    );
+
+    // A big square, cancelled mid-cut: the job is cancelled and the laser off.
+    let big = ana
+        .submit_pattern(foldmold_tests::squares_pattern(1, 250.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let r = op
+        .post(
+            &format!("/api/v1/jobs/{big}/cut"),
+            json!({"device": "laser", "material_loaded": true}),
+        )
+        .await;
+    assert_eq!(r.status, 202, "{:?}", r.json);
+    op.wait_job(big, "progress", |j| {
+        j["progress"].as_f64().unwrap_or(0.0) > 0.0
+    })
+    .await;
+    op.post(&format!("/api/v1/jobs/{big}/cancel"), json!({}))
+        .await;
+    op.wait_state(big, "cancelled").await;
+    assert!(!mock.laser_firing(), "cancel leaves the laser off");
+    assert_eq!(op.get("/api/v1/devices/laser").await.json["state"], "idle");
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_device_that_errors_is_shown_in_error_until_an_operator_resets_it() {
+    let faults = foldmold_drivers::mock::grbl::Faults {
+        alarm_at_line: Some((6, 1)),
+        ..Default::default()
+    };
+    let d = TestDaemon::start(Options {
+        sims: Vec::new(),
+        grbl: true,
+        grbl_faults: faults,
+        ..Options::default()
+    })
+    .await;
+    let ana = d.client(&d.token("ana", Role::Maker).await);
+    let op = d.client(&d.token("olga", Role::Operator).await);
+    let id = ana
+        .submit_pattern(foldmold_tests::squares_pattern(1, 40.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let other = ana
+        .submit_pattern(foldmold_tests::squares_pattern(1, 40.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    op.post(
+        &format!("/api/v1/jobs/{id}/cut"),
+        json!({"device": "laser", "material_loaded": true}),
+    )
+    .await;
+    let job = op
+        .wait_job(id, "the cut to end", |j| j["state"] != "cutting")
+        .await;
+    assert_eq!(job["state"], "interrupted", "{job}");
+    assert!(
+        job["error"].as_str().unwrap().contains("the cut stopped"),
+        "{job}"
+    );
+    let dev = op.get("/api/v1/devices/laser").await.json;
+    assert_eq!(dev["state"], "error", "{dev}");
+    assert!(!dev["last_error"].as_str().unwrap().is_empty());
+    let r = op
+        .post(
+            &format!("/api/v1/jobs/{other}/cut"),
+            json!({"device": "laser", "material_loaded": true}),
+        )
+        .await;
+    assert_eq!(
+        (r.status, r.code()),
+        (503, "device_unavailable"),
+        "{:?}",
+        r.json
+    );
+    let reset = op.post("/api/v1/devices/laser/reset", json!({})).await;
+    assert_eq!(
+        (reset.status, reset.json["state"].as_str()),
+        (200, Some("idle")),
+        "{:?}",
+        reset.json
+    );
+    assert!(reset.json["last_error"].is_null());
+    let _ = d.stop().await;
+}

@@ -2,7 +2,7 @@
 
 use super::boundary::{self, Twins};
 use super::{flatten_face, EdgeClass, FlatIsland, MeshEdge, UnfoldError, UnfoldOptions, Unfolding};
-use crate::geom::{convex_hull, convex_overlap, fit_excess, shrunk, Aabb, Rigid};
+use crate::geom::{convex_hull, convex_overlap, extent_at, fit_excess, shrunk, Aabb, Rigid};
 use crate::mesh::Mesh;
 use crate::pattern::Warning;
 use glam::DVec2;
@@ -254,12 +254,17 @@ fn cell_size(flat: &[Vec<DVec2>]) -> f64 {
 
 type Cell = (i64, i64);
 
+/// Islands of at most this many faces have no spatial index: their faces are tested one by one.
+const SMALL_ISLAND: usize = 24;
+
 struct Island {
     faces: Vec<u32>,
     grid: HashMap<Cell, Vec<u32>>,
     hull: Vec<DVec2>,
     bounds: Aabb,
     version: u32,
+    /// The last rotation found to fit the sheet (tried first next time).
+    fit_angle: f64,
 }
 
 /// The state of one greedy run.
@@ -279,14 +284,12 @@ impl State {
         let mut islands = Vec::with_capacity(flat.len());
         for (f, pts) in flat.iter().enumerate() {
             let bounds = Aabb::of(pts.iter().copied());
-            let mut grid = HashMap::new();
-            for c in cells(&bounds, cell) {
-                grid.entry(c).or_insert_with(Vec::new).push(f as u32);
-            }
             islands.push(Some(Island {
                 faces: vec![f as u32],
-                grid,
-                hull: convex_hull(pts),
+                grid: HashMap::new(),
+                // Faces are convex: a face is its own hull.
+                hull: pts.clone(),
+                fit_angle: 0.0,
                 bounds,
                 version: 0,
             }));
@@ -367,13 +370,22 @@ impl State {
             bounds.add(*p);
         }
         let mut hull = None;
-        if bounds.size().length() > max.min_element() {
+        let mut fit_angle = None;
+        let size = bounds.size();
+        let fits_as_is =
+            (size.x <= max.x && size.y <= max.y) || (size.x <= max.y && size.y <= max.x);
+        if !fits_as_is && size.length() > max.min_element() {
             let mut pts = k.hull.clone();
             pts.extend_from_slice(&moved_hull);
             let h = convex_hull(&pts);
-            if fit_excess(&h, max.x, max.y).0 > 0.0 {
-                *self.failed.entry(key).or_insert(0) += 1;
-                return false;
+            let e = extent_at(&h, k.fit_angle);
+            if !(e.x <= max.x && e.y <= max.y) {
+                let (excess, angle) = fit_excess(&h, max.x, max.y);
+                if excess > 0.0 {
+                    *self.failed.entry(key).or_insert(0) += 1;
+                    return false;
+                }
+                fit_angle = Some(angle);
             }
             hull = Some(h);
         }
@@ -384,6 +396,16 @@ impl State {
             moved.clear();
             moved.extend(self.shr[h as usize].iter().map(|p| t.apply(*p)));
             let b = Aabb::of(moved.iter().copied());
+            if k.faces.len() <= SMALL_ISLAND {
+                // Few faces: test them all (no index yet).
+                for &other in &k.faces {
+                    if convex_overlap(&moved, &self.shr[other as usize]) {
+                        *self.failed.entry(key).or_insert(0) += 1;
+                        return false;
+                    }
+                }
+                continue;
+            }
             for cell in cells(&b, self.cell) {
                 let Some(list) = k.grid.get(&cell) else {
                     continue;
@@ -416,11 +438,22 @@ impl State {
             {
                 *p = t.apply(*p);
             }
-            let b = Aabb::of(self.pos[h as usize].iter().copied());
-            for c in cells(&b, cell) {
-                k.grid.entry(c).or_default().push(h);
-            }
             self.island_of[h as usize] = keep;
+        }
+        let grown = k.faces.len() + m.faces.len();
+        if grown > SMALL_ISLAND {
+            // Index the faces that are not indexed yet: all of them when the island first grows large.
+            let new: Vec<u32> = if k.faces.len() <= SMALL_ISLAND {
+                k.faces.iter().chain(&m.faces).copied().collect()
+            } else {
+                m.faces.clone()
+            };
+            for h in new {
+                let b = Aabb::of(self.pos[h as usize].iter().copied());
+                for c in cells(&b, cell) {
+                    k.grid.entry(c).or_default().push(h);
+                }
+            }
         }
         k.faces.append(&mut m.faces);
         k.hull = hull.unwrap_or_else(|| {
@@ -430,6 +463,9 @@ impl State {
         });
         k.bounds = bounds;
         k.version += 1;
+        if let Some(a) = fit_angle {
+            k.fit_angle = a;
+        }
         true
     }
 
