@@ -485,3 +485,42 @@ fn a_broken_config_file_is_an_error_naming_the_key() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("max_jobs"), "{err}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_generation_past_its_time_limit_fails_with_a_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let maker = token(dir.path(), "ana", "maker");
+    let port = free_port();
+    let child = Command::new(BIN)
+        .args([
+            "serve",
+            "--listen",
+            &format!("127.0.0.1:{port}"),
+            "--data-dir",
+            dir.path().to_str().unwrap(),
+        ])
+        .env_remove("FOLDMOLD_CONFIG")
+        .env("FOLDMOLD_LIMITS__GENERATION_SECONDS", "1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let base = format!("http://127.0.0.1:{port}");
+    wait_healthy(&base).await;
+    let daemon = Daemon { child, base };
+    let ana = Api::new(&daemon.base, Some(&maker));
+    // Far more faces than can be unfolded in a second.
+    let id = ana
+        .submit_mesh("sphere.obj", sphere_obj(100, 200), "{}")
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let job = ana
+        .wait_job(id, "failure", |j| j["state"] == "failed")
+        .await;
+    let error = job["error"].as_str().unwrap();
+    assert!(error.contains("longer than the limit of 1 s"), "{error}");
+    // The worker thread may still be busy: SIGKILL frees the CPU at once.
+    daemon.kill9();
+}
