@@ -47,6 +47,9 @@ pub enum ServeError {
     /// The store could not be opened or migrated.
     #[error(transparent)]
     Store(#[from] store::StoreError),
+    /// Two devices with one id.
+    #[error("two devices have the id {0:?}; give each [[devices]] entry its own `id`")]
+    DuplicateDevice(String),
     /// The server failed.
     #[error("server: {0}")]
     Io(#[from] std::io::Error),
@@ -99,6 +102,12 @@ async fn run(
     devices: Vec<Device>,
     shutdown: impl Future<Output = ()> + Send + 'static,
 ) -> Result<(), ServeError> {
+    let mut ids = std::collections::BTreeSet::new();
+    for d in &devices {
+        if !ids.insert(d.id.clone()) {
+            return Err(ServeError::DuplicateDevice(d.id.clone()));
+        }
+    }
     let store = open_store(&config).await?;
     let files = files::Files::open(&config.data_dir).map_err(|source| ServeError::DataDir {
         path: config.data_dir.clone(),

@@ -524,3 +524,24 @@ async fn a_generation_past_its_time_limit_fails_with_a_message() {
     // The worker thread may still be busy: SIGKILL frees the CPU at once.
     daemon.kill9();
 }
+
+#[test]
+fn two_devices_with_one_id_are_refused_at_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("two.toml");
+    std::fs::write(
+        &config,
+        "listen = \"127.0.0.1:0\"\n[[devices]]\nkind = \"sim\"\n[[devices]]\nkind = \"sim\"\n",
+    )
+    .unwrap();
+    let out = foldmold(&[
+        "serve",
+        "--config",
+        config.to_str().unwrap(),
+        "--data-dir",
+        dir.path().to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("two devices have the id \"sim\""), "{err}");
+}

@@ -108,6 +108,9 @@ pub async fn submit(
                 Error::BadRequest(e.body_text())
             }
         })?;
+        if bytes.len() as u64 > limit {
+            return Err(too_large());
+        }
         let submission: PatternSubmission = parse_json(&bytes)?;
         let text = submission.pattern.to_string();
         let pattern =
