@@ -545,3 +545,58 @@ fn two_devices_with_one_id_are_refused_at_start() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("two devices have the id \"sim\""), "{err}");
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn systemd_hears_ready_then_watchdog_pings_then_stopping() {
+    let dir = tempfile::tempdir().unwrap();
+    let socket_path = dir.path().join("notify.sock");
+    let socket = std::os::unix::net::UnixDatagram::bind(&socket_path).unwrap();
+    socket
+        .set_read_timeout(Some(Duration::from_secs(15)))
+        .unwrap();
+    let port = free_port();
+    // `exec` keeps the shell's pid, so WATCHDOG_PID names the daemon as systemd would.
+    let script = format!(
+        "WATCHDOG_PID=$$ exec '{BIN}' serve --listen 127.0.0.1:{port} --data-dir '{}'",
+        dir.path().display()
+    );
+    let child = Command::new("sh")
+        .args(["-c", &script])
+        .env_remove("FOLDMOLD_CONFIG")
+        .env("NOTIFY_SOCKET", &socket_path)
+        .env("WATCHDOG_USEC", "200000")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let daemon = Daemon {
+        child,
+        base: format!("http://127.0.0.1:{port}"),
+    };
+    let mut heard = Vec::new();
+    let mut buf = [0u8; 512];
+    while !(heard.iter().any(|m: &String| m.contains("READY=1"))
+        && heard.iter().filter(|m| m.contains("WATCHDOG=1")).count() >= 2)
+    {
+        let n = socket.recv(&mut buf).expect("a notification within 15 s");
+        heard.push(String::from_utf8_lossy(&buf[..n]).to_string());
+    }
+    assert!(heard[0].contains("READY=1"), "ready comes first: {heard:?}");
+    // Ready means bound and recovered: the API answers at once.
+    assert_eq!(
+        reqwest::get(format!("{}/healthz", daemon.base))
+            .await
+            .unwrap()
+            .status(),
+        200
+    );
+    assert!(daemon.term().success());
+    let mut stopping = false;
+    socket
+        .set_read_timeout(Some(Duration::from_secs(2)))
+        .unwrap();
+    while let Ok(n) = socket.recv(&mut buf) {
+        stopping |= String::from_utf8_lossy(&buf[..n]).contains("STOPPING=1");
+    }
+    assert!(stopping, "systemd is told the daemon is stopping");
+}
