@@ -28,7 +28,12 @@ pub fn open(config: &DeviceConfig) -> Result<Box<dyn Cutter>, String> {
         DeviceKind::Sim => Ok(Box::new(foldmold_drivers::sim::SimCutter::new(
             config.speedup.unwrap_or(DEFAULT_SIM_SPEEDUP),
         ))),
-        DeviceKind::Cameo => Err("the Cameo driver is not in this build yet".into()),
+        DeviceKind::Cameo => {
+            let options = foldmold_drivers::gpgl::GpglOptions::default();
+            let cutter = foldmold_drivers::usb::cameo_cutter(config.serial.as_deref(), options)
+                .map_err(|e| e.to_string())?;
+            Ok(Box::new(cutter))
+        }
         DeviceKind::Grbl => {
             use foldmold_drivers::grbl::{GrblCutter, GrblOptions};
             use foldmold_drivers::serial::{SerialConfig, SerialLink};

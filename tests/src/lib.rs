@@ -23,6 +23,8 @@ pub struct TestDaemon {
     pub dir: tempfile::TempDir,
     /// The simulated cutters by id, with a handle on what each cut.
     pub sims: Vec<(String, SimWatch)>,
+    /// The mock Cameo 4 (device id `cameo`), when asked for.
+    pub cameo: Option<foldmold_drivers::mock::cameo::MockCameo>,
     /// The mock GRBL laser (device id `laser`), when asked for.
     pub grbl: Option<foldmold_drivers::mock::grbl::MockGrbl>,
     stop: Option<tokio::sync::oneshot::Sender<()>>,
@@ -38,6 +40,8 @@ pub struct Options {
     pub toml: String,
     /// Add a strict mock GRBL laser as device `laser` (a 400 × 300 mm bed, moves 200 times real speed).
     pub grbl: bool,
+    /// Add a strict mock Cameo 4 as device `cameo` (runs 1000 times real speed).
+    pub cameo: bool,
     /// Faults the mock GRBL produces.
     pub grbl_faults: foldmold_drivers::mock::grbl::Faults,
 }
@@ -48,6 +52,7 @@ impl Default for Options {
             sims: vec![("sim-a".into(), 20.0), ("sim-b".into(), 20.0)],
             toml: String::new(),
             grbl: false,
+            cameo: false,
             grbl_faults: Default::default(),
         }
     }
@@ -69,6 +74,23 @@ impl TestDaemon {
             let sim = SimCutter::new(speedup);
             sims.push((id.clone(), sim.watch()));
             cutters.push((id, Box::new(sim)));
+        }
+        let mut cameo = None;
+        if options.cameo {
+            use foldmold_drivers::gpgl::GpglOptions;
+            use foldmold_drivers::mock::cameo::{MockCameo, MockConfig};
+            let model = foldmold_drivers::gpgl::model::by_name("cameo4").expect("cameo4 model");
+            let mock = MockCameo::new(model, MockConfig::default());
+            let options = GpglOptions {
+                poll_interval: Duration::from_millis(5),
+                write_timeout: Duration::from_secs(5),
+                status_timeout: Duration::from_secs(1),
+                query_timeout: Duration::from_millis(200),
+                idle_timeout: Duration::from_secs(20),
+                chunk_bytes: 1024,
+            };
+            cutters.push(("cameo".into(), Box::new(mock.cutter(options))));
+            cameo = Some(mock);
         }
         let mut grbl = None;
         if options.grbl {
@@ -105,6 +127,7 @@ impl TestDaemon {
             base,
             dir,
             sims,
+            cameo,
             grbl,
             stop: Some(tx),
             task: Some(task),

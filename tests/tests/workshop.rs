@@ -500,3 +500,69 @@ async fn a_device_that_errors_is_shown_in_error_until_an_operator_resets_it() {
     assert!(reset.json["last_error"].is_null());
     let _ = d.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_mesh_is_cut_page_by_page_on_the_mock_cameo_exactly_as_planned() {
+    let d = TestDaemon::start(Options {
+        sims: Vec::new(),
+        cameo: true,
+        ..Options::default()
+    })
+    .await;
+    let ana = d.client(&d.token("ana", Role::Maker).await);
+    let op = d.client(&d.token("olga", Role::Operator).await);
+    let dev = op.get("/api/v1/devices/cameo").await.json;
+    assert_eq!(
+        (dev["model"].as_str(), dev["state"].as_str()),
+        (Some("cameo4"), Some("idle")),
+        "{dev}"
+    );
+    let id = ana
+        .submit_mesh("box.obj", box_obj(60.0, 40.0, 30.0), r#"{"fit_size": 80}"#)
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let job = op.wait_state(id, "ready").await;
+    let pages = job["pages"].as_i64().unwrap();
+    let text = String::from_utf8(
+        op.get(&format!("/api/v1/jobs/{id}/pattern.json"))
+            .await
+            .bytes,
+    )
+    .unwrap();
+    let pattern = Pattern::from_json(&text).unwrap();
+    let mock = d.cameo.as_ref().unwrap();
+    for page in 0..pages {
+        mock.clear_records();
+        let r = op
+            .post(
+                &format!("/api/v1/jobs/{id}/cut"),
+                json!({"device": "cameo", "material_loaded": true}),
+            )
+            .await;
+        assert_eq!(r.status, 202, "{:?}", r.json);
+        op.wait_job(id, "page cut", |j| {
+            j["pages_cut"].as_i64() == Some(page + 1) && j["state"] != "cutting"
+        })
+        .await;
+        let plan = Plan::build(&pattern, page as usize, &PlanOptions::default());
+        let cuts = mock.cuts();
+        assert_eq!(
+            cuts.len(),
+            plan.stroke_count(),
+            "page {page}: one polyline per planned stroke"
+        );
+        for (cut, (_, stroke)) in cuts.iter().zip(plan.strokes()) {
+            let (a, b) = (cut.points[0], stroke.points[0]);
+            assert!(
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt() < 0.1,
+                "starts where planned"
+            );
+        }
+        assert!(mock.violations().is_empty(), "{:?}", mock.violations());
+    }
+    assert_eq!(op.job(id).await["state"], "done");
+    assert!(mock.is_idle());
+    let _ = d.stop().await;
+}
