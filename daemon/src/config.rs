@@ -331,6 +331,19 @@ mod tests {
     }
 
     #[test]
+    fn the_example_configuration_reads() {
+        let c = Config::from_toml(include_str!("../../systemd/foldmold.toml")).unwrap();
+        let kinds: Vec<DeviceKind> = c.devices.iter().map(|d| d.kind).collect();
+        assert_eq!(kinds, [DeviceKind::Cameo, DeviceKind::Grbl]);
+        let laser = c.devices[1].tools.as_ref().unwrap();
+        assert_eq!(
+            (laser.cut.passes, laser.cut.power_pct, laser.cut.air_assist),
+            (2, Some(80.0), true)
+        );
+        assert_eq!(c.data_dir, PathBuf::from("/var/lib/foldmold"));
+    }
+
+    #[test]
     fn a_misspelt_key_is_an_error_naming_it() {
         let err = Config::from_toml("[limits]\nmax_queued = 3\n")
             .unwrap_err()
