@@ -419,7 +419,8 @@ async fn a_cut_on_the_mock_grbl_burns_the_pattern_and_a_cancel_leaves_the_laser_
     let r = op
         .post(
             &format!("/api/v1/jobs/{big}/cut"),
-            json!({"device": "laser", "material_loaded": true}),
+            json!({"device": "laser", "material_loaded": true,
+                   "overrides": {"cut": {"speed": 100, "power_pct": 80}}}),
         )
         .await;
     assert_eq!(r.status, 202, "{:?}", r.json);
@@ -427,6 +428,46 @@ async fn a_cut_on_the_mock_grbl_burns_the_pattern_and_a_cancel_leaves_the_laser_
         j["progress"].as_f64().unwrap_or(0.0) > 0.0
     })
     .await;
+    // Pause is a feed hold: the head comes to rest with the laser off, and nothing more is burnt.
+    let mock = d.grbl.as_ref().unwrap();
+    assert_eq!(
+        op.post(&format!("/api/v1/jobs/{big}/pause"), json!({}))
+            .await
+            .status,
+        200
+    );
+    let start = std::time::Instant::now();
+    while !mock.state().starts_with("Hold:0") {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "no hold: {}",
+            mock.state()
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    assert!(!mock.laser_firing());
+    let held = mock.burns().len();
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    assert_eq!(mock.burns().len(), held, "nothing burnt while held");
+    assert_eq!(
+        op.get("/api/v1/devices/laser").await.json["state"],
+        "paused"
+    );
+    assert_eq!(
+        op.post(&format!("/api/v1/jobs/{big}/resume"), json!({}))
+            .await
+            .status,
+        200
+    );
+    let start = std::time::Instant::now();
+    while mock.burns().len() == held {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "resume did not go on: {}",
+            mock.state()
+        );
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
     op.post(&format!("/api/v1/jobs/{big}/cancel"), json!({}))
         .await;
     op.wait_state(big, "cancelled").await;
