@@ -10,6 +10,7 @@ pub mod export;
 pub mod geom;
 pub mod joinery;
 pub mod layout;
+pub mod material;
 pub mod mesh;
 pub mod pattern;
 pub mod plan;

@@ -178,7 +178,7 @@ fn feature_places(p: &Pattern, joint: &str, min: f64) -> Vec<(usize, DVec2, DVec
 fn pins_on_a_cylinders_caps_meet_the_slots_of_the_mating_edge() {
     let out = run(&primitives::cylinder(40.0, 100.0, 64), "pin");
     let p = &out.pattern;
-    let features = feature_places(p, "pin", 1.0);
+    let features = feature_places(p, "pin", 0.05);
     let holes: Vec<(usize, DVec2)> = p
         .pieces
         .iter()
@@ -219,7 +219,7 @@ fn pins_on_a_cylinders_caps_meet_the_slots_of_the_mating_edge() {
 #[test]
 fn sawtooth_teeth_of_mating_edges_interleave_once_folded() {
     let out = run(&primitives::cube(60.0), "sawtooth");
-    let teeth = feature_places(&out.pattern, "sawtooth", 1.0);
+    let teeth = feature_places(&out.pattern, "sawtooth", 0.05);
     assert!(teeth.len() >= 20, "{}", teeth.len());
     // Folded, every tooth has a neighbour on the same edge (from the mating side) exactly one pitch away, and no
     // two teeth sit on the same spot.
@@ -312,4 +312,36 @@ fn bad_tile_files_name_the_file_and_the_problem() {
         e.contains("setting `joint`") && e.contains("sawtooth"),
         "{e}"
     );
+}
+
+#[test]
+fn folds_sharper_than_the_material_allows_are_warned_about() {
+    // A tetrahedron folds by about 109.5° at every edge: fine for chipboard, too sharp for a board that takes 90°.
+    let tetra = primitives::tetrahedron(80.0).to_obj("");
+    let stiff = foldmold_core::material::Materials::builtin()
+        .with_file("[cardboard]\nmax_fold_angle = 90\n", "stiff.toml")
+        .unwrap();
+    let s = Settings {
+        material: "cardboard".into(),
+        materials: stiff,
+        ..Settings::default()
+    };
+    let out = generate("t.obj", tetra.as_bytes(), &s).unwrap();
+    let w = out
+        .pattern
+        .warnings
+        .iter()
+        .find(|w| w.code == "fold-too-sharp")
+        .expect("a fold-too-sharp warning");
+    assert!(
+        w.message.contains("3 fold(s)") && w.message.contains("90°"),
+        "{}",
+        w.message
+    );
+    let out = generate("t.obj", tetra.as_bytes(), &Settings::default()).unwrap();
+    assert!(out
+        .pattern
+        .warnings
+        .iter()
+        .all(|w| w.code != "fold-too-sharp"));
 }
