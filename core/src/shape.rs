@@ -891,6 +891,32 @@ fn island_shape(
             }
         }
     }
+    // Slivers: faces narrower than a cutter can leave whole, cut free on two or more sides.
+    let thin = isl
+        .faces
+        .iter()
+        .zip(&isl.corners)
+        .filter(|(&f, c)| {
+            let n = c.len();
+            let longest = (0..n)
+                .map(|i| c[i].distance(c[(i + 1) % n]))
+                .fold(0.0, f64::max);
+            let height = crate::geom::signed_area2(c).abs() / longest.max(1e-9);
+            let free = (0..n as u32)
+                .filter(|&k| unfolding.edges[edge_of[&(f, k)]].class != EdgeClass::Fold)
+                .count();
+            height < THIN_MM && free >= 2
+        })
+        .count();
+    if thin > 0 {
+        warnings.push(Warning::for_piece(
+            "piece-too-thin",
+            &id,
+            format!(
+                "piece {id} has {thin} sliver(s) narrower than {THIN_MM} mm cut free on two sides: they may tear when cut; simplify the mesh (--faces) or add seams"
+            ),
+        ));
+    }
     if valleys > 0 {
         warnings.push(Warning::for_piece(
             "valley-folds",
@@ -923,6 +949,9 @@ fn island_shape(
         edge_labels,
     }
 }
+
+/// Faces narrower than this (mm) and cut free on two sides are slivers that may tear.
+const THIN_MM: f64 = 1.5;
 
 /// Largest and smallest label heights, mm.
 const LABEL_MAX_MM: f64 = 3.0;

@@ -508,3 +508,37 @@ fn valley_folds_are_named_and_mountain_folds_are_not() {
         valleys > 0
     );
 }
+
+#[test]
+fn a_sliver_cut_free_on_two_sides_is_a_piece_too_thin() {
+    // A 60 mm triangle with a 1 mm tall sliver along one side, hinged to it by one edge.
+    let obj = "v 0 0 0\nv 60 0 0\nv 30 50 0\nv 30 -1 0\nf 1 2 3\nf 2 1 4\n";
+    let out = generate(
+        "s.obj",
+        obj.as_bytes(),
+        &Settings {
+            ribs: [0, 0, 0],
+            ..Settings::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        out.pattern
+            .warnings
+            .iter()
+            .any(|w| w.code == "piece-too-thin"),
+        "{:?}",
+        out.pattern.warnings
+    );
+    let cube = generate(
+        "c.obj",
+        primitives::cube(60.0).to_obj("").as_bytes(),
+        &Settings::default(),
+    )
+    .unwrap();
+    assert!(cube
+        .pattern
+        .warnings
+        .iter()
+        .all(|w| w.code != "piece-too-thin"));
+}
