@@ -129,6 +129,19 @@ impl Aabb {
         self.min = self.min.min(p);
         self.max = self.max.max(p);
     }
+    /// The cells `(column, row)` of a square grid of side `cell` that the box covers.
+    pub fn cells(&self, cell: f64) -> impl Iterator<Item = (i64, i64)> {
+        let (x0, x1) = (
+            (self.min.x / cell).floor() as i64,
+            (self.max.x / cell).floor() as i64,
+        );
+        let (y0, y1) = (
+            (self.min.y / cell).floor() as i64,
+            (self.max.y / cell).floor() as i64,
+        );
+        (x0..=x1).flat_map(move |x| (y0..=y1).map(move |y| (x, y)))
+    }
+
     /// Width and height.
     pub fn size(&self) -> DVec2 {
         (self.max - self.min).max(DVec2::ZERO)

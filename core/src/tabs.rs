@@ -201,10 +201,7 @@ impl Obstacles {
     }
 
     fn cells(&self, b: &Aabb) -> impl Iterator<Item = (i64, i64)> {
-        let c = self.cell;
-        let (x0, x1) = ((b.min.x / c).floor() as i64, (b.max.x / c).floor() as i64);
-        let (y0, y1) = ((b.min.y / c).floor() as i64, (b.max.y / c).floor() as i64);
-        (x0..=x1).flat_map(move |x| (y0..=y1).map(move |y| (x, y)))
+        b.cells(self.cell)
     }
 
     /// Adds a simple polygon (any winding).

@@ -147,15 +147,7 @@ fn faces_do_not_overlap(p: &Pattern, out: &mut Vec<String>) {
 }
 
 fn cells(b: &Aabb, cell: f64) -> impl Iterator<Item = (i64, i64)> {
-    let (x0, x1) = (
-        (b.min.x / cell).floor() as i64,
-        (b.max.x / cell).floor() as i64,
-    );
-    let (y0, y1) = (
-        (b.min.y / cell).floor() as i64,
-        (b.max.y / cell).floor() as i64,
-    );
-    (x0..=x1).flat_map(move |x| (y0..=y1).map(move |y| (x, y)))
+    b.cells(cell)
 }
 
 /// Whether two segments cross at a point interior to both (touching is not crossing).

@@ -492,9 +492,5 @@ impl State {
 
 /// The grid cells a box covers.
 fn cells(b: &Aabb, cell: f64) -> impl Iterator<Item = Cell> {
-    let x0 = (b.min.x / cell).floor() as i64;
-    let x1 = (b.max.x / cell).floor() as i64;
-    let y0 = (b.min.y / cell).floor() as i64;
-    let y1 = (b.max.y / cell).floor() as i64;
-    (x0..=x1).flat_map(move |x| (y0..=y1).map(move |y| (x, y)))
+    b.cells(cell)
 }
