@@ -96,6 +96,13 @@ pub async fn submit(
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.parse::<u64>().ok());
     if declared.is_some_and(|n| n > limit.saturating_add(64 << 10)) {
+        // Read what the client is still sending (up to the general limit) so it gets this answer rather
+        // than a broken connection.
+        drain(
+            request.into_body(),
+            app.config.limits.largest_upload_bytes(),
+        )
+        .await;
         return Err(too_large());
     }
     app.check_job_limit(&person).await?;
@@ -188,6 +195,11 @@ pub async fn submit(
                     match field.chunk().await {
                         Ok(Some(chunk)) => {
                             if (bytes.len() + chunk.len()) as u64 > limit {
+                                // Let the client finish sending, so it reads the answer.
+                                while let Ok(Some(_)) = field.chunk().await {}
+                                while let Ok(Some(mut f)) = multipart.next_field().await {
+                                    while let Ok(Some(_)) = f.chunk().await {}
+                                }
                                 return Err(too_large());
                             }
                             bytes.extend_from_slice(&chunk);
@@ -528,4 +540,17 @@ pub async fn cancel(
 ) -> Result<Response, Error> {
     let job = app.cancel(&caller.0, job_id(&id)?).await?;
     Ok((StatusCode::ACCEPTED, Json(job)).into_response())
+}
+
+/// Reads and drops a request body, up to `max` bytes.
+async fn drain(body: axum::body::Body, max: u64) {
+    use futures::StreamExt;
+    let mut stream = body.into_data_stream();
+    let mut seen = 0u64;
+    while let Some(Ok(chunk)) = stream.next().await {
+        seen += chunk.len() as u64;
+        if seen > max {
+            break;
+        }
+    }
 }
