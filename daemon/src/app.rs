@@ -39,10 +39,12 @@ pub struct App {
     pub shutdown: CancellationToken,
     wake_generation: Notify,
     cuts: TaskTracker,
+    /// Wake-ups of the multi-daemon tasks (see `workshop`).
+    pub(crate) remote: crate::workshop::Remote,
 }
 
 /// What an operator sends to start a cut.
-#[derive(Debug, Clone, Deserialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, Deserialize, serde::Serialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CutRequest {
     /// The device id.
@@ -59,7 +61,7 @@ pub struct CutRequest {
 }
 
 /// Per-kind tool settings for one cut.
-#[derive(Debug, Clone, Default, Deserialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, Default, Deserialize, serde::Serialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Overrides {
     /// Draw paths.
@@ -91,7 +93,13 @@ impl App {
             shutdown: CancellationToken::new(),
             wake_generation: Notify::new(),
             cuts: TaskTracker::new(),
+            remote: crate::workshop::Remote::default(),
         }
+    }
+
+    /// Wakes a generation worker (a job may have been queued, here or by another daemon).
+    pub(crate) fn wake_generation(&self) {
+        self.wake_generation.notify_one();
     }
 
     /// A device by id.
@@ -140,7 +148,7 @@ impl App {
         Ok(())
     }
 
-    async fn device_event(&self, device: &Device, actor: &str, message: Option<String>) {
+    pub(crate) async fn device_event(&self, device: &Device, actor: &str, message: Option<String>) {
         let view = device.view();
         let row = DeviceRow {
             id: view.id.clone(),
@@ -149,7 +157,15 @@ impl App {
             current_job: view.current_job,
             last_error: view.last_error.clone(),
         };
-        if let Err(e) = self.store.save_device(&row).await {
+        let saved = match self.store.workshop() {
+            // Shared: the whole view goes to the store too, so the other daemons can show this device.
+            Some(w) => {
+                let shown = serde_json::to_value(self.shown(view.clone())).unwrap_or_default();
+                w.publish_device(&row, &shown).await
+            }
+            None => self.store.save_device(&row).await,
+        };
+        if let Err(e) = saved {
             tracing::error!(device = %device.id, "could not save the device state: {e}");
         }
         let event = NewEvent {
@@ -213,7 +229,17 @@ impl App {
                 job.state
             )));
         }
-        let device = self.device(&req.device)?.clone();
+        let device = match self.device(&req.device) {
+            Ok(d) => d.clone(),
+            // Another daemon's device: it does the cut (it checks everything again).
+            Err(missing) => {
+                let body =
+                    serde_json::to_value(&req).map_err(|e| Error::Internal(e.to_string()))?;
+                return self
+                    .forward(person, id, &req.device, "cut", body, missing)
+                    .await;
+            }
+        };
         let pages = job.pages.unwrap_or(0);
         let page = req
             .page
@@ -228,7 +254,7 @@ impl App {
             .pattern_sha256
             .clone()
             .ok_or_else(|| Error::Conflict(format!("job {id} has no pattern")))?;
-        let text = self.files.pattern(&sha)?;
+        let text = self.pattern_text(&sha).await?;
         let pattern = Pattern::from_json(&text)
             .map_err(|e| Error::Internal(format!("the stored pattern is unreadable: {e}")))?;
         let tools = merge_tools(&device.tools, &req.overrides);
@@ -493,7 +519,13 @@ impl App {
             if pause { "pause a cut" } else { "resume a cut" },
         )?;
         let job = self.job(id).await?;
-        let device = self.cutting_device(&job)?;
+        let device = match self.cutting_device(&job) {
+            Ok(d) => d,
+            Err(e) => {
+                let action = if pause { "pause" } else { "resume" };
+                return self.forward_running(person, &job, action, e).await;
+            }
+        };
         {
             let mut status = device.status();
             let Some(control) = status.control.clone() else {
@@ -539,7 +571,10 @@ impl App {
         let job = self.job(id).await?;
         if job.state == JobState::Cutting {
             require(person, Role::Operator, "cancel a running cut")?;
-            let device = self.cutting_device(&job)?;
+            let device = match self.cutting_device(&job) {
+                Ok(d) => d,
+                Err(e) => return self.forward_running(person, &job, "cancel", e).await,
+            };
             {
                 let mut status = device.status();
                 status.cancel_by = Some(person.name.clone());
@@ -685,13 +720,19 @@ impl App {
         let files = self.files.clone();
         let (mesh, settings) = (job.mesh.clone(), job.settings.clone());
         tracing::info!(job = job.id, "generating");
+        let upload = match &mesh {
+            Some(m) => Some(
+                self.upload_bytes(&m.sha256)
+                    .await
+                    .map_err(|e| format!("the uploaded mesh is missing: {e}")),
+            ),
+            None => None,
+        };
         let work = tokio::task::spawn_blocking(move || {
             // The permit is held by the thread, so a job past its time limit still counts until it ends.
             let _permit = permit;
             let mesh = mesh.ok_or("the job has no mesh")?;
-            let bytes = files
-                .upload(&mesh.sha256)
-                .map_err(|e| format!("the uploaded mesh is missing: {e}"))?;
+            let bytes = upload.ok_or("the job has no mesh")??;
             let settings: foldmold_core::settings::Settings = serde_json::from_value(settings)
                 .map_err(|e| format!("the stored settings are unreadable: {e}"))?;
             let made = crate::generate::generate(&mesh.file, &bytes, &settings)?;
@@ -711,6 +752,15 @@ impl App {
         };
         let seconds = started.elapsed().as_secs_f64();
         self.metrics.generation(seconds);
+        let outcome = match outcome {
+            Ok((made, sha)) => match self.share_pattern(&sha).await {
+                Ok(()) => Ok((made, sha)),
+                Err(e) => Err(format!(
+                    "could not share the pattern with the other daemons: {e}"
+                )),
+            },
+            Err(e) => Err(e),
+        };
         let result = match outcome {
             Ok((made, sha)) => {
                 let warnings = made

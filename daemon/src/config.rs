@@ -27,6 +27,62 @@ pub struct Config {
     pub limits: Limits,
     /// Tokens given in the configuration (as SHA-256 hashes), added to the store at start.
     pub tokens: Vec<TokenConfig>,
+    /// The database URL: `sqlite:PATH` or `postgres://USER:PASSWORD@HOST:PORT/DB`. Absent means SQLite in the data
+    /// directory (`DATA_DIR/foldmold.db`). Several daemons sharing one PostgreSQL database share one queue.
+    pub database: Option<String>,
+    /// This daemon's id among the daemons sharing a database (default: the host name and a hash of the data
+    /// directory, e.g. `shop-pc-1a2b3c4d`).
+    pub daemon_id: Option<String>,
+    /// Seconds a daemon's device registration lasts without a heartbeat (heartbeats come every third of it).
+    /// When it runs out, the other daemons show its devices offline and mark its cutting jobs interrupted.
+    pub lease_seconds: f64,
+}
+
+/// Which database the daemon keeps its state in.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Database {
+    /// A SQLite file.
+    Sqlite(PathBuf),
+    /// A PostgreSQL server (the URL as given).
+    Postgres(String),
+}
+
+impl Database {
+    /// Reads a database URL: `sqlite:PATH` (also `sqlite://PATH`) or `postgres://...` (`postgresql://...`).
+    pub fn parse(url: &str) -> Result<Database, String> {
+        let url = url.trim();
+        if url.starts_with("postgres://") || url.starts_with("postgresql://") {
+            return Ok(Database::Postgres(url.to_string()));
+        }
+        if let Some(rest) = url.strip_prefix("sqlite:") {
+            let path = rest.strip_prefix("//").unwrap_or(rest);
+            let path = path.split('?').next().unwrap_or("");
+            if path.is_empty() {
+                return Err(format!(
+                    "the database URL {url:?} names no file; write sqlite:/var/lib/foldmold/foldmold.db"
+                ));
+            }
+            return Ok(Database::Sqlite(PathBuf::from(path)));
+        }
+        Err(format!(
+            "the database URL {:?} is neither sqlite:PATH nor postgres://USER:PASSWORD@HOST/DB",
+            redact(url)
+        ))
+    }
+}
+
+/// A database URL with its password replaced by `***`, for messages and logs.
+pub fn redact(url: &str) -> String {
+    let Some((scheme, rest)) = url.split_once("://") else {
+        return url.to_string();
+    };
+    let Some((auth, host)) = rest.split_once('@') else {
+        return url.to_string();
+    };
+    match auth.split_once(':') {
+        Some((user, _)) => format!("{scheme}://{user}:***@{host}"),
+        None => url.to_string(),
+    }
 }
 
 impl Default for Config {
@@ -38,6 +94,9 @@ impl Default for Config {
             devices: vec![DeviceConfig::default()],
             limits: Limits::default(),
             tokens: Vec::new(),
+            database: None,
+            daemon_id: None,
+            lease_seconds: 15.0,
         }
     }
 }
@@ -256,7 +315,17 @@ pub struct TokenConfig {
 #[error("configuration: {0}")]
 pub struct ConfigError(#[from] Box<figment::Error>);
 
-const TOP_LEVEL: [&str; 6] = ["listen", "data_dir", "log", "devices", "limits", "tokens"];
+const TOP_LEVEL: [&str; 9] = [
+    "listen",
+    "data_dir",
+    "log",
+    "devices",
+    "limits",
+    "tokens",
+    "database",
+    "daemon_id",
+    "lease_seconds",
+];
 
 impl Config {
     /// Reads the defaults, then `file` (when given), then `FOLDMOLD_*` variables.
@@ -286,9 +355,42 @@ impl Config {
             .map_err(|e| ConfigError(Box::new(e)))
     }
 
-    /// The SQLite database file.
+    /// The SQLite database file of the data directory (used when `database` is not set).
     pub fn database_path(&self) -> PathBuf {
         self.data_dir.join("foldmold.db")
+    }
+
+    /// The database in force: `database` when set, else SQLite in the data directory.
+    pub fn database(&self) -> Result<Database, String> {
+        match &self.database {
+            Some(url) => Database::parse(url).map_err(|e| format!("`database`: {e}")),
+            None => Ok(Database::Sqlite(self.database_path())),
+        }
+    }
+
+    /// This daemon's id: `daemon_id` when set, else the host name and a hash of the (absolute) data directory.
+    pub fn daemon_id(&self) -> String {
+        if let Some(id) = &self.daemon_id {
+            return id.clone();
+        }
+        let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+            .ok()
+            .or_else(|| std::env::var("HOSTNAME").ok())
+            .map(|h| h.trim().to_string())
+            .filter(|h| !h.is_empty())
+            .unwrap_or_else(|| "foldmold".into());
+        let dir = std::path::absolute(&self.data_dir).unwrap_or_else(|_| self.data_dir.clone());
+        let hash = crate::files::sha256_hex(dir.to_string_lossy().as_bytes());
+        format!("{host}-{}", &hash[..8])
+    }
+
+    /// How long a device registration lasts without a heartbeat (at least 1 s).
+    pub fn lease(&self) -> std::time::Duration {
+        std::time::Duration::from_secs_f64(if self.lease_seconds.is_finite() {
+            self.lease_seconds.max(1.0)
+        } else {
+            15.0
+        })
     }
 }
 
@@ -341,6 +443,40 @@ mod tests {
             (2, Some(80.0), true)
         );
         assert_eq!(c.data_dir, PathBuf::from("/var/lib/foldmold"));
+    }
+
+    #[test]
+    fn the_database_url_picks_the_backend() {
+        let c = Config::from_toml("data_dir = \"/srv/fm\"").unwrap();
+        assert_eq!(
+            c.database().unwrap(),
+            Database::Sqlite(PathBuf::from("/srv/fm/foldmold.db"))
+        );
+        let c = Config::from_toml("database = \"sqlite:/tmp/x.db\"").unwrap();
+        assert_eq!(
+            c.database().unwrap(),
+            Database::Sqlite(PathBuf::from("/tmp/x.db"))
+        );
+        let url = "postgres://fm:secret@10.0.0.2:5432/workshop";
+        let c = Config::from_toml(&format!("database = \"{url}\"")).unwrap();
+        assert_eq!(c.database().unwrap(), Database::Postgres(url.into()));
+        let err = Database::parse("mysql://fm:secret@db/x").unwrap_err();
+        assert!(
+            err.contains("neither sqlite") && !err.contains("secret"),
+            "{err}"
+        );
+        assert_eq!(redact(url), "postgres://fm:***@10.0.0.2:5432/workshop");
+    }
+
+    #[test]
+    fn the_default_daemon_id_is_the_host_and_a_hash_of_the_data_dir() {
+        let a = Config::from_toml("data_dir = \"/srv/a\"").unwrap();
+        let b = Config::from_toml("data_dir = \"/srv/b\"").unwrap();
+        assert_ne!(a.daemon_id(), b.daemon_id());
+        assert_eq!(a.daemon_id(), a.clone().daemon_id());
+        let named = Config::from_toml("daemon_id = \"bench-2\"\nlease_seconds = 3").unwrap();
+        assert_eq!(named.daemon_id(), "bench-2");
+        assert_eq!(named.lease(), std::time::Duration::from_secs(3));
     }
 
     #[test]

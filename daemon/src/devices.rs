@@ -58,7 +58,7 @@ pub fn open(config: &DeviceConfig) -> Result<Box<dyn Cutter>, String> {
 }
 
 /// A device as the API shows it.
-#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize, utoipa::ToSchema)]
 pub struct DeviceView {
     /// Stable id.
     pub id: String,
@@ -76,6 +76,9 @@ pub struct DeviceView {
     pub progress: Option<f64>,
     /// The default tool settings per line kind.
     pub tools: ToolDefaults,
+    /// The daemon driving it, when several daemons share one database (absent with SQLite).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub daemon: Option<String>,
 }
 
 /// What a device is doing.
@@ -222,6 +225,7 @@ impl Device {
             max_mm: info.max_mm,
             progress: status.progress,
             tools: self.tools.clone(),
+            daemon: None,
         }
     }
 

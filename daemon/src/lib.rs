@@ -2,7 +2,7 @@
 //!
 //! Makers submit molds over HTTP, workers turn meshes into patterns off the async threads, an operator starts
 //! each cut on a device, and everyone watches the queue live over server-sent events. State lives in a [`Store`]
-//! (SQLite, WAL), every job state change is a guarded update recorded in an append-only event table, and after a
+//! (SQLite with WAL by default, or PostgreSQL, which several daemons may share: see [`workshop`]), every job state change is a guarded update recorded in an append-only event table, and after a
 //! crash jobs are put in the state the rules give (`generating → queued`, `cutting → interrupted`).
 //!
 //! [`serve`] takes an already bound listener, a [`Config`] and a shutdown signal, so tests bind port 0 and run
@@ -22,9 +22,10 @@ pub mod generate;
 pub mod metrics;
 pub mod model;
 pub mod store;
+pub mod workshop;
 
 pub use config::Config;
-pub use store::{SqliteStore, Store};
+pub use store::{PgStore, SqliteStore, Store};
 
 use app::App;
 use devices::Device;
@@ -47,6 +48,9 @@ pub enum ServeError {
     /// The store could not be opened or migrated.
     #[error(transparent)]
     Store(#[from] store::StoreError),
+    /// The configuration cannot be used.
+    #[error("configuration: {0}")]
+    Config(String),
     /// Two devices with one id.
     #[error("two devices have the id {0:?}; give each [[devices]] entry its own `id`")]
     DuplicateDevice(String),
@@ -55,13 +59,32 @@ pub enum ServeError {
     Io(#[from] std::io::Error),
 }
 
-/// Opens the store in the configured data directory (creating it) and applies the migrations.
-pub async fn open_store(config: &Config) -> Result<SqliteStore, ServeError> {
-    std::fs::create_dir_all(&config.data_dir).map_err(|source| ServeError::DataDir {
-        path: config.data_dir.clone(),
-        source,
-    })?;
-    Ok(SqliteStore::open(&config.database_path()).await?)
+/// Opens the configured store and applies its migrations: SQLite (by default in the data directory, created if
+/// needed) or PostgreSQL, acting as this daemon ([`Config::daemon_id`]).
+pub async fn open_store(config: &Config) -> Result<Arc<dyn Store>, ServeError> {
+    match config.database().map_err(ServeError::Config)? {
+        config::Database::Sqlite(path) => {
+            let dir = path
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(&config.data_dir)
+                .to_path_buf();
+            std::fs::create_dir_all(&dir)
+                .map_err(|source| ServeError::DataDir { path: dir, source })?;
+            Ok(Arc::new(SqliteStore::open(&path).await?))
+        }
+        config::Database::Postgres(url) => {
+            let store = PgStore::open(&url, &config.daemon_id())
+                .await
+                .map_err(|e| {
+                    ServeError::Config(format!(
+                        "cannot open the PostgreSQL database {}: {e}",
+                        config::redact(&url)
+                    ))
+                })?;
+            Ok(Arc::new(store))
+        }
+    }
 }
 
 /// Runs the daemon with the devices of the configuration until `shutdown` resolves.
@@ -128,10 +151,11 @@ async fn run(
     }
     let app = Arc::new(App::new(
         config,
-        Arc::new(store),
+        store,
         files,
         devices.into_iter().map(Arc::new).collect(),
     ));
+    app.join_workshop().await?;
     app.announce_devices().await;
     tokio::spawn(app.clone().generation_loop());
 
@@ -159,6 +183,7 @@ async fn run(
     app.stop_cuts(Duration::from_secs(30)).await;
     // Whatever is still generating or cutting now goes where a restart would put it.
     app.store.recover().await?;
+    app.leave_workshop().await;
     tracing::info!("stopped");
     Ok(())
 }

@@ -10,7 +10,7 @@ use serde::Serialize;
 /// Every device.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct DeviceList {
-    /// In configuration order.
+    /// This daemon's in configuration order, then (several daemons on one database) the others' by id.
     pub devices: Vec<DeviceView>,
 }
 
@@ -20,10 +20,10 @@ pub struct DeviceList {
 pub async fn list(
     _caller: Caller,
     axum::extract::State(app): axum::extract::State<State>,
-) -> Json<DeviceList> {
-    Json(DeviceList {
-        devices: app.devices.iter().map(|d| d.view()).collect(),
-    })
+) -> Result<Json<DeviceList>, Error> {
+    Ok(Json(DeviceList {
+        devices: app.device_views().await?,
+    }))
 }
 
 /// One device.
@@ -34,7 +34,7 @@ pub async fn show(
     axum::extract::State(app): axum::extract::State<State>,
     Path(id): Path<String>,
 ) -> Result<Json<DeviceView>, Error> {
-    Ok(Json(app.device(&id)?.view()))
+    Ok(Json(app.device_view(&id).await?))
 }
 
 /// Clear a device's error, reopening it if it was offline (operator).

@@ -124,9 +124,11 @@ pub async fn submit(
             Pattern::from_json(&text).map_err(|e| Error::invalid("pattern", e.to_string()))?;
         let files = app.files.clone();
         let json = pattern.to_json();
-        let sha = tokio::task::spawn_blocking(move || files.put_pattern(&json))
-            .await
-            .map_err(|e| Error::Internal(e.to_string()))??;
+        let (sha, json) =
+            tokio::task::spawn_blocking(move || files.put_pattern(&json).map(|sha| (sha, json)))
+                .await
+                .map_err(|e| Error::Internal(e.to_string()))??;
+        app.share(&sha, json.as_bytes()).await?;
         let warnings = pattern
             .warnings
             .iter()
@@ -267,9 +269,11 @@ pub async fn submit(
         .map_err(|e| Error::invalid(&e.field, e.to_string()))?;
     let size = bytes.len() as i64;
     let files = app.files.clone();
-    let sha = tokio::task::spawn_blocking(move || files.put_upload(&bytes))
-        .await
-        .map_err(|e| Error::Internal(e.to_string()))??;
+    let (sha, bytes) =
+        tokio::task::spawn_blocking(move || files.put_upload(&bytes).map(|sha| (sha, bytes)))
+            .await
+            .map_err(|e| Error::Internal(e.to_string()))??;
+    app.share(&sha, &bytes).await?;
     let settings = serde_json::to_value(&settings).map_err(|e| Error::Internal(e.to_string()))?;
     let job = app
         .submit(NewJob {
@@ -462,7 +466,7 @@ pub async fn download(
             job.id, job.state
         ))
     })?;
-    let text = app.files.pattern(&sha)?;
+    let text = app.pattern_text(&sha).await?;
     let Some(format) = format else {
         return Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response());
     };

@@ -18,6 +18,10 @@ pub struct Args {
     /// Directory of the database, uploads and patterns (default ./foldmold-data).
     #[arg(long, value_name = "DIR")]
     pub data_dir: Option<PathBuf>,
+    /// The database: `sqlite:PATH` or `postgres://USER:PASSWORD@HOST:PORT/DB` (default: SQLite in the data
+    /// directory). Daemons given one PostgreSQL database share one queue.
+    #[arg(long, value_name = "URL")]
+    pub database: Option<String>,
 }
 
 /// Reads the configuration with the command-line overrides.
@@ -47,6 +51,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut config = load(args.config.as_deref(), args.data_dir)?;
     if let Some(listen) = args.listen {
         config.listen = listen;
+    }
+    if let Some(url) = args.database {
+        foldmold_daemon::config::Database::parse(&url)
+            .map_err(|e| anyhow::anyhow!("--database: {e}"))?;
+        config.database = Some(url);
     }
     init_logs(&config);
     let runtime = tokio::runtime::Builder::new_multi_thread()

@@ -49,7 +49,7 @@ fn parse_role(text: &str) -> Result<Role, String> {
     Role::parse(text).ok_or_else(|| format!("{text:?} is not a role: use maker, operator or admin"))
 }
 
-async fn open(args: &StoreArgs) -> anyhow::Result<foldmold_daemon::SqliteStore> {
+async fn open(args: &StoreArgs) -> anyhow::Result<std::sync::Arc<dyn Store>> {
     let config = super::serve::load(args.config.as_deref(), args.data_dir.clone())?;
     foldmold_daemon::open_store(&config)
         .await

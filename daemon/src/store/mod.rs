@@ -1,14 +1,21 @@
-//! Where jobs, people and events live: the [`Store`] trait and its SQLite implementation.
+//! Where jobs, people and events live: the [`Store`] trait and its two implementations, SQLite (one daemon, the
+//! default) and PostgreSQL (one or several daemons sharing a queue, see [`Workshop`]).
 //!
 //! Every job state change goes through [`Store::transition`]: a guarded update from the expected states that
 //! appends an [`Event`] in the same transaction, so the history and the jobs never disagree.
 
+mod postgres;
 mod sqlite;
+pub mod test_db;
+#[cfg(test)]
+mod tests;
 
+pub use postgres::PgStore;
 pub use sqlite::SqliteStore;
 
 use crate::model::{Event, Job, JobState, Person, Role};
 use async_trait::async_trait;
+use std::time::Duration;
 
 /// Why a store call failed.
 #[derive(Debug, thiserror::Error)]
@@ -38,6 +45,17 @@ pub enum StoreError {
     /// A stored row that cannot be read back.
     #[error("corrupt record: {0}")]
     Corrupt(String),
+    /// Another live daemon already drives a device of that id.
+    #[error(
+        "the device id {device:?} is already used by daemon {daemon:?}, which is running; give each device of the \
+         workshop its own `id`"
+    )]
+    DeviceTaken {
+        /// The device id.
+        device: String,
+        /// The daemon driving it.
+        daemon: String,
+    },
 }
 
 /// A new job.
@@ -203,4 +221,115 @@ pub trait Store: Send + Sync {
 
     /// Records a device's state.
     async fn save_device(&self, device: &DeviceRow) -> Result<(), StoreError>;
+
+    /// The multi-daemon side of the store, when several daemons may share it (PostgreSQL); `None` for SQLite.
+    fn workshop(&self) -> Option<&dyn Workshop> {
+        None
+    }
+}
+
+/// A device of the workshop as the shared store has it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorkshopDevice {
+    /// State as last recorded.
+    pub row: DeviceRow,
+    /// The daemon that drives it.
+    pub daemon: Option<String>,
+    /// Whether that daemon's lease is running (false once it stopped heartbeating).
+    pub daemon_live: bool,
+    /// The full API view the daemon last published (JSON), if any.
+    pub view: Option<serde_json::Value>,
+}
+
+/// A notification from the shared store.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Notice {
+    /// An event was stored (by any daemon).
+    Event(i64),
+    /// A device request was made or changed: for `daemon`, its id, its new state.
+    Request {
+        /// The daemon the request is for.
+        daemon: String,
+        /// The request id.
+        id: i64,
+        /// `pending`, `taken`, `answered` or `expired`.
+        state: String,
+    },
+    /// The connection was lost and made again: notifications may have been missed.
+    Reconnected,
+}
+
+/// A request to the daemon driving a device: cut, pause, resume or cancel a job on it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeviceRequest {
+    /// Its id.
+    pub id: i64,
+    /// The daemon that should do it.
+    pub daemon: String,
+    /// The device.
+    pub device: String,
+    /// `cut`, `pause`, `resume` or `cancel`.
+    pub action: String,
+    /// The job.
+    pub job: i64,
+    /// Who asked (name and role as JSON of [`Person`]).
+    pub person: serde_json::Value,
+    /// The action's details (the cut request).
+    pub body: serde_json::Value,
+}
+
+/// The answer to a device request: an HTTP-like status and a JSON body (the job, or an error body).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RequestAnswer {
+    /// 200 when done, else the error's status.
+    pub status: u16,
+    /// The job, or `{error, message, field?}`.
+    pub body: serde_json::Value,
+}
+
+/// What several daemons sharing one database need of it: leases, the workshop's devices, content-addressed files,
+/// notifications, and requests to the daemon that drives a device. Every call acts as [`Workshop::daemon_id`].
+#[async_trait]
+pub trait Workshop: Send + Sync {
+    /// The id of the daemon this store acts for.
+    fn daemon_id(&self) -> &str;
+    /// Renews this daemon's lease for `lease` (database clock). Returns true when the daemon had been marked down
+    /// (its lease ran out and another daemon took its devices offline), so it should publish its devices again.
+    async fn heartbeat(&self, lease: Duration) -> Result<bool, StoreError>;
+    /// Records a device of this daemon: its row, its full view, and this daemon as its driver. Fails with
+    /// [`StoreError::DeviceTaken`] when another live daemon drives a device of that id.
+    async fn publish_device(
+        &self,
+        row: &DeviceRow,
+        view: &serde_json::Value,
+    ) -> Result<(), StoreError>;
+    /// Every device of the workshop, by id.
+    async fn workshop_devices(&self) -> Result<Vec<WorkshopDevice>, StoreError>;
+    /// For every other daemon whose lease has run out (each handled once): its devices go offline, its cutting
+    /// jobs `interrupted`, its generating jobs back to `queued`, each change with its event. Returns the events.
+    async fn sweep_expired(&self) -> Result<Vec<Event>, StoreError>;
+    /// Notifications of events and requests, from a dedicated connection (it reconnects by itself).
+    async fn listen(&self) -> Result<futures::stream::BoxStream<'static, Notice>, StoreError>;
+    /// Stores a file by its SHA-256 (once per content).
+    async fn put_blob(&self, sha256: &str, bytes: &[u8]) -> Result<(), StoreError>;
+    /// A stored file.
+    async fn blob(&self, sha256: &str) -> Result<Option<Vec<u8>>, StoreError>;
+    /// Asks the daemon driving `device` to do something; returns the request id.
+    async fn send_request(
+        &self,
+        daemon: &str,
+        device: &str,
+        action: &str,
+        job: i64,
+        person: &serde_json::Value,
+        body: &serde_json::Value,
+    ) -> Result<i64, StoreError>;
+    /// Takes the pending requests for this daemon (each taken by one daemon once), oldest first.
+    async fn take_requests(&self) -> Result<Vec<DeviceRequest>, StoreError>;
+    /// Answers a taken request.
+    async fn answer_request(&self, id: i64, answer: &RequestAnswer) -> Result<(), StoreError>;
+    /// The answer to a request, once there is one.
+    async fn request_answer(&self, id: i64) -> Result<Option<RequestAnswer>, StoreError>;
+    /// Withdraws a request nobody took yet; false when it was already taken (then wait for its answer).
+    async fn withdraw_request(&self, id: i64) -> Result<bool, StoreError>;
 }

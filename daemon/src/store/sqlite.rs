@@ -10,7 +10,7 @@ use sqlx::{Row, Sqlite, SqlitePool, Transaction};
 use std::path::Path;
 use std::time::Duration;
 
-static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
+static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/sqlite");
 
 /// The SQLite implementation of [`Store`].
 #[derive(Debug, Clone)]
@@ -26,6 +26,11 @@ const EVENT_COLUMNS: &str =
     "id, at, actor, subject, subject_id, kind, from_state, to_state, message";
 
 impl SqliteStore {
+    /// The connection pool (for tests and tools).
+    pub fn pool(&self) -> &SqlitePool {
+        &self.pool
+    }
+
     /// Opens (creating if needed) the database at `path` and applies the migrations.
     pub async fn open(path: &Path) -> Result<SqliteStore, StoreError> {
         let options = SqliteConnectOptions::new()
@@ -663,146 +668,5 @@ impl Store for SqliteStore {
         .execute(&self.pool)
         .await?;
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    async fn store() -> (tempfile::TempDir, SqliteStore) {
-        let dir = tempfile::tempdir().unwrap();
-        let s = SqliteStore::open(&dir.path().join("t.db")).await.unwrap();
-        (dir, s)
-    }
-
-    fn new_job(owner: &str) -> NewJob {
-        NewJob {
-            state: JobState::Queued,
-            owner: owner.into(),
-            mesh: None,
-            settings: serde_json::json!({}),
-            pattern: None,
-        }
-    }
-
-    #[tokio::test]
-    async fn a_transition_from_the_wrong_state_is_a_conflict_and_records_nothing() {
-        let (_dir, s) = store().await;
-        let (job, created) = s.insert_job(new_job("ana")).await.unwrap();
-        assert_eq!(
-            (created.kind.as_str(), created.to.as_deref()),
-            ("created", Some("queued"))
-        );
-        let err = s
-            .transition(
-                job.id,
-                &[JobState::Ready],
-                JobState::Cutting,
-                "olga",
-                None,
-                JobUpdate::default(),
-            )
-            .await
-            .unwrap_err();
-        assert!(
-            matches!(
-                err,
-                StoreError::Conflict {
-                    current: JobState::Queued,
-                    ..
-                }
-            ),
-            "{err}"
-        );
-        assert_eq!(s.job_events(job.id).await.unwrap().len(), 1);
-        let (moved, e) = s.claim_queued().await.unwrap().unwrap();
-        assert_eq!(
-            (moved.state, e.from.as_deref(), e.to.as_deref()),
-            (JobState::Generating, Some("queued"), Some("generating"))
-        );
-        assert!(moved.timings.generation_started_at.is_some());
-        assert!(
-            s.claim_queued().await.unwrap().is_none(),
-            "nothing else queued"
-        );
-        assert!(matches!(
-            s.transition(
-                99,
-                &[JobState::Queued],
-                JobState::Failed,
-                "x",
-                None,
-                JobUpdate::default()
-            )
-            .await,
-            Err(StoreError::NoJob(99))
-        ));
-    }
-
-    #[tokio::test]
-    async fn events_cannot_be_changed_or_deleted() {
-        let (_dir, s) = store().await;
-        s.insert_job(new_job("ana")).await.unwrap();
-        assert!(sqlx::query("UPDATE events SET actor = 'mallory'")
-            .execute(&s.pool)
-            .await
-            .is_err());
-        assert!(sqlx::query("DELETE FROM events")
-            .execute(&s.pool)
-            .await
-            .is_err());
-        assert_eq!(s.events_after(0, 10).await.unwrap()[0].actor, "ana");
-    }
-
-    #[tokio::test]
-    async fn recovery_requeues_generation_and_interrupts_cuts() {
-        let (_dir, s) = store().await;
-        let (a, _) = s.insert_job(new_job("ana")).await.unwrap();
-        let (b, _) = s.insert_job(new_job("bo")).await.unwrap();
-        let (c, _) = s.insert_job(new_job("cy")).await.unwrap();
-        s.claim_queued().await.unwrap();
-        s.claim_queued().await.unwrap();
-        s.transition(
-            b.id,
-            &[JobState::Generating],
-            JobState::Ready,
-            SYSTEM,
-            None,
-            JobUpdate::default(),
-        )
-        .await
-        .unwrap();
-        s.transition(
-            b.id,
-            &[JobState::Ready],
-            JobState::Cutting,
-            "olga",
-            None,
-            JobUpdate::default(),
-        )
-        .await
-        .unwrap();
-        let events = s.recover().await.unwrap();
-        assert_eq!(events.len(), 2);
-        assert_eq!(s.job(a.id).await.unwrap().unwrap().state, JobState::Queued);
-        let b = s.job(b.id).await.unwrap().unwrap();
-        assert_eq!(b.state, JobState::Interrupted);
-        assert!(b.error.unwrap().contains("check the material"));
-        assert_eq!(s.job(c.id).await.unwrap().unwrap().state, JobState::Queued);
-        assert!(
-            s.recover().await.unwrap().is_empty(),
-            "recovery is idempotent"
-        );
-        let counts = s.count_by_state().await.unwrap();
-        assert_eq!(
-            counts
-                .iter()
-                .find(|(st, _)| *st == JobState::Queued)
-                .unwrap()
-                .1,
-            2
-        );
-        assert_eq!(counts.len(), JobState::ALL.len());
     }
 }

@@ -1,0 +1,395 @@
+//! The store's tests, each run once per backend: SQLite in a temporary directory, and PostgreSQL in a database of
+//! its own on the server named by `FOLDMOLD_TEST_POSTGRES` (see [`super::test_db`]).
+
+use super::test_db::TestDatabase;
+use super::*;
+use crate::model::SYSTEM;
+
+/// A fresh store of one backend, with what keeps it alive.
+enum TestStore {
+    Sqlite(SqliteStore, #[allow(dead_code)] tempfile::TempDir),
+    Postgres(PgStore, #[allow(dead_code)] TestDatabase),
+}
+
+impl TestStore {
+    async fn sqlite() -> TestStore {
+        let dir = tempfile::tempdir().unwrap();
+        let s = SqliteStore::open(&dir.path().join("t.db")).await.unwrap();
+        TestStore::Sqlite(s, dir)
+    }
+
+    async fn postgres(test: &str) -> Option<TestStore> {
+        let db = TestDatabase::create(test).await?;
+        let s = PgStore::open(&db.url, "daemon-a").await.unwrap();
+        Some(TestStore::Postgres(s, db))
+    }
+
+    fn s(&self) -> &dyn Store {
+        match self {
+            TestStore::Sqlite(s, _) => s,
+            TestStore::Postgres(s, _) => s,
+        }
+    }
+
+    async fn exec(&self, sql: &str) -> Result<u64, sqlx::Error> {
+        match self {
+            TestStore::Sqlite(s, _) => {
+                Ok(sqlx::query(sql).execute(s.pool()).await?.rows_affected())
+            }
+            TestStore::Postgres(s, _) => {
+                Ok(sqlx::query(sql).execute(s.pool()).await?.rows_affected())
+            }
+        }
+    }
+}
+
+/// Runs each named check once per backend, as tests `NAME::sqlite` and `NAME::postgres`.
+macro_rules! on_both {
+    ($($name:ident),* $(,)?) => {$(
+        mod $name {
+            #[tokio::test]
+            async fn sqlite() {
+                super::$name(super::TestStore::sqlite().await).await;
+            }
+            #[tokio::test]
+            async fn postgres() {
+                if let Some(t) = super::TestStore::postgres(concat!(stringify!($name), "::postgres")).await {
+                    super::$name(t).await;
+                }
+            }
+        }
+    )*};
+}
+
+on_both!(
+    a_transition_from_the_wrong_state_is_a_conflict_and_records_nothing,
+    events_cannot_be_changed_or_deleted,
+    recovery_requeues_generation_and_interrupts_cuts,
+    jobs_are_listed_by_state_owner_and_device_in_pages,
+    a_revoked_person_can_be_given_a_new_token,
+    deleting_records_who_did_and_spares_a_cutting_job,
+    devices_are_saved_and_updated,
+);
+
+fn new_job(owner: &str) -> NewJob {
+    NewJob {
+        state: JobState::Queued,
+        owner: owner.into(),
+        mesh: None,
+        settings: serde_json::json!({"fit_size": 150}),
+        pattern: None,
+    }
+}
+
+fn ready_job(owner: &str, pages: i64) -> NewJob {
+    NewJob {
+        state: JobState::Ready,
+        owner: owner.into(),
+        mesh: None,
+        settings: serde_json::json!({}),
+        pattern: Some(PatternRef {
+            sha256: "ab".repeat(32),
+            pages,
+            warnings: vec![serde_json::json!({"code": "thin", "message": "a thin strip"})],
+        }),
+    }
+}
+
+async fn a_transition_from_the_wrong_state_is_a_conflict_and_records_nothing(t: TestStore) {
+    let s = t.s();
+    let (job, created) = s.insert_job(new_job("ana")).await.unwrap();
+    assert_eq!(
+        (created.kind.as_str(), created.to.as_deref()),
+        ("created", Some("queued"))
+    );
+    assert_eq!(job.settings["fit_size"], 150);
+    let err = s
+        .transition(
+            job.id,
+            &[JobState::Ready],
+            JobState::Cutting,
+            "olga",
+            None,
+            JobUpdate::default(),
+        )
+        .await
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            StoreError::Conflict {
+                current: JobState::Queued,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert_eq!(s.job_events(job.id).await.unwrap().len(), 1);
+    let (moved, e) = s.claim_queued().await.unwrap().unwrap();
+    assert_eq!(
+        (moved.state, e.from.as_deref(), e.to.as_deref()),
+        (JobState::Generating, Some("queued"), Some("generating"))
+    );
+    assert!(moved.timings.generation_started_at.is_some());
+    assert!(
+        s.claim_queued().await.unwrap().is_none(),
+        "nothing else queued"
+    );
+    assert!(matches!(
+        s.transition(
+            99,
+            &[JobState::Queued],
+            JobState::Failed,
+            "x",
+            None,
+            JobUpdate::default()
+        )
+        .await,
+        Err(StoreError::NoJob(99))
+    ));
+}
+
+async fn events_cannot_be_changed_or_deleted(t: TestStore) {
+    t.s().insert_job(new_job("ana")).await.unwrap();
+    assert!(t.exec("UPDATE events SET actor = 'mallory'").await.is_err());
+    assert!(t.exec("DELETE FROM events").await.is_err());
+    assert_eq!(t.s().events_after(0, 10).await.unwrap()[0].actor, "ana");
+}
+
+async fn recovery_requeues_generation_and_interrupts_cuts(t: TestStore) {
+    let s = t.s();
+    let (a, _) = s.insert_job(new_job("ana")).await.unwrap();
+    let (b, _) = s.insert_job(new_job("bo")).await.unwrap();
+    let (c, _) = s.insert_job(new_job("cy")).await.unwrap();
+    s.claim_queued().await.unwrap();
+    s.claim_queued().await.unwrap();
+    s.save_device(&DeviceRow {
+        id: "sim".into(),
+        model: "simulated".into(),
+        state: "cutting".into(),
+        current_job: Some(b.id),
+        last_error: None,
+    })
+    .await
+    .unwrap();
+    s.transition(
+        b.id,
+        &[JobState::Generating],
+        JobState::Ready,
+        SYSTEM,
+        None,
+        JobUpdate::default(),
+    )
+    .await
+    .unwrap();
+    s.transition(
+        b.id,
+        &[JobState::Ready],
+        JobState::Cutting,
+        "olga",
+        None,
+        JobUpdate {
+            device: Some(Some("sim".into())),
+            ..JobUpdate::default()
+        },
+    )
+    .await
+    .unwrap();
+    let events = s.recover().await.unwrap();
+    assert_eq!(events.len(), 2);
+    assert_eq!(s.job(a.id).await.unwrap().unwrap().state, JobState::Queued);
+    let b = s.job(b.id).await.unwrap().unwrap();
+    assert_eq!(b.state, JobState::Interrupted);
+    assert!(b.error.unwrap().contains("check the material"));
+    assert_eq!(s.job(c.id).await.unwrap().unwrap().state, JobState::Queued);
+    assert!(
+        s.recover().await.unwrap().is_empty(),
+        "recovery is idempotent"
+    );
+    let counts = s.count_by_state().await.unwrap();
+    assert_eq!(
+        counts
+            .iter()
+            .find(|(st, _)| *st == JobState::Queued)
+            .unwrap()
+            .1,
+        2
+    );
+    assert_eq!(counts.len(), JobState::ALL.len());
+}
+
+async fn jobs_are_listed_by_state_owner_and_device_in_pages(t: TestStore) {
+    let s = t.s();
+    for owner in ["ana", "bo", "ana", "cy", "ana"] {
+        s.insert_job(ready_job(owner, 2)).await.unwrap();
+    }
+    s.insert_job(new_job("ana")).await.unwrap();
+    let (all, total) = s
+        .jobs(&JobFilter {
+            limit: 10,
+            ..JobFilter::default()
+        })
+        .await
+        .unwrap();
+    assert_eq!((all.len(), total), (6, 6));
+    assert!(all.windows(2).all(|w| w[0].id < w[1].id), "oldest first");
+    let ready_of_ana = JobFilter {
+        states: vec![JobState::Ready],
+        owner: Some("ana".into()),
+        limit: 2,
+        offset: 1,
+        ..JobFilter::default()
+    };
+    let (page, total) = s.jobs(&ready_of_ana).await.unwrap();
+    assert_eq!(total, 3);
+    assert_eq!(page.len(), 2);
+    assert_eq!(page[0].id, all[2].id);
+    assert_eq!(page[0].pages, Some(2));
+    assert_eq!(page[0].warnings[0]["code"], "thin");
+    s.transition(
+        all[1].id,
+        &[JobState::Ready],
+        JobState::Cutting,
+        "olga",
+        None,
+        JobUpdate {
+            device: Some(Some("laser".into())),
+            add_cut_s: Some(1.5),
+            ..JobUpdate::default()
+        },
+    )
+    .await
+    .unwrap();
+    let (on_laser, n) = s
+        .jobs(&JobFilter {
+            device: Some("laser".into()),
+            limit: 10,
+            ..JobFilter::default()
+        })
+        .await
+        .unwrap();
+    assert_eq!(
+        (n, on_laser[0].id, on_laser[0].owner.as_str()),
+        (1, all[1].id, "bo")
+    );
+    assert_eq!(on_laser[0].timings.cut_s, Some(1.5));
+    let (both, n) = s
+        .jobs(&JobFilter {
+            states: vec![JobState::Queued, JobState::Cutting],
+            limit: 10,
+            ..JobFilter::default()
+        })
+        .await
+        .unwrap();
+    assert_eq!(n, 2);
+    assert_eq!(both[1].state, JobState::Queued);
+    assert_eq!(s.open_jobs_of("ana").await.unwrap(), 4);
+}
+
+async fn a_revoked_person_can_be_given_a_new_token(t: TestStore) {
+    let s = t.s();
+    let ana = s.create_person("ana", Role::Maker, "11").await.unwrap();
+    assert_eq!((ana.role, ana.revoked_at), (Role::Maker, None));
+    assert!(matches!(
+        s.create_person("ana", Role::Admin, "22").await,
+        Err(StoreError::PersonExists(_))
+    ));
+    assert_eq!(s.person_by_token("11").await.unwrap().unwrap().name, "ana");
+    assert!(s.revoke_person("ana").await.unwrap());
+    assert!(!s.revoke_person("ana").await.unwrap(), "already revoked");
+    assert!(s.person_by_token("11").await.unwrap().is_none());
+    let again = s.create_person("ana", Role::Operator, "33").await.unwrap();
+    assert_eq!(again.role, Role::Operator);
+    s.create_person("bo", Role::Admin, "44").await.unwrap();
+    let names: Vec<String> = s
+        .people()
+        .await
+        .unwrap()
+        .into_iter()
+        .map(|p| p.name)
+        .collect();
+    assert_eq!(names, ["ana", "bo"]);
+}
+
+async fn deleting_records_who_did_and_spares_a_cutting_job(t: TestStore) {
+    let s = t.s();
+    let (a, _) = s.insert_job(ready_job("ana", 1)).await.unwrap();
+    let (b, _) = s.insert_job(ready_job("bo", 1)).await.unwrap();
+    s.transition(
+        b.id,
+        &[JobState::Ready],
+        JobState::Cutting,
+        "olga",
+        None,
+        JobUpdate::default(),
+    )
+    .await
+    .unwrap();
+    let e = s.delete_job(a.id, "ana").await.unwrap();
+    assert_eq!(
+        (e.kind.as_str(), e.from.as_deref(), e.actor.as_str()),
+        ("deleted", Some("ready"), "ana")
+    );
+    assert!(s.job(a.id).await.unwrap().is_none());
+    assert!(matches!(
+        s.delete_job(b.id, "olga").await,
+        Err(StoreError::Conflict {
+            current: JobState::Cutting,
+            ..
+        })
+    ));
+    assert!(matches!(
+        s.delete_job(a.id, "ana").await,
+        Err(StoreError::NoJob(_))
+    ));
+    let ids: Vec<i64> = s
+        .events_after(0, 100)
+        .await
+        .unwrap()
+        .iter()
+        .map(|e| e.id)
+        .collect();
+    assert_eq!(ids.len(), 4);
+    assert!(ids.windows(2).all(|w| w[0] < w[1]));
+    assert_eq!(s.last_event_id().await.unwrap(), *ids.last().unwrap());
+    assert_eq!(s.events_after(ids[1], 1).await.unwrap()[0].id, ids[2]);
+}
+
+async fn devices_are_saved_and_updated(t: TestStore) {
+    let s = t.s();
+    let mut row = DeviceRow {
+        id: "laser".into(),
+        model: "grbl".into(),
+        state: "idle".into(),
+        current_job: None,
+        last_error: None,
+    };
+    s.save_device(&row).await.unwrap();
+    row.state = "error".into();
+    row.last_error = Some("alarm 2".into());
+    s.save_device(&row).await.unwrap();
+    assert_eq!(
+        t.exec("UPDATE devices SET model = model WHERE state = 'error' AND last_error = 'alarm 2'")
+            .await
+            .unwrap(),
+        1
+    );
+    let e = s
+        .record(NewEvent {
+            actor: SYSTEM.into(),
+            subject: "device",
+            subject_id: "laser".into(),
+            kind: "device",
+            from: None,
+            to: Some("error".into()),
+            message: Some("alarm 2".into()),
+        })
+        .await
+        .unwrap();
+    assert_eq!(
+        (e.subject.as_str(), e.to.as_deref()),
+        ("device", Some("error"))
+    );
+}
+
+mod workshop;
