@@ -10,7 +10,7 @@ use crate::error::Error;
 use crate::files::Files;
 use crate::metrics::Metrics;
 use crate::model::{now, Event, Job, JobState, Person, Role, SYSTEM};
-use crate::store::{DeviceRow, JobUpdate, NewEvent, NewJob, PatternRef, Store, StoreError};
+use crate::store::{CutAsk, DeviceRow, JobUpdate, NewEvent, NewJob, PatternRef, Store, StoreError};
 use foldmold_core::pattern::Pattern;
 use foldmold_core::plan::{Plan, PlanOptions};
 use foldmold_drivers::{CutControl, CutError, CutJob, DeviceState, Progress, ToolSettings};
@@ -140,8 +140,14 @@ impl App {
         Ok(())
     }
 
+    /// A device as the API shows it, with its queue.
+    pub async fn device_view(&self, device: &Device) -> Result<crate::devices::DeviceView, Error> {
+        let queue = self.store.device_queue(&device.id).await?;
+        Ok(device.view(queue.into_iter().map(|q| q.job).collect()))
+    }
+
     async fn device_event(&self, device: &Device, actor: &str, message: Option<String>) {
-        let view = device.view();
+        let view = device.view(Vec::new());
         let row = DeviceRow {
             id: view.id.clone(),
             model: view.model.clone(),
@@ -170,7 +176,7 @@ impl App {
     /// Records every device's state at start.
     pub async fn announce_devices(&self) {
         for d in &self.devices {
-            let msg = d.view().last_error;
+            let msg = d.status().last_error.clone();
             self.device_event(d, SYSTEM, msg).await;
         }
     }
@@ -192,7 +198,10 @@ impl App {
         Ok(job)
     }
 
-    /// Starts cutting a page of a ready (or interrupted) job on a device.
+    /// Asks for a cut of a ready (or interrupted) job on a device. The cut starts now when the device is free,
+    /// the job is first in the device's queue (or the queue is empty) and the operator confirms the sheet is
+    /// loaded; otherwise the job waits in the device's queue, in order, and an operator starts it when its turn
+    /// comes. The answer is the job: `cutting`, or `ready`/`interrupted` with its `queue` place.
     pub async fn start_cut(
         self: &Arc<Self>,
         person: &Person,
@@ -200,12 +209,6 @@ impl App {
         req: CutRequest,
     ) -> Result<Job, Error> {
         require(person, Role::Operator, "start a cut")?;
-        if !req.material_loaded {
-            return Err(Error::invalid(
-                "material_loaded",
-                "load the sheet on the device first, then confirm it with \"material_loaded\": true",
-            ));
-        }
         let job = self.job(id).await?;
         if !matches!(job.state, JobState::Ready | JobState::Interrupted) {
             return Err(Error::Conflict(format!(
@@ -215,9 +218,97 @@ impl App {
         }
         let device = self.device(&req.device)?.clone();
         let pages = job.pages.unwrap_or(0);
-        let page = req
-            .page
-            .unwrap_or(job.pages_cut.min(pages.saturating_sub(1)));
+        if let Some(page) = req.page {
+            if page < 0 || page >= pages {
+                return Err(Error::invalid(
+                    "page",
+                    format!("job {id} has pages 0 to {}; {page} is not one", pages - 1),
+                ));
+            }
+        }
+        let _turn = device.turn.lock().await;
+        {
+            let status = device.status();
+            if matches!(status.state, DeviceState::Offline | DeviceState::Error) {
+                return Err(Error::DeviceUnavailable(format!(
+                    "device {} is {}: {}; fix it, then an operator resets it (POST /api/v1/devices/{}/reset)",
+                    device.id,
+                    state_name(status.state),
+                    status.last_error.clone().unwrap_or_default(),
+                    device.id
+                )));
+            }
+        }
+        let queue = self.store.device_queue(&device.id).await?;
+        let first = queue.first();
+        let free = device.state() == DeviceState::Idle;
+        if free && first.is_none_or(|q| q.job == id) {
+            if !req.material_loaded {
+                return Err(Error::invalid(
+                    "material_loaded",
+                    format!(
+                        "job {id} is next on {}: load its sheet on the device, then confirm it with \
+                         \"material_loaded\": true",
+                        device.id
+                    ),
+                ));
+            }
+            // What was asked when the job was queued, unless this request says otherwise.
+            let asked = first.filter(|q| q.job == id);
+            let page = req
+                .page
+                .or(asked.and_then(|q| q.page))
+                .unwrap_or(job.pages_cut.min(pages.saturating_sub(1)));
+            let stored: Overrides = asked
+                .and_then(|q| serde_json::from_value(q.overrides.clone()).ok())
+                .unwrap_or_default();
+            let overrides = Overrides {
+                draw: req.overrides.draw.or(stored.draw),
+                score: req.overrides.score.or(stored.score),
+                cut: req.overrides.cut.or(stored.cut),
+            };
+            return self
+                .begin_cut(person, &job, device.clone(), page, &overrides)
+                .await;
+        }
+        let ask = CutAsk {
+            job: id,
+            device: device.id.clone(),
+            page: req.page,
+            overrides: overrides_json(&req.overrides),
+            actor: person.name.clone(),
+            front: false,
+        };
+        self.store.enqueue_cut(ask).await?;
+        self.stored();
+        self.job(id).await
+    }
+
+    /// Takes a job out of its device's queue (operator); it stays `ready` or `interrupted`.
+    pub async fn unqueue(&self, person: &Person, id: i64) -> Result<Job, Error> {
+        require(person, Role::Operator, "take a job out of a cut queue")?;
+        let job = self.job(id).await?;
+        if self.store.dequeue_cut(id, &person.name).await?.is_none() {
+            return Err(Error::Conflict(format!(
+                "job {id} is not waiting for a device (it is {})",
+                job.state
+            )));
+        }
+        self.stored();
+        self.job(id).await
+    }
+
+    /// Starts cutting `page` of `job` on a free device (the caller holds the device's turn).
+    async fn begin_cut(
+        self: &Arc<Self>,
+        person: &Person,
+        job: &Job,
+        device: Arc<Device>,
+        page: i64,
+        overrides: &Overrides,
+    ) -> Result<Job, Error> {
+        let id = job.id;
+        let pages = job.pages.unwrap_or(0);
         if page < 0 || page >= pages {
             return Err(Error::invalid(
                 "page",
@@ -231,7 +322,7 @@ impl App {
         let text = self.files.pattern(&sha)?;
         let pattern = Pattern::from_json(&text)
             .map_err(|e| Error::Internal(format!("the stored pattern is unreadable: {e}")))?;
-        let tools = merge_tools(&device.tools, &req.overrides);
+        let tools = merge_tools(&device.tools, overrides);
         let plan = Plan::build(&pattern, page as usize, &PlanOptions::default());
         let cut_job = CutJob {
             plan,
@@ -243,24 +334,12 @@ impl App {
         let control = CutControl::new();
         {
             let mut status = device.status();
-            match status.state {
-                DeviceState::Idle => {}
-                DeviceState::Cutting | DeviceState::Paused => {
-                    return Err(Error::DeviceBusy(format!(
-                        "device {} is cutting job {}; wait for it to finish or use another device",
-                        device.id,
-                        status.current_job.map_or("?".into(), |j| j.to_string())
-                    )))
-                }
-                DeviceState::Offline | DeviceState::Error => {
-                    return Err(Error::DeviceUnavailable(format!(
-                        "device {} is {}: {}; fix it, then an operator resets it (POST /api/v1/devices/{}/reset)",
-                        device.id,
-                        state_name(status.state),
-                        status.last_error.clone().unwrap_or_default(),
-                        device.id
-                    )))
-                }
+            if status.state != DeviceState::Idle {
+                return Err(Error::Conflict(format!(
+                    "device {} is {}; ask again when it is idle",
+                    device.id,
+                    state_name(status.state)
+                )));
             }
             status.state = DeviceState::Cutting;
             status.current_job = Some(id);
@@ -446,6 +525,15 @@ impl App {
         } else {
             SYSTEM.into()
         };
+        let mut update = update;
+        if matches!(to, JobState::Ready | JobState::Interrupted) {
+            // The job's next sheet (or the decision about the interrupted one) comes before other jobs.
+            update.queue_first = Some(device.id.clone());
+        }
+        // The device is free before the job's end is recorded (so whoever sees the job end sees the device free),
+        // and nobody can start a cut on it until both are done.
+        let turn = device.turn.lock().await;
+        release(&device, device_error.clone());
         if let Err(e) = self
             .transition(
                 at.job,
@@ -459,10 +547,21 @@ impl App {
         {
             tracing::error!(job = at.job, "could not record the end of the cut: {e}");
         }
-        release(&device, device_error.clone());
-        let note = device_error
+        drop(turn);
+        let mut note = device_error
             .map(|e| format!("error: {e}"))
             .unwrap_or_else(|| format!("finished job {}", at.job));
+        match self.store.device_queue(&device.id).await {
+            Ok(queue) => {
+                if let Some(next) = queue.first() {
+                    note.push_str(&format!(
+                        "; next: job {} (load its sheet, then start it)",
+                        next.job
+                    ));
+                }
+            }
+            Err(e) => tracing::warn!(device = %device.id, "could not read the queue: {e}"),
+        }
         self.device_event(&device, SYSTEM, Some(note)).await;
     }
 
@@ -644,7 +743,7 @@ impl App {
         }
         self.device_event(&device, &person.name, Some(message))
             .await;
-        Ok(device.view())
+        self.device_view(&device).await
     }
 
     /// Runs generation workers until shutdown: at most `limits.generation_workers` at once, each within the time
@@ -803,6 +902,16 @@ fn release(device: &Device, error: Option<String>) {
         }
         None => status.state = DeviceState::Idle,
     }
+}
+
+fn overrides_json(o: &Overrides) -> serde_json::Value {
+    let mut map = serde_json::Map::new();
+    for (kind, tools) in [("draw", &o.draw), ("score", &o.score), ("cut", &o.cut)] {
+        if let Some(t) = tools.as_ref().and_then(|t| serde_json::to_value(t).ok()) {
+            map.insert(kind.into(), t);
+        }
+    }
+    serde_json::Value::Object(map)
 }
 
 fn merge_tools(defaults: &ToolDefaults, o: &Overrides) -> ToolDefaults {

@@ -76,6 +76,8 @@ pub struct DeviceView {
     pub progress: Option<f64>,
     /// The default tool settings per line kind.
     pub tools: ToolDefaults,
+    /// The jobs waiting for it, next first. The next one starts when an operator confirms its sheet is loaded.
+    pub queue: Vec<i64>,
 }
 
 /// What a device is doing.
@@ -109,6 +111,9 @@ pub struct Device {
     pub cutter: Arc<Mutex<Option<Box<dyn Cutter>>>>,
     /// How to open it again, for devices from the configuration.
     pub config: Option<DeviceConfig>,
+    /// Held while deciding whether a cut starts now or waits in the device's queue, so two operators' requests
+    /// cannot both take the device.
+    pub turn: tokio::sync::Mutex<()>,
 }
 
 impl std::fmt::Debug for Device {
@@ -144,6 +149,7 @@ impl Device {
             }),
             cutter: Arc::new(Mutex::new(Some(cutter))),
             config,
+            turn: tokio::sync::Mutex::new(()),
         }
     }
 
@@ -189,6 +195,7 @@ impl Device {
             }),
             cutter: Arc::new(Mutex::new(None)),
             config: Some(config),
+            turn: tokio::sync::Mutex::new(()),
         }
     }
 
@@ -205,8 +212,8 @@ impl Device {
         }
     }
 
-    /// The API view.
-    pub fn view(&self) -> DeviceView {
+    /// The API view, with the queue as the store has it.
+    pub fn view(&self, queue: Vec<i64>) -> DeviceView {
         let info = self
             .info
             .lock()
@@ -222,6 +229,7 @@ impl Device {
             max_mm: info.max_mm,
             progress: status.progress,
             tools: self.tools.clone(),
+            queue,
         }
     }
 

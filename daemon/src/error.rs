@@ -37,9 +37,6 @@ pub enum Error {
     /// Over the person's queued-jobs limit.
     #[error("{0}")]
     TooMany(String),
-    /// The device is running another job.
-    #[error("{0}")]
-    DeviceBusy(String),
     /// The device is offline or in error.
     #[error("{0}")]
     DeviceUnavailable(String),

@@ -186,9 +186,20 @@ pub struct Job {
     pub error: Option<String>,
     /// Timestamps and durations.
     pub timings: Timings,
+    /// Where it waits in a device's cut queue, if it does.
+    pub queue: Option<QueueSlot>,
     /// SHA-256 of the pattern file, once made.
     #[serde(skip)]
     pub pattern_sha256: Option<String>,
+}
+
+/// A job's place in a device's cut queue.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct QueueSlot {
+    /// The device it waits for.
+    pub device: String,
+    /// 1 for the next cut of that device.
+    pub position: i64,
 }
 
 /// One entry of the append-only history; also what `/events` sends.
@@ -204,7 +215,8 @@ pub struct Event {
     pub subject: String,
     /// The job number or device id.
     pub subject_id: String,
-    /// What happened: `created`, `state`, `paused`, `resumed`, `cancel_requested`, `deleted`, `page_cut`, `device`.
+    /// What happened: `created`, `state`, `queued`, `unqueued`, `paused`, `resumed`, `cancel_requested`, `deleted`,
+    /// `device`.
     pub kind: String,
     /// The state before (state changes).
     pub from: Option<String>,

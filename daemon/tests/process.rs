@@ -282,15 +282,26 @@ async fn after_sigkill_generating_jobs_are_queued_again_and_cutting_jobs_interru
         .as_str()
         .unwrap()
         .contains("check the material"));
+    let changes: Vec<_> = history(&op, cut)
+        .await
+        .into_iter()
+        .filter(|(_, from, _)| !from.is_empty())
+        .collect();
     assert_eq!(
-        history(&op, cut).await.last().unwrap(),
+        changes.last().unwrap(),
         &("system".into(), "cutting".into(), "interrupted".into())
+    );
+    // Its sheet is still on the device, so it is that device's next decision: first in its queue.
+    assert_eq!(
+        interrupted["queue"],
+        serde_json::json!({"device": "sim", "position": 1})
     );
     let device = op.get("/api/v1/devices/sim").await.json;
     assert_eq!(
         (device["state"].as_str(), device["current_job"].as_i64()),
         (Some("idle"), None)
     );
+    assert_eq!(device["queue"], serde_json::json!([cut]));
     // generating → queued (then generated again), and the others as they were.
     assert!(history(&op, gen).await.contains(&(
         "system".into(),

@@ -233,7 +233,7 @@ async fn two_makers_submit_and_an_operator_cuts_pauses_resumes_and_cancels() {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_ready_pattern_can_be_submitted_as_json_and_one_device_runs_one_cut_at_a_time() {
+async fn a_ready_pattern_can_be_submitted_as_json_and_a_busy_device_queues_its_cuts_in_order() {
     let d = TestDaemon::start(Options {
         sims: vec![("sim-a".into(), 2.0)],
         ..Options::default()
@@ -248,54 +248,142 @@ async fn a_ready_pattern_can_be_submitted_as_json_and_one_device_runs_one_cut_at
     assert_eq!(one.json["state"], "ready");
     assert_eq!(one.json["pages"], 1);
     assert_eq!(one.json["warnings"][0]["code"], "test-warning");
-    let two = ana
-        .submit_pattern(foldmold_tests::squares_pattern(1, 50.0))
-        .await;
-    let (one, two) = (
-        one.json["id"].as_i64().unwrap(),
-        two.json["id"].as_i64().unwrap(),
-    );
-
-    let body = json!({"device": "sim-a", "material_loaded": true});
-    assert_eq!(
-        op.post(&format!("/api/v1/jobs/{one}/cut"), body.clone())
+    let mut ids = vec![one.json["id"].as_i64().unwrap()];
+    for side in [50.0, 60.0] {
+        let r = ana
+            .submit_pattern(foldmold_tests::squares_pattern(1, side))
+            .await;
+        ids.push(r.json["id"].as_i64().unwrap());
+    }
+    let [one, two, three] = ids[..] else {
+        unreachable!()
+    };
+    let cut = |id: i64, loaded: bool| {
+        let op = &op;
+        async move {
+            op.post(
+                &format!("/api/v1/jobs/{id}/cut"),
+                json!({"device": "sim-a", "material_loaded": loaded}),
+            )
             .await
-            .status,
-        202
-    );
-    let busy = op
-        .post(&format!("/api/v1/jobs/{two}/cut"), body.clone())
-        .await;
+        }
+    };
+
+    let started = cut(one, true).await;
+    assert_eq!(started.status, 202, "{:?}", started.json);
+    assert_eq!(started.json["state"], "cutting");
+    assert_eq!(started.json["queue"], serde_json::Value::Null);
+    // The device is busy: the next cuts wait for it, in the order they were asked for.
+    let queued = cut(two, true).await;
+    assert_eq!(queued.status, 202, "{:?}", queued.json);
+    assert_eq!(queued.json["state"], "ready");
     assert_eq!(
-        (busy.status, busy.code()),
-        (503, "device_busy"),
-        "{:?}",
-        busy.json
+        queued.json["queue"],
+        json!({"device": "sim-a", "position": 1})
     );
+    let queued = cut(three, false).await;
     assert_eq!(
-        op.job(two).await["state"],
-        "ready",
-        "a refused cut leaves the job as it was"
+        queued.json["queue"],
+        json!({"device": "sim-a", "position": 2})
     );
+    let device = op.get("/api/v1/devices/sim-a").await.json;
+    assert_eq!(device["queue"], json!([two, three]));
+    assert_eq!(device["current_job"], one);
+    let listed = op.get("/api/v1/jobs?device=sim-a&state=ready").await.json;
+    assert_eq!(listed["total"], 2, "a queued job shows under its device");
+
     let del = ana.delete(&format!("/api/v1/jobs/{one}")).await;
     assert_eq!(del.status, 409, "not while cutting: {:?}", del.json);
     op.post(&format!("/api/v1/jobs/{one}/cancel"), json!({}))
         .await;
     op.wait_state(one, "cancelled").await;
+    // Nothing starts by itself: the next job needs its sheet loaded and confirmed.
+    assert_eq!(op.job(two).await["state"], "ready");
+    // Job three is not first: asking for it again keeps it waiting behind two.
+    let early = cut(three, true).await;
+    assert_eq!(early.status, 202, "{:?}", early.json);
+    assert_eq!(early.json["state"], "ready");
+    assert_eq!(early.json["queue"]["position"], 2);
+    // Two is first, but the operator must confirm the sheet.
+    let unconfirmed = cut(two, false).await;
     assert_eq!(
-        op.post(&format!("/api/v1/jobs/{two}/cut"), body)
-            .await
-            .status,
-        202
+        (unconfirmed.status, unconfirmed.json["field"].as_str()),
+        (422, Some("material_loaded")),
+        "{:?}",
+        unconfirmed.json
     );
-    op.post(&format!("/api/v1/jobs/{two}/cancel"), json!({}))
+    let started = cut(two, true).await;
+    assert_eq!(started.json["state"], "cutting", "{:?}", started.json);
+    assert_eq!(
+        op.get("/api/v1/devices/sim-a").await.json["queue"],
+        json!([three])
+    );
+    op.wait_state(two, "done").await;
+    // An operator can take a job out of the queue; it stays ready.
+    let out = op.delete(&format!("/api/v1/jobs/{three}/cut")).await;
+    assert_eq!(out.status, 200, "{:?}", out.json);
+    assert_eq!(
+        (out.json["state"].as_str(), &out.json["queue"]),
+        (Some("ready"), &serde_json::Value::Null)
+    );
+    assert_eq!(
+        op.delete(&format!("/api/v1/jobs/{three}/cut")).await.status,
+        409
+    );
+    let kinds: Vec<String> = op.get(&format!("/api/v1/jobs/{three}/events")).await.json["events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["kind"].as_str().unwrap_or_default().to_string())
+        .collect();
+    assert_eq!(kinds, ["created", "queued", "queued", "unqueued"]);
+    op.post(&format!("/api/v1/jobs/{three}/cancel"), json!({}))
         .await;
-    op.wait_state(two, "cancelled").await;
     assert_eq!(ana.delete(&format!("/api/v1/jobs/{one}")).await.status, 204);
     assert_eq!(ana.get(&format!("/api/v1/jobs/{one}")).await.status, 404);
     let listed = ana.get("/api/v1/jobs?state=cancelled").await.json;
     assert_eq!(listed["total"], 1);
-    assert_eq!(listed["jobs"][0]["id"], two);
+    assert_eq!(listed["jobs"][0]["id"], three);
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_next_sheet_of_a_job_comes_before_other_jobs_on_its_device() {
+    let d = TestDaemon::start(Options {
+        sims: vec![("sim-a".into(), 50.0)],
+        ..Options::default()
+    })
+    .await;
+    let ana = d.client(&d.token("ana", Role::Maker).await);
+    let op = d.client(&d.token("olga", Role::Operator).await);
+    let two_sheets = ana
+        .submit_pattern(foldmold_tests::squares_pattern(2, 80.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let other = ana
+        .submit_pattern(foldmold_tests::squares_pattern(1, 80.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let body = json!({"device": "sim-a", "material_loaded": true});
+    let first = op
+        .post(&format!("/api/v1/jobs/{two_sheets}/cut"), body.clone())
+        .await;
+    assert_eq!(first.json["state"], "cutting", "{:?}", first.json);
+    let waiting = op.post(&format!("/api/v1/jobs/{other}/cut"), body).await;
+    assert_eq!(waiting.json["queue"]["position"], 1);
+    let after_one = op
+        .wait_job(two_sheets, "one sheet cut", |j| j["pages_cut"] == 1)
+        .await;
+    assert_eq!(after_one["state"], "ready");
+    assert_eq!(
+        after_one["queue"],
+        json!({"device": "sim-a", "position": 1})
+    );
+    assert_eq!(op.job(other).await["queue"]["position"], 2);
     let _ = d.stop().await;
 }
 
@@ -339,10 +427,16 @@ async fn stopping_the_daemon_mid_cut_leaves_the_job_interrupted() {
     let job = store.job(id).await.unwrap().unwrap();
     assert_eq!(job.state.as_str(), "interrupted");
     assert!(job.error.unwrap().contains("stopped"));
-    let last = store.job_events(id).await.unwrap().pop().unwrap();
+    let events = store.job_events(id).await.unwrap();
+    let last = events.iter().rfind(|e| e.kind == "state").unwrap();
     assert_eq!(
         (last.actor.as_str(), last.to.as_deref()),
         ("system", Some("interrupted"))
+    );
+    assert_eq!(
+        events.last().unwrap().kind,
+        "queued",
+        "the interrupted job waits first for its device"
     );
 }
 

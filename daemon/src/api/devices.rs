@@ -20,10 +20,12 @@ pub struct DeviceList {
 pub async fn list(
     _caller: Caller,
     axum::extract::State(app): axum::extract::State<State>,
-) -> Json<DeviceList> {
-    Json(DeviceList {
-        devices: app.devices.iter().map(|d| d.view()).collect(),
-    })
+) -> Result<Json<DeviceList>, Error> {
+    let mut devices = Vec::with_capacity(app.devices.len());
+    for d in &app.devices {
+        devices.push(app.device_view(d).await?);
+    }
+    Ok(Json(DeviceList { devices }))
 }
 
 /// One device.
@@ -34,7 +36,8 @@ pub async fn show(
     axum::extract::State(app): axum::extract::State<State>,
     Path(id): Path<String>,
 ) -> Result<Json<DeviceView>, Error> {
-    Ok(Json(app.device(&id)?.view()))
+    let device = app.device(&id)?.clone();
+    Ok(Json(app.device_view(&device).await?))
 }
 
 /// Clear a device's error, reopening it if it was offline (operator).

@@ -33,7 +33,6 @@ impl Error {
             }
             Error::Invalid { .. } => (StatusCode::UNPROCESSABLE_ENTITY, "invalid"),
             Error::TooMany(_) => (StatusCode::TOO_MANY_REQUESTS, "too_many_jobs"),
-            Error::DeviceBusy(_) => (StatusCode::SERVICE_UNAVAILABLE, "device_busy"),
             Error::DeviceUnavailable(_) => (StatusCode::SERVICE_UNAVAILABLE, "device_unavailable"),
             Error::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal"),
         }
@@ -61,7 +60,7 @@ impl IntoResponse for Error {
                 .headers_mut()
                 .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
         }
-        if matches!(self, Error::DeviceBusy(_)) {
+        if matches!(self, Error::DeviceUnavailable(_)) {
             response
                 .headers_mut()
                 .insert(header::RETRY_AFTER, HeaderValue::from_static("30"));
@@ -136,7 +135,7 @@ mod tests {
             Error::TooLarge(String::new()),
             Error::invalid("x", ""),
             Error::TooMany(String::new()),
-            Error::DeviceBusy(String::new()),
+            Error::DeviceUnavailable(String::new()),
         ];
         let codes: Vec<u16> = all.iter().map(|e| e.status().0.as_u16()).collect();
         assert_eq!(codes, [400, 401, 403, 404, 409, 413, 422, 429, 503]);

@@ -485,11 +485,15 @@ pub async fn download(
         .into_response())
 }
 
-/// Start cutting (operator): `{device, material_loaded: true, page?, overrides?}`.
+/// Cut a job on a device (operator): `{device, material_loaded, page?, overrides?}`. When the device is free and the
+/// job is next in its queue (or the queue is empty), `material_loaded: true` starts the cut and the job comes back
+/// `cutting`. Otherwise the job waits in the device's queue, in order, and comes back with its `queue` place; ask
+/// again with `material_loaded: true` when it is first and the device is free.
 #[utoipa::path(post, path = "/api/v1/jobs/{id}/cut", tag = "cutting", params(("id" = i64, Path)), request_body = CutRequest,
-    responses((status = 202, body = Job), (status = 403, body = super::ErrorBody), (status = 404, body = super::ErrorBody),
+    responses((status = 202, description = "Cutting, or waiting in the device's queue", body = Job),
+        (status = 403, body = super::ErrorBody), (status = 404, body = super::ErrorBody),
         (status = 409, body = super::ErrorBody), (status = 422, body = super::ErrorBody),
-        (status = 503, description = "The device is busy or unavailable", body = super::ErrorBody)),
+        (status = 503, description = "The device is offline or in error", body = super::ErrorBody)),
     security(("bearer" = [])))]
 pub async fn cut(
     caller: Caller,
@@ -502,6 +506,19 @@ pub async fn cut(
     let req: CutRequest = parse_json(&body)?;
     let job = app.start_cut(&caller.0, id, req).await?;
     Ok((StatusCode::ACCEPTED, Json(job)).into_response())
+}
+
+/// Take a job out of its device's cut queue (operator); it stays ready.
+#[utoipa::path(delete, path = "/api/v1/jobs/{id}/cut", tag = "cutting", params(("id" = i64, Path)),
+    responses((status = 200, body = Job), (status = 403, body = super::ErrorBody), (status = 404, body = super::ErrorBody),
+        (status = 409, description = "The job is not waiting for a device", body = super::ErrorBody)),
+    security(("bearer" = [])))]
+pub async fn unqueue(
+    caller: Caller,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path(id): Path<String>,
+) -> Result<Json<Job>, Error> {
+    Ok(Json(app.unqueue(&caller.0, job_id(&id)?).await?))
 }
 
 /// Pause a running cut (operator).

@@ -65,7 +65,7 @@ pub fn router(app: State) -> Router {
         )
         .route("/jobs/{id}", get(jobs::show).delete(jobs::delete))
         .route("/jobs/{id}/events", get(jobs::history))
-        .route("/jobs/{id}/cut", post(jobs::cut))
+        .route("/jobs/{id}/cut", post(jobs::cut).delete(jobs::unqueue))
         .route("/jobs/{id}/pause", post(jobs::pause))
         .route("/jobs/{id}/resume", post(jobs::resume))
         .route("/jobs/{id}/cancel", post(jobs::cancel))

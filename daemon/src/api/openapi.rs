@@ -22,13 +22,13 @@ impl Modify for Bearer {
 #[openapi(
     info(title = "FoldMold workshop daemon", description = "Submit paper molds, queue and run cuts, watch it live."),
     paths(
-        jobs::submit, jobs::list, jobs::show, jobs::history, jobs::delete, jobs::download, jobs::cut, jobs::pause,
+        jobs::submit, jobs::list, jobs::show, jobs::history, jobs::delete, jobs::download, jobs::cut, jobs::unqueue, jobs::pause,
         jobs::resume, jobs::cancel, devices::list, devices::show, devices::reset, events::stream, tokens::create,
         tokens::list, tokens::revoke, system::healthz, system::metrics, system::me
     ),
     components(schemas(
         crate::model::Job, crate::model::JobState, crate::model::Event, crate::model::Person, crate::model::Role,
-        crate::model::MeshRef, crate::model::Timings, crate::app::CutRequest, crate::app::Overrides,
+        crate::model::MeshRef, crate::model::Timings, crate::model::QueueSlot, crate::app::CutRequest, crate::app::Overrides,
         crate::devices::DeviceView, crate::bus::ProgressNote, super::ErrorBody, jobs::JobList, jobs::EventList,
         jobs::PatternSubmission, devices::DeviceList, tokens::NewToken, tokens::MadeToken, tokens::PersonList
     )),

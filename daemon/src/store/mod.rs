@@ -1,7 +1,8 @@
 //! Where jobs, people and events live: the [`Store`] trait and its SQLite implementation.
 //!
 //! Every job state change goes through [`Store::transition`]: a guarded update from the expected states that
-//! appends an [`Event`] in the same transaction, so the history and the jobs never disagree.
+//! appends an [`Event`] in the same transaction, so the history and the jobs never disagree. A job that leaves
+//! `ready` and `interrupted` leaves its device's cut queue in the same transaction.
 
 mod sqlite;
 
@@ -95,6 +96,10 @@ pub struct JobUpdate {
     pub finished_at: Option<String>,
     /// Seconds to add to the cutting time.
     pub add_cut_s: Option<f64>,
+    /// Puts the job first in this device's cut queue (recording it), in the same transaction: the next sheet of a
+    /// job that has just cut one, or an interrupted cut whose sheet is still on the device. Only for a change to
+    /// `ready` or `interrupted`.
+    pub queue_first: Option<String>,
 }
 
 /// Which jobs to list.
@@ -125,6 +130,42 @@ pub struct DeviceRow {
     pub current_job: Option<i64>,
     /// The last error it reported.
     pub last_error: Option<String>,
+}
+
+/// A cut asked for on a device, waiting its turn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QueuedCut {
+    /// The job.
+    pub job: i64,
+    /// The device it waits for.
+    pub device: String,
+    /// 1 for the next cut of the device.
+    pub position: i64,
+    /// The page asked for (the next uncut one when `None`).
+    pub page: Option<i64>,
+    /// Tool settings asked for (JSON of the API's `overrides`).
+    pub overrides: serde_json::Value,
+    /// Who asked.
+    pub requested_by: String,
+    /// When.
+    pub requested_at: String,
+}
+
+/// A cut to put in a device's queue.
+#[derive(Debug, Clone)]
+pub struct CutAsk {
+    /// The job: must be `ready` or `interrupted`.
+    pub job: i64,
+    /// The device.
+    pub device: String,
+    /// The page asked for.
+    pub page: Option<i64>,
+    /// Tool settings asked for.
+    pub overrides: serde_json::Value,
+    /// Who asks.
+    pub actor: String,
+    /// Put it first (the next sheet of a job that has just cut one, or an interrupted cut) instead of last.
+    pub front: bool,
 }
 
 /// A record of something that happened, before it gets its id.
@@ -200,6 +241,15 @@ pub trait Store: Send + Sync {
     async fn job_events(&self, id: i64) -> Result<Vec<Event>, StoreError>;
     /// The newest event id (0 when none).
     async fn last_event_id(&self) -> Result<i64, StoreError>;
+
+    /// Puts a `ready` or `interrupted` job in a device's cut queue and records it. A job already waiting for that
+    /// device keeps its place (its page and overrides are replaced) unless `front` moves it first; one waiting for
+    /// another device moves to this one.
+    async fn enqueue_cut(&self, ask: CutAsk) -> Result<(QueuedCut, Event), StoreError>;
+    /// Takes a job out of its device's queue, recording who did; `None` when it was not waiting.
+    async fn dequeue_cut(&self, job: i64, actor: &str) -> Result<Option<Event>, StoreError>;
+    /// The cuts waiting for a device, next first.
+    async fn device_queue(&self, device: &str) -> Result<Vec<QueuedCut>, StoreError>;
 
     /// Records a device's state.
     async fn save_device(&self, device: &DeviceRow) -> Result<(), StoreError>;

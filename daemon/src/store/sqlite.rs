@@ -1,7 +1,9 @@
 //! The SQLite store: one database file in WAL mode, migrations embedded in the binary.
 
-use super::{DeviceRow, JobFilter, JobUpdate, NewEvent, NewJob, Store, StoreError};
-use crate::model::{now, Event, Job, JobState, MeshRef, Person, Role, Timings, SYSTEM};
+use super::{
+    CutAsk, DeviceRow, JobFilter, JobUpdate, NewEvent, NewJob, QueuedCut, Store, StoreError,
+};
+use crate::model::{now, Event, Job, JobState, MeshRef, Person, QueueSlot, Role, Timings, SYSTEM};
 use async_trait::async_trait;
 use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow, SqliteSynchronous,
@@ -20,7 +22,13 @@ pub struct SqliteStore {
 
 const JOB_COLUMNS: &str = "id, state, owner, created_at, updated_at, mesh_file, mesh_sha256, mesh_bytes, settings, \
      pattern_sha256, device, progress, paused, pages, pages_cut, warnings, report, error, generation_started_at, \
-     generated_at, generation_s, cut_started_at, finished_at, cut_s";
+     generated_at, generation_s, cut_started_at, finished_at, cut_s, \
+     (SELECT q.device FROM cut_queue q WHERE q.job_id = jobs.id) AS queue_device, \
+     (SELECT COUNT(*) FROM cut_queue q JOIN cut_queue mine ON mine.job_id = jobs.id \
+      WHERE q.device = mine.device AND q.seq <= mine.seq) AS queue_position";
+
+/// The states a job may wait in a cut queue in.
+const QUEUEABLE: [JobState; 2] = [JobState::Ready, JobState::Interrupted];
 
 const EVENT_COLUMNS: &str =
     "id, at, actor, subject, subject_id, kind, from_state, to_state, message";
@@ -74,6 +82,95 @@ impl SqliteStore {
             .fetch_optional(&mut **tx)
             .await?;
         row.as_ref().map(job_from_row).transpose()
+    }
+
+    async fn enqueue_in(
+        tx: &mut Transaction<'_, Sqlite>,
+        ask: CutAsk,
+    ) -> Result<(QueuedCut, Event), StoreError> {
+        let job = Self::job_in(tx, ask.job)
+            .await?
+            .ok_or(StoreError::NoJob(ask.job))?;
+        if !QUEUEABLE.contains(&job.state) {
+            return Err(StoreError::Conflict {
+                id: ask.job,
+                current: job.state,
+                wanted: "queued for cutting".into(),
+            });
+        }
+        let stays = job
+            .queue
+            .as_ref()
+            .is_some_and(|q| q.device == ask.device && !ask.front);
+        let seq: i64 = if stays {
+            sqlx::query_scalar("SELECT seq FROM cut_queue WHERE job_id = ?")
+                .bind(ask.job)
+                .fetch_one(&mut **tx)
+                .await?
+        } else if ask.front {
+            sqlx::query_scalar(
+                "SELECT COALESCE(MIN(seq), 1) - 1 FROM cut_queue WHERE device = ? AND job_id <> ?",
+            )
+            .bind(&ask.device)
+            .bind(ask.job)
+            .fetch_one(&mut **tx)
+            .await?
+        } else {
+            sqlx::query_scalar("SELECT COALESCE(MAX(seq), 0) + 1 FROM cut_queue")
+                .fetch_one(&mut **tx)
+                .await?
+        };
+        let at = now();
+        sqlx::query(
+            "INSERT INTO cut_queue (job_id, device, seq, page, overrides, requested_by, requested_at) \
+             VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT (job_id) DO UPDATE SET device = excluded.device, \
+             seq = excluded.seq, page = excluded.page, overrides = excluded.overrides, \
+             requested_by = excluded.requested_by, requested_at = excluded.requested_at",
+        )
+        .bind(ask.job)
+        .bind(&ask.device)
+        .bind(seq)
+        .bind(ask.page)
+        .bind(json_text(&ask.overrides))
+        .bind(&ask.actor)
+        .bind(&at)
+        .execute(&mut **tx)
+        .await?;
+        sqlx::query("UPDATE jobs SET device = ?, updated_at = ? WHERE id = ?")
+            .bind(&ask.device)
+            .bind(&at)
+            .bind(ask.job)
+            .execute(&mut **tx)
+            .await?;
+        let position: i64 =
+            sqlx::query_scalar("SELECT COUNT(*) FROM cut_queue WHERE device = ? AND seq <= ?")
+                .bind(&ask.device)
+                .bind(seq)
+                .fetch_one(&mut **tx)
+                .await?;
+        let event = Self::append(
+            tx,
+            &NewEvent {
+                actor: ask.actor.clone(),
+                subject: "job",
+                subject_id: ask.job.to_string(),
+                kind: "queued",
+                from: None,
+                to: None,
+                message: Some(format!("waiting for {}, position {position}", ask.device)),
+            },
+        )
+        .await?;
+        let queued = QueuedCut {
+            job: ask.job,
+            device: ask.device,
+            position,
+            page: ask.page,
+            overrides: ask.overrides,
+            requested_by: ask.actor,
+            requested_at: at,
+        };
+        Ok((queued, event))
     }
 }
 
@@ -152,6 +249,15 @@ fn job_from_row(row: &SqliteRow) -> Result<Job, StoreError> {
             cut_s: row.try_get("cut_s")?,
         },
         pattern_sha256: row.try_get("pattern_sha256")?,
+        queue: row
+            .try_get::<Option<String>, _>("queue_device")?
+            .map(|device| -> Result<QueueSlot, StoreError> {
+                Ok(QueueSlot {
+                    device,
+                    position: row.try_get("queue_position")?,
+                })
+            })
+            .transpose()?,
     })
 }
 
@@ -456,8 +562,25 @@ impl Store for SqliteStore {
             });
         }
         apply_update(&mut tx, id, &update).await?;
+        if !QUEUEABLE.contains(&to) {
+            sqlx::query("DELETE FROM cut_queue WHERE job_id = ?")
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
+        }
         let event =
             Self::append(&mut tx, &state_event(id, actor, before.state, to, message)).await?;
+        if let (Some(device), true) = (&update.queue_first, QUEUEABLE.contains(&to)) {
+            let ask = CutAsk {
+                job: id,
+                device: device.clone(),
+                page: None,
+                overrides: serde_json::json!({}),
+                actor: SYSTEM.into(),
+                front: true,
+            };
+            Self::enqueue_in(&mut tx, ask).await?;
+        }
         let job = Self::job_in(&mut tx, id)
             .await?
             .ok_or(StoreError::NoJob(id))?;
@@ -570,7 +693,7 @@ impl Store for SqliteStore {
 
     async fn recover(&self) -> Result<Vec<Event>, StoreError> {
         let rows = sqlx::query(
-            "SELECT id, state FROM jobs WHERE state IN ('generating', 'cutting') ORDER BY id",
+            "SELECT id, state, device FROM jobs WHERE state IN ('generating', 'cutting') ORDER BY id",
         )
         .fetch_all(&self.pool)
         .await?;
@@ -578,6 +701,7 @@ impl Store for SqliteStore {
         for row in rows {
             let id: i64 = row.try_get("id")?;
             let state: String = row.try_get("state")?;
+            let device: Option<String> = row.try_get("device")?;
             let (from, to, update, message) = if state == "generating" {
                 let u = JobUpdate {
                     progress: Some(0.0),
@@ -591,10 +715,13 @@ impl Store for SqliteStore {
                 )
             } else {
                 let msg = "the daemon stopped during the cut; check the material, then cut again or cancel";
+                // The sheet of an interrupted cut is still on its device: that job is the device's next decision
+                // (cut again or cancel), so it waits first in line.
                 let u = JobUpdate {
                     paused: Some(false),
                     error: Some(Some(msg.into())),
                     finished_at: Some(now()),
+                    queue_first: device,
                     ..JobUpdate::default()
                 };
                 (JobState::Cutting, JobState::Interrupted, u, msg)
@@ -646,6 +773,66 @@ impl Store for SqliteStore {
                 .await?
                 .unwrap_or(0),
         )
+    }
+
+    async fn enqueue_cut(&self, ask: CutAsk) -> Result<(QueuedCut, Event), StoreError> {
+        let mut tx = self.write().await?;
+        let done = Self::enqueue_in(&mut tx, ask).await?;
+        tx.commit().await?;
+        Ok(done)
+    }
+
+    async fn dequeue_cut(&self, job: i64, actor: &str) -> Result<Option<Event>, StoreError> {
+        let mut tx = self.write().await?;
+        let device: Option<String> =
+            sqlx::query_scalar("DELETE FROM cut_queue WHERE job_id = ? RETURNING device")
+                .bind(job)
+                .fetch_optional(&mut *tx)
+                .await?;
+        let Some(device) = device else {
+            return Ok(None);
+        };
+        let event = Self::append(
+            &mut tx,
+            &NewEvent {
+                actor: actor.to_string(),
+                subject: "job",
+                subject_id: job.to_string(),
+                kind: "unqueued",
+                from: None,
+                to: None,
+                message: Some(format!("taken out of the queue of {device}")),
+            },
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(Some(event))
+    }
+
+    async fn device_queue(&self, device: &str) -> Result<Vec<QueuedCut>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT job_id, device, page, overrides, requested_by, requested_at FROM cut_queue \
+             WHERE device = ? ORDER BY seq",
+        )
+        .bind(device)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .enumerate()
+            .map(|(i, row)| {
+                let text: String = row.try_get("overrides")?;
+                Ok(QueuedCut {
+                    job: row.try_get("job_id")?,
+                    device: row.try_get("device")?,
+                    position: i as i64 + 1,
+                    page: row.try_get("page")?,
+                    overrides: serde_json::from_str(&text)
+                        .map_err(|e| StoreError::Corrupt(format!("queued cut overrides: {e}")))?,
+                    requested_by: row.try_get("requested_by")?,
+                    requested_at: row.try_get("requested_at")?,
+                })
+            })
+            .collect()
     }
 
     async fn save_device(&self, d: &DeviceRow) -> Result<(), StoreError> {
@@ -804,5 +991,175 @@ mod tests {
             2
         );
         assert_eq!(counts.len(), JobState::ALL.len());
+    }
+
+    async fn ready_job(s: &SqliteStore, owner: &str) -> i64 {
+        let (job, _) = s
+            .insert_job(NewJob {
+                state: JobState::Ready,
+                ..new_job(owner)
+            })
+            .await
+            .unwrap();
+        job.id
+    }
+
+    fn ask(job: i64, device: &str, front: bool) -> CutAsk {
+        CutAsk {
+            job,
+            device: device.into(),
+            page: None,
+            overrides: serde_json::json!({}),
+            actor: "olga".into(),
+            front,
+        }
+    }
+
+    async fn queue_of(s: &SqliteStore, device: &str) -> Vec<i64> {
+        s.device_queue(device)
+            .await
+            .unwrap()
+            .iter()
+            .map(|q| q.job)
+            .collect()
+    }
+
+    #[tokio::test]
+    async fn cut_queues_keep_their_order_per_device() {
+        let (_dir, s) = store().await;
+        let (a, b, c) = (
+            ready_job(&s, "ana").await,
+            ready_job(&s, "bo").await,
+            ready_job(&s, "cy").await,
+        );
+        let (qa, event) = s.enqueue_cut(ask(a, "cameo", false)).await.unwrap();
+        assert_eq!((qa.position, event.kind.as_str()), (1, "queued"));
+        assert_eq!(
+            s.enqueue_cut(ask(b, "cameo", false))
+                .await
+                .unwrap()
+                .0
+                .position,
+            2
+        );
+        assert_eq!(
+            s.enqueue_cut(ask(c, "laser", false))
+                .await
+                .unwrap()
+                .0
+                .position,
+            1
+        );
+        assert_eq!(queue_of(&s, "cameo").await, [a, b]);
+        let job_b = s.job(b).await.unwrap().unwrap();
+        assert_eq!(
+            (job_b.queue, job_b.device.as_deref()),
+            (
+                Some(QueueSlot {
+                    device: "cameo".into(),
+                    position: 2
+                }),
+                Some("cameo")
+            )
+        );
+
+        // Asking again for the same device keeps the place; another device moves the job to its back.
+        let again = ask(a, "cameo", false);
+        assert_eq!(s.enqueue_cut(again).await.unwrap().0.position, 1);
+        assert_eq!(
+            s.enqueue_cut(ask(a, "laser", false))
+                .await
+                .unwrap()
+                .0
+                .position,
+            2
+        );
+        assert_eq!(queue_of(&s, "cameo").await, [b]);
+        assert_eq!(queue_of(&s, "laser").await, [c, a]);
+        // `front` puts a job first.
+        assert_eq!(
+            s.enqueue_cut(ask(a, "laser", true))
+                .await
+                .unwrap()
+                .0
+                .position,
+            1
+        );
+        assert_eq!(queue_of(&s, "laser").await, [a, c]);
+
+        // Starting a cut, cancelling or deleting takes the job out of its queue.
+        s.transition(
+            a,
+            &[JobState::Ready],
+            JobState::Cutting,
+            "olga",
+            None,
+            JobUpdate::default(),
+        )
+        .await
+        .unwrap();
+        assert_eq!(queue_of(&s, "laser").await, [c]);
+        assert_eq!(s.job(a).await.unwrap().unwrap().queue, None);
+        s.transition(
+            c,
+            &[JobState::Ready],
+            JobState::Cancelled,
+            "cy",
+            None,
+            JobUpdate::default(),
+        )
+        .await
+        .unwrap();
+        assert!(queue_of(&s, "laser").await.is_empty());
+        s.delete_job(b, "bo").await.unwrap();
+        assert!(queue_of(&s, "cameo").await.is_empty());
+
+        // Only ready or interrupted jobs wait for a device.
+        let err = s.enqueue_cut(ask(a, "cameo", false)).await.unwrap_err();
+        assert!(
+            matches!(
+                err,
+                StoreError::Conflict {
+                    current: JobState::Cutting,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        let d = ready_job(&s, "di").await;
+        s.enqueue_cut(ask(d, "cameo", false)).await.unwrap();
+        let out = s.dequeue_cut(d, "olga").await.unwrap().unwrap();
+        assert_eq!(out.kind, "unqueued");
+        assert!(s.dequeue_cut(d, "olga").await.unwrap().is_none());
+    }
+
+    #[tokio::test]
+    async fn an_interrupted_cut_waits_first_for_its_device_after_a_restart() {
+        let (_dir, s) = store().await;
+        let (a, b) = (ready_job(&s, "ana").await, ready_job(&s, "bo").await);
+        s.enqueue_cut(ask(b, "cameo", false)).await.unwrap();
+        let update = JobUpdate {
+            device: Some(Some("cameo".into())),
+            ..JobUpdate::default()
+        };
+        s.transition(
+            a,
+            &[JobState::Ready],
+            JobState::Cutting,
+            "olga",
+            None,
+            update,
+        )
+        .await
+        .unwrap();
+        assert_eq!(s.recover().await.unwrap().len(), 1);
+        let history = s.job_events(a).await.unwrap();
+        let kinds: Vec<&str> = history.iter().map(|e| e.kind.as_str()).collect();
+        assert_eq!(kinds, ["created", "state", "state", "queued"]);
+        assert_eq!(
+            s.job(a).await.unwrap().unwrap().state,
+            JobState::Interrupted
+        );
+        assert_eq!(queue_of(&s, "cameo").await, [a, b]);
     }
 }
