@@ -44,23 +44,28 @@ impl App {
     /// Every device: this daemon's in configuration order, then (with a shared store) the other daemons' by id,
     /// as they last published them; a device whose daemon stopped is shown offline.
     pub async fn device_views(&self) -> Result<Vec<DeviceView>, Error> {
-        let mut views: Vec<DeviceView> =
-            self.devices.iter().map(|d| self.shown(d.view())).collect();
+        let mut views = Vec::with_capacity(self.devices.len());
+        for d in &self.devices {
+            views.push(self.device_view(d).await?);
+        }
         if let Some(w) = self.store.workshop() {
             for d in w.workshop_devices().await? {
                 if views.iter().any(|v| v.id == d.row.id) {
                     continue;
                 }
-                views.push(remote_view(d));
+                let queue = self.store.device_queue(&d.row.id).await?;
+                let mut view = remote_view(d);
+                view.queue = queue.into_iter().map(|q| q.job).collect();
+                views.push(view);
             }
         }
         Ok(views)
     }
 
     /// One device, of this daemon or (with a shared store) of another.
-    pub async fn device_view(&self, id: &str) -> Result<DeviceView, Error> {
+    pub async fn any_device_view(&self, id: &str) -> Result<DeviceView, Error> {
         match self.device(id) {
-            Ok(d) => Ok(self.shown(d.view())),
+            Ok(d) => self.device_view(&d.clone()).await,
             Err(missing) => {
                 let views = self.device_views().await?;
                 views.into_iter().find(|v| v.id == id).ok_or(missing)
@@ -260,7 +265,7 @@ impl App {
         };
         w.heartbeat(self.config.lease()).await?;
         for d in &self.devices {
-            let view = self.shown(d.view());
+            let view = self.shown(d.view(Vec::new()));
             let row = DeviceRow {
                 id: view.id.clone(),
                 model: view.model.clone(),
@@ -285,7 +290,7 @@ impl App {
         };
         let reason = format!("daemon {} was stopped", w.daemon_id());
         for d in &self.devices {
-            let mut view = self.shown(d.view());
+            let mut view = self.shown(d.view(Vec::new()));
             view.state = "offline".into();
             view.current_job = None;
             view.progress = None;
@@ -430,6 +435,7 @@ fn remote_view(d: crate::store::WorkshopDevice) -> DeviceView {
             max_mm: [0.0, 0.0],
             progress: None,
             tools: crate::config::ToolDefaults::for_model(&d.row.model),
+            queue: Vec::new(),
             daemon: None,
         });
     view.daemon = d.daemon.clone();
@@ -469,7 +475,6 @@ fn from_answer(answer: RequestAnswer) -> Result<Job, Error> {
             message,
         },
         "too_many_jobs" => Error::TooMany(message),
-        "device_busy" => Error::DeviceBusy(message),
         "device_unavailable" => Error::DeviceUnavailable(message),
         _ => Error::Internal(message),
     })
@@ -488,14 +493,14 @@ mod tests {
         .unwrap_err();
         assert!(matches!(&refused, Error::Invalid { field, .. } if field == "page"));
         assert_eq!(refused.status().0.as_u16(), 422);
-        let busy = from_answer(RequestAnswer {
+        let offline = from_answer(RequestAnswer {
             status: 503,
-            body: serde_json::json!({"error": "device_busy", "message": "cutting job 3"}),
+            body: serde_json::json!({"error": "device_unavailable", "message": "cutting job 3"}),
         })
         .unwrap_err();
         assert_eq!(
-            (busy.status().1, busy.to_string().as_str()),
-            ("device_busy", "cutting job 3")
+            (offline.status().1, offline.to_string().as_str()),
+            ("device_unavailable", "cutting job 3")
         );
     }
 }

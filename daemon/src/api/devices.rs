@@ -34,7 +34,7 @@ pub async fn show(
     axum::extract::State(app): axum::extract::State<State>,
     Path(id): Path<String>,
 ) -> Result<Json<DeviceView>, Error> {
-    Ok(Json(app.device_view(&id).await?))
+    Ok(Json(app.any_device_view(&id).await?))
 }
 
 /// Clear a device's error, reopening it if it was offline (operator).

@@ -11,10 +11,10 @@
 //! - Daemons hold leases (database clock); [`Workshop::sweep_expired`] handles a daemon whose lease ran out once.
 
 use super::{
-    DeviceRequest, DeviceRow, JobFilter, JobUpdate, NewEvent, NewJob, Notice, RequestAnswer, Store,
-    StoreError, Workshop, WorkshopDevice,
+    CutAsk, DeviceRequest, DeviceRow, JobFilter, JobUpdate, NewEvent, NewJob, Notice, QueuedCut,
+    RequestAnswer, Store, StoreError, Workshop, WorkshopDevice,
 };
-use crate::model::{now, Event, Job, JobState, MeshRef, Person, Role, Timings, SYSTEM};
+use crate::model::{now, Event, Job, JobState, MeshRef, Person, QueueSlot, Role, Timings, SYSTEM};
 use async_trait::async_trait;
 use futures::StreamExt;
 use sqlx::postgres::{PgConnectOptions, PgListener, PgPoolOptions, PgRow};
@@ -36,7 +36,13 @@ pub struct PgStore {
 
 const JOB_COLUMNS: &str = "id, state, owner, created_at, updated_at, mesh_file, mesh_sha256, mesh_bytes, settings, \
      pattern_sha256, device, progress, paused, pages, pages_cut, warnings, report, error, generation_started_at, \
-     generated_at, generation_s, cut_started_at, finished_at, cut_s";
+     generated_at, generation_s, cut_started_at, finished_at, cut_s, \
+     (SELECT q.device FROM cut_queue q WHERE q.job_id = jobs.id) AS queue_device, \
+     (SELECT COUNT(*) FROM cut_queue q JOIN cut_queue mine ON mine.job_id = jobs.id \
+      WHERE q.device = mine.device AND q.seq <= mine.seq) AS queue_position";
+
+/// The states a job may wait in a cut queue in.
+const QUEUEABLE: [JobState; 2] = [JobState::Ready, JobState::Interrupted];
 
 const EVENT_COLUMNS: &str =
     "id, at, actor, subject, subject_id, kind, from_state, to_state, message";
@@ -92,7 +98,7 @@ impl PgStore {
     ) -> Result<Option<Job>, StoreError> {
         let sql = format!(
             "SELECT {JOB_COLUMNS} FROM jobs WHERE id = $1{}",
-            if lock { " FOR UPDATE" } else { "" }
+            if lock { " FOR UPDATE OF jobs" } else { "" }
         );
         let row = sqlx::query(&sql).bind(id).fetch_optional(&mut **tx).await?;
         row.as_ref().map(job_from_row).transpose()
@@ -136,11 +142,123 @@ impl PgStore {
             });
         }
         apply_update(tx, id, update).await?;
+        if !QUEUEABLE.contains(&to) {
+            sqlx::query("DELETE FROM cut_queue WHERE job_id = $1")
+                .bind(id)
+                .execute(&mut **tx)
+                .await?;
+        }
         let event = Self::append(tx, &state_event(id, actor, before.state, to, message)).await?;
+        if let (Some(device), true) = (&update.queue_first, QUEUEABLE.contains(&to)) {
+            let ask = CutAsk {
+                job: id,
+                device: device.clone(),
+                page: None,
+                overrides: serde_json::json!({}),
+                actor: SYSTEM.into(),
+                front: true,
+            };
+            Self::enqueue_in(tx, ask).await?;
+        }
         let job = Self::job_in(tx, id, false)
             .await?
             .ok_or(StoreError::NoJob(id))?;
         Ok((job, event))
+    }
+
+    /// Puts a job in a device's queue. The job row is locked first; the event lock (taken before the place is
+    /// chosen) makes concurrent enqueues on any daemon take distinct, increasing places.
+    async fn enqueue_in(
+        tx: &mut Transaction<'_, Postgres>,
+        ask: CutAsk,
+    ) -> Result<(QueuedCut, Event), StoreError> {
+        let job = Self::job_in(tx, ask.job, true)
+            .await?
+            .ok_or(StoreError::NoJob(ask.job))?;
+        if !QUEUEABLE.contains(&job.state) {
+            return Err(StoreError::Conflict {
+                id: ask.job,
+                current: job.state,
+                wanted: "queued for cutting".into(),
+            });
+        }
+        sqlx::query("SELECT pg_advisory_xact_lock($1)")
+            .bind(EVENT_LOCK)
+            .execute(&mut **tx)
+            .await?;
+        let stays = job
+            .queue
+            .as_ref()
+            .is_some_and(|q| q.device == ask.device && !ask.front);
+        let seq: i64 = if stays {
+            sqlx::query_scalar("SELECT seq FROM cut_queue WHERE job_id = $1")
+                .bind(ask.job)
+                .fetch_one(&mut **tx)
+                .await?
+        } else if ask.front {
+            sqlx::query_scalar(
+                "SELECT COALESCE(MIN(seq), 1) - 1 FROM cut_queue WHERE device = $1 AND job_id <> $2",
+            )
+            .bind(&ask.device)
+            .bind(ask.job)
+            .fetch_one(&mut **tx)
+            .await?
+        } else {
+            sqlx::query_scalar("SELECT COALESCE(MAX(seq), 0) + 1 FROM cut_queue")
+                .fetch_one(&mut **tx)
+                .await?
+        };
+        let at = now();
+        sqlx::query(
+            "INSERT INTO cut_queue (job_id, device, seq, page, overrides, requested_by, requested_at) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7) ON CONFLICT (job_id) DO UPDATE SET device = excluded.device, \
+             seq = excluded.seq, page = excluded.page, overrides = excluded.overrides, \
+             requested_by = excluded.requested_by, requested_at = excluded.requested_at",
+        )
+        .bind(ask.job)
+        .bind(&ask.device)
+        .bind(seq)
+        .bind(ask.page)
+        .bind(ask.overrides.to_string())
+        .bind(&ask.actor)
+        .bind(&at)
+        .execute(&mut **tx)
+        .await?;
+        sqlx::query("UPDATE jobs SET device = $1, updated_at = $2 WHERE id = $3")
+            .bind(&ask.device)
+            .bind(&at)
+            .bind(ask.job)
+            .execute(&mut **tx)
+            .await?;
+        let position: i64 =
+            sqlx::query_scalar("SELECT COUNT(*) FROM cut_queue WHERE device = $1 AND seq <= $2")
+                .bind(&ask.device)
+                .bind(seq)
+                .fetch_one(&mut **tx)
+                .await?;
+        let event = Self::append(
+            tx,
+            &NewEvent {
+                actor: ask.actor.clone(),
+                subject: "job",
+                subject_id: ask.job.to_string(),
+                kind: "queued",
+                from: None,
+                to: None,
+                message: Some(format!("waiting for {}, position {position}", ask.device)),
+            },
+        )
+        .await?;
+        let queued = QueuedCut {
+            job: ask.job,
+            device: ask.device,
+            position,
+            page: ask.page,
+            overrides: ask.overrides,
+            requested_by: ask.actor,
+            requested_at: at,
+        };
+        Ok((queued, event))
     }
 
     /// Moves the job to `to` when it is in `from` (no error when it is not: someone else got there first).
@@ -231,6 +349,15 @@ fn job_from_row(row: &PgRow) -> Result<Job, StoreError> {
             cut_s: row.try_get("cut_s")?,
         },
         pattern_sha256: row.try_get("pattern_sha256")?,
+        queue: row
+            .try_get::<Option<String>, _>("queue_device")?
+            .map(|device| -> Result<QueueSlot, StoreError> {
+                Ok(QueueSlot {
+                    device,
+                    position: row.try_get("queue_position")?,
+                })
+            })
+            .transpose()?,
     })
 }
 
@@ -334,11 +461,14 @@ const REQUEUE: &str = "the daemon restarted during generation; queued again";
 const INTERRUPTED: &str =
     "the daemon stopped during the cut; check the material, then cut again or cancel";
 
-fn interrupted_update(message: &str) -> JobUpdate {
+/// The sheet of an interrupted cut is still on its device: that job is the device's next decision (cut again or
+/// cancel), so it waits first in line.
+fn interrupted_update(message: &str, device: Option<String>) -> JobUpdate {
     JobUpdate {
         paused: Some(false),
         error: Some(Some(message.into())),
         finished_at: Some(now()),
+        queue_first: device,
         ..JobUpdate::default()
     }
 }
@@ -632,7 +762,7 @@ impl Store for PgStore {
     /// daemons' jobs are theirs to recover (or [`Workshop::sweep_expired`]'s once they are gone).
     async fn recover(&self) -> Result<Vec<Event>, StoreError> {
         let rows = sqlx::query(
-            "SELECT id, state FROM jobs WHERE (state = 'generating' AND claimed_by = $1) \
+            "SELECT id, state, device FROM jobs WHERE (state = 'generating' AND claimed_by = $1) \
              OR (state = 'cutting' AND device IN (SELECT id FROM devices WHERE daemon = $1)) ORDER BY id",
         )
         .bind(&self.daemon)
@@ -642,6 +772,7 @@ impl Store for PgStore {
         for row in rows {
             let id: i64 = row.try_get("id")?;
             let state: String = row.try_get("state")?;
+            let device: Option<String> = row.try_get("device")?;
             let mut tx = self.pool.begin().await?;
             let event = if state == "generating" {
                 Self::settle_in(
@@ -660,7 +791,7 @@ impl Store for PgStore {
                     JobState::Cutting,
                     JobState::Interrupted,
                     INTERRUPTED,
-                    &interrupted_update(INTERRUPTED),
+                    &interrupted_update(INTERRUPTED, device),
                 )
                 .await?
             };
@@ -705,6 +836,71 @@ impl Store for PgStore {
                 .await?
                 .unwrap_or(0),
         )
+    }
+
+    async fn enqueue_cut(&self, ask: CutAsk) -> Result<(QueuedCut, Event), StoreError> {
+        let mut tx = self.pool.begin().await?;
+        let done = Self::enqueue_in(&mut tx, ask).await?;
+        tx.commit().await?;
+        Ok(done)
+    }
+
+    async fn dequeue_cut(&self, job: i64, actor: &str) -> Result<Option<Event>, StoreError> {
+        let mut tx = self.pool.begin().await?;
+        // The job row first, as every queue change does, so this never waits for a row holding the event lock.
+        sqlx::query("SELECT id FROM jobs WHERE id = $1 FOR UPDATE")
+            .bind(job)
+            .execute(&mut *tx)
+            .await?;
+        let device: Option<String> =
+            sqlx::query_scalar("DELETE FROM cut_queue WHERE job_id = $1 RETURNING device")
+                .bind(job)
+                .fetch_optional(&mut *tx)
+                .await?;
+        let Some(device) = device else {
+            return Ok(None);
+        };
+        let event = Self::append(
+            &mut tx,
+            &NewEvent {
+                actor: actor.to_string(),
+                subject: "job",
+                subject_id: job.to_string(),
+                kind: "unqueued",
+                from: None,
+                to: None,
+                message: Some(format!("taken out of the queue of {device}")),
+            },
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(Some(event))
+    }
+
+    async fn device_queue(&self, device: &str) -> Result<Vec<QueuedCut>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT job_id, device, page, overrides, requested_by, requested_at FROM cut_queue \
+             WHERE device = $1 ORDER BY seq",
+        )
+        .bind(device)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .enumerate()
+            .map(|(i, row)| {
+                let text: String = row.try_get("overrides")?;
+                Ok(QueuedCut {
+                    job: row.try_get("job_id")?,
+                    device: row.try_get("device")?,
+                    position: i as i64 + 1,
+                    page: row.try_get("page")?,
+                    overrides: serde_json::from_str(&text)
+                        .map_err(|e| StoreError::Corrupt(format!("queued cut overrides: {e}")))?,
+                    requested_by: row.try_get("requested_by")?,
+                    requested_at: row.try_get("requested_at")?,
+                })
+            })
+            .collect()
     }
 
     async fn save_device(&self, d: &DeviceRow) -> Result<(), StoreError> {
@@ -843,8 +1039,8 @@ impl Workshop for PgStore {
                 .bind(&daemon)
                 .execute(&mut *tx)
                 .await?;
-            let cutting: Vec<i64> = sqlx::query_scalar(
-                "SELECT id FROM jobs WHERE state = 'cutting' \
+            let cutting: Vec<(i64, Option<String>)> = sqlx::query_as(
+                "SELECT id, device FROM jobs WHERE state = 'cutting' \
                  AND device IN (SELECT id FROM devices WHERE daemon = $1) ORDER BY id FOR UPDATE",
             )
             .bind(&daemon)
@@ -903,7 +1099,7 @@ impl Workshop for PgStore {
                 "daemon {daemon} stopped answering during the cut (its lease ran out); check the material, then cut \
                  again or cancel"
             );
-            for id in cutting {
+            for (id, device) in cutting {
                 events.extend(
                     Self::settle_in(
                         &mut tx,
@@ -911,7 +1107,7 @@ impl Workshop for PgStore {
                         JobState::Cutting,
                         JobState::Interrupted,
                         &cut_msg,
-                        &interrupted_update(&cut_msg),
+                        &interrupted_update(&cut_msg, device),
                     )
                     .await?,
                 );

@@ -3,7 +3,7 @@
 
 use super::test_db::TestDatabase;
 use super::*;
-use crate::model::SYSTEM;
+use crate::model::{QueueSlot, SYSTEM};
 
 /// A fresh store of one backend, with what keeps it alive.
 enum TestStore {
@@ -69,6 +69,8 @@ on_both!(
     a_revoked_person_can_be_given_a_new_token,
     deleting_records_who_did_and_spares_a_cutting_job,
     devices_are_saved_and_updated,
+    cut_queues_keep_their_order_per_device,
+    an_interrupted_cut_waits_first_for_its_device_after_a_restart,
 );
 
 fn new_job(owner: &str) -> NewJob {
@@ -390,6 +392,186 @@ async fn devices_are_saved_and_updated(t: TestStore) {
         (e.subject.as_str(), e.to.as_deref()),
         ("device", Some("error"))
     );
+}
+
+// The cut queue (from the SQLite store's tests, now run on both).
+
+async fn ready_id(s: &dyn Store, owner: &str) -> i64 {
+    let (job, _) = s
+        .insert_job(NewJob {
+            state: JobState::Ready,
+            ..new_job(owner)
+        })
+        .await
+        .unwrap();
+    job.id
+}
+
+fn ask(job: i64, device: &str, front: bool) -> CutAsk {
+    CutAsk {
+        job,
+        device: device.into(),
+        page: None,
+        overrides: serde_json::json!({}),
+        actor: "olga".into(),
+        front,
+    }
+}
+
+async fn queue_of(s: &dyn Store, device: &str) -> Vec<i64> {
+    s.device_queue(device)
+        .await
+        .unwrap()
+        .iter()
+        .map(|q| q.job)
+        .collect()
+}
+
+async fn cut_queues_keep_their_order_per_device(t: TestStore) {
+    let s = t.s();
+    let (a, b, c) = (
+        ready_id(s, "ana").await,
+        ready_id(s, "bo").await,
+        ready_id(s, "cy").await,
+    );
+    let (qa, event) = s.enqueue_cut(ask(a, "cameo", false)).await.unwrap();
+    assert_eq!((qa.position, event.kind.as_str()), (1, "queued"));
+    assert_eq!(
+        s.enqueue_cut(ask(b, "cameo", false))
+            .await
+            .unwrap()
+            .0
+            .position,
+        2
+    );
+    assert_eq!(
+        s.enqueue_cut(ask(c, "laser", false))
+            .await
+            .unwrap()
+            .0
+            .position,
+        1
+    );
+    assert_eq!(queue_of(s, "cameo").await, [a, b]);
+    let job_b = s.job(b).await.unwrap().unwrap();
+    assert_eq!(
+        (job_b.queue, job_b.device.as_deref()),
+        (
+            Some(QueueSlot {
+                device: "cameo".into(),
+                position: 2
+            }),
+            Some("cameo")
+        )
+    );
+
+    // Asking again for the same device keeps the place; another device moves the job to its back.
+    let again = ask(a, "cameo", false);
+    assert_eq!(s.enqueue_cut(again).await.unwrap().0.position, 1);
+    assert_eq!(
+        s.enqueue_cut(ask(a, "laser", false))
+            .await
+            .unwrap()
+            .0
+            .position,
+        2
+    );
+    assert_eq!(queue_of(s, "cameo").await, [b]);
+    assert_eq!(queue_of(s, "laser").await, [c, a]);
+    // `front` puts a job first.
+    assert_eq!(
+        s.enqueue_cut(ask(a, "laser", true))
+            .await
+            .unwrap()
+            .0
+            .position,
+        1
+    );
+    assert_eq!(queue_of(s, "laser").await, [a, c]);
+
+    // Starting a cut, cancelling or deleting takes the job out of its queue.
+    s.transition(
+        a,
+        &[JobState::Ready],
+        JobState::Cutting,
+        "olga",
+        None,
+        JobUpdate::default(),
+    )
+    .await
+    .unwrap();
+    assert_eq!(queue_of(s, "laser").await, [c]);
+    assert_eq!(s.job(a).await.unwrap().unwrap().queue, None);
+    s.transition(
+        c,
+        &[JobState::Ready],
+        JobState::Cancelled,
+        "cy",
+        None,
+        JobUpdate::default(),
+    )
+    .await
+    .unwrap();
+    assert!(queue_of(s, "laser").await.is_empty());
+    s.delete_job(b, "bo").await.unwrap();
+    assert!(queue_of(s, "cameo").await.is_empty());
+
+    // Only ready or interrupted jobs wait for a device.
+    let err = s.enqueue_cut(ask(a, "cameo", false)).await.unwrap_err();
+    assert!(
+        matches!(
+            err,
+            StoreError::Conflict {
+                current: JobState::Cutting,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    let d = ready_id(s, "di").await;
+    s.enqueue_cut(ask(d, "cameo", false)).await.unwrap();
+    let out = s.dequeue_cut(d, "olga").await.unwrap().unwrap();
+    assert_eq!(out.kind, "unqueued");
+    assert!(s.dequeue_cut(d, "olga").await.unwrap().is_none());
+}
+
+async fn an_interrupted_cut_waits_first_for_its_device_after_a_restart(t: TestStore) {
+    let s = t.s();
+    // This daemon's device (a shared store recovers only the cuts of its own daemon's devices).
+    s.save_device(&DeviceRow {
+        id: "cameo".into(),
+        model: "cameo".into(),
+        state: "cutting".into(),
+        current_job: None,
+        last_error: None,
+    })
+    .await
+    .unwrap();
+    let (a, b) = (ready_id(s, "ana").await, ready_id(s, "bo").await);
+    s.enqueue_cut(ask(b, "cameo", false)).await.unwrap();
+    let update = JobUpdate {
+        device: Some(Some("cameo".into())),
+        ..JobUpdate::default()
+    };
+    s.transition(
+        a,
+        &[JobState::Ready],
+        JobState::Cutting,
+        "olga",
+        None,
+        update,
+    )
+    .await
+    .unwrap();
+    assert_eq!(s.recover().await.unwrap().len(), 1);
+    let history = s.job_events(a).await.unwrap();
+    let kinds: Vec<&str> = history.iter().map(|e| e.kind.as_str()).collect();
+    assert_eq!(kinds, ["created", "state", "state", "queued"]);
+    assert_eq!(
+        s.job(a).await.unwrap().unwrap().state,
+        JobState::Interrupted
+    );
+    assert_eq!(queue_of(s, "cameo").await, [a, b]);
 }
 
 mod workshop;
