@@ -27,6 +27,8 @@ pub struct TestDaemon {
     pub cameo: Option<foldmold_drivers::mock::cameo::MockCameo>,
     /// The mock GRBL laser (device id `laser`), when asked for.
     pub grbl: Option<foldmold_drivers::mock::grbl::MockGrbl>,
+    /// The configuration it runs with.
+    pub config: Config,
     stop: Option<tokio::sync::oneshot::Sender<()>>,
     task: Option<tokio::task::JoinHandle<Result<(), foldmold_daemon::ServeError>>>,
 }
@@ -44,6 +46,8 @@ pub struct Options {
     pub cameo: bool,
     /// Faults the mock GRBL produces.
     pub grbl_faults: foldmold_drivers::mock::grbl::Faults,
+    /// The database URL (`postgres://...`); SQLite in the data directory when `None`.
+    pub database: Option<String>,
 }
 
 impl Default for Options {
@@ -54,6 +58,7 @@ impl Default for Options {
             grbl: false,
             cameo: false,
             grbl_faults: Default::default(),
+            database: None,
         }
     }
 }
@@ -64,6 +69,9 @@ impl TestDaemon {
         let dir = tempfile::tempdir().expect("temp dir");
         let mut config = Config::from_toml(&options.toml).expect("test configuration");
         config.data_dir = dir.path().to_path_buf();
+        if options.database.is_some() {
+            config.database = options.database.clone();
+        }
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
             .await
             .expect("bind");
@@ -117,7 +125,7 @@ impl TestDaemon {
         let (tx, rx) = tokio::sync::oneshot::channel::<()>();
         let task = tokio::spawn(foldmold_daemon::serve_with_cutters(
             listener,
-            config,
+            config.clone(),
             cutters,
             async move {
                 let _ = rx.await;
@@ -129,6 +137,7 @@ impl TestDaemon {
             sims,
             cameo,
             grbl,
+            config,
             stop: Some(tx),
             task: Some(task),
         };
@@ -138,7 +147,18 @@ impl TestDaemon {
 
     /// Makes a token for a person in the daemon's store.
     pub async fn token(&self, name: &str, role: Role) -> String {
-        make_token(self.dir.path(), name, role).await
+        if self.config.database.is_none() {
+            return make_token(self.dir.path(), name, role).await;
+        }
+        let store = foldmold_daemon::open_store(&self.config)
+            .await
+            .expect("store");
+        let token = foldmold_daemon::auth::new_token();
+        store
+            .create_person(name, role, &foldmold_daemon::auth::hash_token(&token))
+            .await
+            .expect("person");
+        token
     }
 
     /// A client that sends `token`.
@@ -181,6 +201,22 @@ pub async fn make_token(data_dir: &std::path::Path, name: &str, role: Role) -> S
         .await
         .expect("person");
     token
+}
+
+/// The options of a test on PostgreSQL: `options` with a fresh database (dropped with the guard) on the server
+/// `FOLDMOLD_TEST_POSTGRES` names; `None` means the test is skipped (it panics instead when `CI` is set).
+pub async fn on_postgres(
+    test: &str,
+    options: Options,
+) -> Option<(Options, foldmold_daemon::store::test_db::TestDatabase)> {
+    let db = foldmold_daemon::store::test_db::TestDatabase::create(test).await?;
+    Some((
+        Options {
+            database: Some(db.url.clone()),
+            ..options
+        },
+        db,
+    ))
 }
 
 /// Waits until `/healthz` answers.

@@ -11,7 +11,19 @@ fn ids(frames: &[Frame]) -> Vec<i64> {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn reconnecting_with_last_event_id_misses_nothing() {
-    let d = TestDaemon::start(Options::default()).await;
+    reconnecting_misses_nothing(Options::default()).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn reconnecting_with_last_event_id_misses_nothing_on_postgres() {
+    let test = "reconnecting_with_last_event_id_misses_nothing_on_postgres";
+    if let Some((options, _db)) = foldmold_tests::on_postgres(test, Options::default()).await {
+        reconnecting_misses_nothing(options).await;
+    }
+}
+
+async fn reconnecting_misses_nothing(options: Options) {
+    let d = TestDaemon::start(options).await;
     let ana = d.client(&d.token("ana", Role::Maker).await);
     let op = d.client(&d.token("olga", Role::Operator).await);
 

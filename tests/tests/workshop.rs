@@ -11,7 +11,19 @@ use std::time::Duration;
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn two_makers_submit_and_an_operator_cuts_pauses_resumes_and_cancels() {
-    let d = TestDaemon::start(Options::default()).await;
+    workshop_story(Options::default()).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_makers_submit_and_an_operator_cuts_pauses_resumes_and_cancels_on_postgres() {
+    let test = "two_makers_submit_and_an_operator_cuts_pauses_resumes_and_cancels_on_postgres";
+    if let Some((options, _db)) = foldmold_tests::on_postgres(test, Options::default()).await {
+        workshop_story(options).await;
+    }
+}
+
+async fn workshop_story(options: Options) {
+    let d = TestDaemon::start(options).await;
     let ana = d.client(&d.token("ana", Role::Maker).await);
     let bo = d.client(&d.token("bo", Role::Maker).await);
     let op = d.client(&d.token("olga", Role::Operator).await);
@@ -234,9 +246,21 @@ async fn two_makers_submit_and_an_operator_cuts_pauses_resumes_and_cancels() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_ready_pattern_can_be_submitted_as_json_and_a_busy_device_queues_its_cuts_in_order() {
+    busy_device_queues(Options::default()).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_busy_device_queues_its_cuts_in_order_on_postgres() {
+    let test = "a_busy_device_queues_its_cuts_in_order_on_postgres";
+    if let Some((options, _db)) = foldmold_tests::on_postgres(test, Options::default()).await {
+        busy_device_queues(options).await;
+    }
+}
+
+async fn busy_device_queues(options: Options) {
     let d = TestDaemon::start(Options {
         sims: vec![("sim-a".into(), 2.0)],
-        ..Options::default()
+        ..options
     })
     .await;
     let ana = d.client(&d.token("ana", Role::Maker).await);
