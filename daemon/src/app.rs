@@ -742,7 +742,10 @@ impl App {
         id: &str,
     ) -> Result<crate::devices::DeviceView, Error> {
         require(person, Role::Operator, "reset a device")?;
-        let device = self.device(id)?.clone();
+        let device = match self.device(id) {
+            Ok(d) => d.clone(),
+            Err(missing) => return Err(self.driven_elsewhere(id, missing).await),
+        };
         let state = device.state();
         if matches!(state, DeviceState::Cutting | DeviceState::Paused) {
             return Err(Error::Conflict(format!(

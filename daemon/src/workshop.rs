@@ -81,6 +81,24 @@ impl App {
         Ok(())
     }
 
+    /// Why a device of another daemon cannot be reset from here (or `missing` when no daemon drives it).
+    pub(crate) async fn driven_elsewhere(&self, id: &str, missing: Error) -> Error {
+        let Some(w) = self.store.workshop() else {
+            return missing;
+        };
+        match w.workshop_devices().await {
+            Ok(devices) => match devices.into_iter().find(|d| d.row.id == id) {
+                Some(d) => Error::Conflict(format!(
+                    "device {id} is driven by daemon {}: reset it through that daemon, on the machine it is \
+                     attached to",
+                    d.daemon.as_deref().unwrap_or("?")
+                )),
+                None => missing,
+            },
+            Err(e) => e.into(),
+        }
+    }
+
     /// Shares a pattern file made here.
     pub(crate) async fn share_pattern(&self, sha256: &str) -> Result<(), Error> {
         if self.store.workshop().is_some() {

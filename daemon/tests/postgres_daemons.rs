@@ -385,5 +385,47 @@ async fn two_daemons_share_one_queue_and_survive_each_other() {
             .await,
     );
     op_a.wait_state(mesh, "ready").await;
+    let reset = op_a.post("/api/v1/devices/b-sim/reset", json!({})).await;
+    assert_eq!(reset.status, 409, "{:?}", reset.json);
+    assert!(
+        reset.json["message"]
+            .as_str()
+            .unwrap()
+            .contains("daemon bench-b"),
+        "{:?}",
+        reset.json
+    );
     drop(db);
+}
+
+#[test]
+fn a_bad_or_unreachable_database_is_a_clear_error_without_the_password() {
+    let dir = tempfile::tempdir().unwrap();
+    let serve = |url: &str| {
+        let out = Command::new(BIN)
+            .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
+            .arg(dir.path())
+            .args(["--database", url])
+            .env_remove("FOLDMOLD_CONFIG")
+            .env_remove("FOLDMOLD_DATABASE")
+            .output()
+            .expect("run foldmold serve");
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).to_string()
+    };
+    let wrong = serve("mysql://fm:hunter2@127.0.0.1/x");
+    assert!(
+        wrong.contains("--database") && wrong.contains("neither sqlite:PATH nor postgres://"),
+        "{wrong}"
+    );
+    assert!(!wrong.contains("hunter2"), "{wrong}");
+    let port = free_port();
+    let away = serve(&format!("postgres://fm:hunter2@127.0.0.1:{port}/x"));
+    assert!(
+        away.contains(&format!(
+            "cannot open the PostgreSQL database postgres://fm:***@127.0.0.1:{port}/x"
+        )),
+        "{away}"
+    );
+    assert!(!away.contains("hunter2"), "{away}");
 }
