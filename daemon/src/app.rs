@@ -445,18 +445,21 @@ impl App {
             let overall = (at.page as f64 + fraction) / at.pages.max(1) as f64;
             let paused = control.is_paused();
             device.status().progress = Some(fraction);
-            self.bus.progress(ProgressNote {
+            let note = ProgressNote {
                 job: at.job,
                 device: Some(device.id.clone()),
                 progress: overall,
                 paused,
                 seconds_left: Some(p.seconds_left),
-            });
+            };
+            self.bus.progress(note.clone());
             if last_saved.is_none_or(|t| t.elapsed() >= Duration::from_millis(500)) {
                 last_saved = Some(Instant::now());
                 if let Err(e) = self.store.set_progress(at.job, overall, paused).await {
                     tracing::warn!(job = at.job, "could not save progress: {e}");
                 }
+                // The other daemons' dashboards get it at the same pace.
+                self.share_progress(&note).await;
             }
         }
         let outcome = handle.await;

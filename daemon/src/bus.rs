@@ -16,7 +16,7 @@ pub enum Live {
 }
 
 /// The progress of one job.
-#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize, utoipa::ToSchema)]
 pub struct ProgressNote {
     /// The job.
     pub job: i64,

@@ -99,6 +99,16 @@ impl App {
         }
     }
 
+    /// Tells the other daemons' dashboards of a cut's progress here (with a shared store).
+    pub(crate) async fn share_progress(&self, note: &crate::bus::ProgressNote) {
+        if let Some(w) = self.store.workshop() {
+            let value = serde_json::to_value(note).unwrap_or_default();
+            if let Err(e) = w.notify_progress(&value).await {
+                tracing::debug!(job = note.job, "could not share progress: {e}");
+            }
+        }
+    }
+
     /// Shares a pattern file made here.
     pub(crate) async fn share_pattern(&self, sha256: &str) -> Result<(), Error> {
         if self.store.workshop().is_some() {
@@ -402,6 +412,13 @@ impl App {
                             self.remote.requests.notify_one();
                         }
                         self.remote.answers.notify_waiters();
+                    }
+                    Some(Notice::Progress { daemon, note }) => {
+                        if daemon != me {
+                            if let Ok(note) = serde_json::from_value(note) {
+                                self.bus.progress(note);
+                            }
+                        }
                     }
                     Some(Notice::Reconnected) => {
                         self.bus.stored();

@@ -307,6 +307,20 @@ async fn two_daemons_share_one_queue_and_survive_each_other() {
         j["progress"].as_f64().unwrap_or(0.0) > 0.0
     })
     .await;
+    // a's dashboard shows the progress of b's cut (notes without ids, not stored).
+    let start = Instant::now();
+    loop {
+        assert!(
+            start.elapsed() < support::PATIENCE,
+            "no progress of job {long} on a's stream"
+        );
+        if let Some(f) = sse_a.next(Duration::from_secs(1)).await {
+            if f.event == "progress" && f.data["job"] == long {
+                assert_eq!((f.id, f.data["device"].as_str()), (None, Some("b-sim")));
+                break;
+            }
+        }
+    }
     b.kill9();
     let killed = Instant::now();
 

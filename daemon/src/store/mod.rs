@@ -305,6 +305,13 @@ pub enum Notice {
         /// `pending`, `taken`, `answered` or `expired`.
         state: String,
     },
+    /// Progress of a cut on another daemon (not stored): that daemon's id and the note as JSON.
+    Progress {
+        /// The daemon cutting.
+        daemon: String,
+        /// The progress note.
+        note: serde_json::Value,
+    },
     /// The connection was lost and made again: notifications may have been missed.
     Reconnected,
 }
@@ -382,4 +389,6 @@ pub trait Workshop: Send + Sync {
     async fn request_answer(&self, id: i64) -> Result<Option<RequestAnswer>, StoreError>;
     /// Withdraws a request nobody took yet; false when it was already taken (then wait for its answer).
     async fn withdraw_request(&self, id: i64) -> Result<bool, StoreError>;
+    /// Tells every daemon of a cut's progress (not stored).
+    async fn notify_progress(&self, note: &serde_json::Value) -> Result<(), StoreError>;
 }

@@ -1153,7 +1153,7 @@ impl Workshop for PgStore {
     async fn listen(&self) -> Result<futures::stream::BoxStream<'static, Notice>, StoreError> {
         let mut listener = PgListener::connect_with(&self.pool).await?;
         listener
-            .listen_all(["foldmold_events", "foldmold_requests"])
+            .listen_all(["foldmold_events", "foldmold_requests", "foldmold_progress"])
             .await?;
         let stream = futures::stream::unfold(listener, |mut l| async move {
             loop {
@@ -1162,6 +1162,16 @@ impl Workshop for PgStore {
                     Ok(Some(n)) => {
                         let notice = match n.channel() {
                             "foldmold_events" => n.payload().parse().ok().map(Notice::Event),
+                            "foldmold_progress" => {
+                                serde_json::from_str::<serde_json::Value>(n.payload())
+                                    .ok()
+                                    .and_then(|v| {
+                                        Some(Notice::Progress {
+                                            daemon: v["daemon"].as_str()?.to_string(),
+                                            note: v["note"].clone(),
+                                        })
+                                    })
+                            }
                             _ => {
                                 let mut parts = n.payload().split(' ');
                                 match (
@@ -1292,6 +1302,15 @@ impl Workshop for PgStore {
             status: status.and_then(|s| u16::try_from(s).ok()).unwrap_or(500),
             body: json_value("request answer", row.try_get("answer")?)?.unwrap_or_default(),
         }))
+    }
+
+    async fn notify_progress(&self, note: &serde_json::Value) -> Result<(), StoreError> {
+        let payload = serde_json::json!({"daemon": self.daemon, "note": note}).to_string();
+        sqlx::query("SELECT pg_notify('foldmold_progress', $1)")
+            .bind(payload)
+            .execute(&self.pool)
+            .await?;
+        Ok(())
     }
 
     async fn withdraw_request(&self, id: i64) -> Result<bool, StoreError> {
