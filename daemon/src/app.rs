@@ -455,7 +455,13 @@ impl App {
             self.bus.progress(note.clone());
             if last_saved.is_none_or(|t| t.elapsed() >= Duration::from_millis(500)) {
                 last_saved = Some(Instant::now());
-                if let Err(e) = self.store.set_progress(at.job, overall, paused).await {
+                // Under the device's turn, as a pause or resume writes it, so a late progress write never
+                // undoes their `paused`.
+                let turn = device.turn.lock().await;
+                let paused = control.is_paused();
+                let saved = self.store.set_progress(at.job, overall, paused).await;
+                drop(turn);
+                if let Err(e) = saved {
                     tracing::warn!(job = at.job, "could not save progress: {e}");
                 }
                 // The other daemons' dashboards get it at the same pace.
@@ -628,6 +634,7 @@ impl App {
                 return self.forward_running(person, &job, action, e).await;
             }
         };
+        let turn = device.turn.lock().await;
         {
             let mut status = device.status();
             let Some(control) = status.control.clone() else {
@@ -650,6 +657,7 @@ impl App {
             }
         }
         self.store.set_progress(id, job.progress, pause).await?;
+        drop(turn);
         let kind = if pause { "paused" } else { "resumed" };
         self.store
             .record(NewEvent {
