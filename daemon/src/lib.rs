@@ -14,6 +14,7 @@ pub mod app;
 pub mod auth;
 pub mod bus;
 pub mod config;
+pub mod dashboard;
 pub mod devices;
 pub mod error;
 pub mod export;

@@ -38,6 +38,16 @@ pub async fn stream(
     headers: HeaderMap,
     axum::extract::Query(q): axum::extract::Query<BTreeMap<String, String>>,
 ) -> Result<Sse<impl Stream<Item = Result<SseEvent, Infallible>>>, Error> {
+    open(app, &headers, &q).await
+}
+
+/// The event stream of `/api/v1/events` for a caller already let in (the dashboard's cookie-authenticated
+/// `/dashboard/events` uses it too): replays after `Last-Event-ID` (or `?after=`), then goes live.
+pub(crate) async fn open(
+    app: State,
+    headers: &HeaderMap,
+    q: &BTreeMap<String, String>,
+) -> Result<Sse<impl Stream<Item = Result<SseEvent, Infallible>>>, Error> {
     let given = headers
         .get("last-event-id")
         .and_then(|v| v.to_str().ok())

@@ -2,7 +2,7 @@
 
 mod devices;
 mod error;
-mod events;
+pub(crate) mod events;
 mod jobs;
 mod openapi;
 mod system;
@@ -81,6 +81,7 @@ pub fn router(app: State) -> Router {
         .route("/healthz", get(system::healthz))
         .route("/metrics", get(system::metrics))
         .nest("/api/v1", v1)
+        .merge(crate::dashboard::router(&app))
         .fallback(system::not_found)
         .with_state(app)
 }

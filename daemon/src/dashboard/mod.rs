@@ -1,0 +1,109 @@
+//! The workshop dashboard: server-rendered HTML pages for makers and the operator, updated live.
+//!
+//! Pages are made with `maud` on the server; one small embedded script (`daemon/assets/app.js`, no library) keeps
+//! them live with an `EventSource` on `/dashboard/events`, the same stored events and progress notes as
+//! `/api/v1/events` (with `Last-Event-ID` replay) behind the dashboard's cookie instead of a bearer token. Everything
+//! (style, script) is compiled into the binary, so it works offline on the workshop's network.
+//!
+//! | route | what |
+//! | --- | --- |
+//! | `GET /login`, `POST /login`, `POST /logout` | a token in, the cookie out ([`session`]) |
+//! | `GET /` | the queue, filtered by `mine`, `state`, `device` |
+//! | `GET /submit`, `POST /submit` | upload a mesh with sheet, material, joint and ribs |
+//! | `GET /jobs/{id}` | a job: sheets, counts, warnings, history, downloads, controls |
+//! | `GET /jobs/{id}/sheets/{n}` | sheet `n` (from 1) as PNG |
+//! | `GET /jobs/{id}/files/pattern.{pdf,svg,json}` | downloads |
+//! | `POST /jobs/{id}/{cut,pause,resume,cancel}`, `POST /devices/{id}/reset` | actions |
+//! | `GET /devices` | the device panel |
+//! | `GET /dashboard/events` | the live stream |
+//! | `GET /dashboard/fragments/...` | the live regions' HTML |
+//! | `GET /dashboard/assets/{app.css,app.js}` | the embedded style and script (no cookie needed) |
+
+mod actions;
+mod devices;
+mod job;
+mod login;
+mod page;
+mod queue;
+pub mod session;
+mod submit;
+mod tools;
+
+use crate::api::State;
+use axum::extract::{DefaultBodyLimit, Query};
+use axum::http::{header, HeaderMap};
+use axum::response::sse::{Event as SseEvent, Sse};
+use axum::response::IntoResponse;
+use axum::routing::{get, post};
+use axum::Router;
+use futures::Stream;
+use std::collections::BTreeMap;
+use std::convert::Infallible;
+
+const CSS: &str = include_str!("../../assets/app.css");
+const JS: &str = include_str!("../../assets/app.js");
+
+async fn css() -> impl IntoResponse {
+    (
+        [
+            (header::CONTENT_TYPE, "text/css; charset=utf-8"),
+            (header::CACHE_CONTROL, "public, max-age=300"),
+        ],
+        CSS,
+    )
+}
+
+async fn js() -> impl IntoResponse {
+    (
+        [
+            (header::CONTENT_TYPE, "text/javascript; charset=utf-8"),
+            (header::CACHE_CONTROL, "public, max-age=300"),
+        ],
+        JS,
+    )
+}
+
+/// The live stream: `/api/v1/events`' stored events and progress notes, for a browser with the cookie.
+async fn events(
+    _viewer: session::Viewer,
+    axum::extract::State(app): axum::extract::State<State>,
+    headers: HeaderMap,
+    Query(q): Query<BTreeMap<String, String>>,
+) -> Result<Sse<impl Stream<Item = Result<SseEvent, Infallible>>>, page::PageError> {
+    Ok(crate::api::events::open(app, &headers, &q).await?)
+}
+
+/// The dashboard's routes, to merge into the daemon's router.
+pub fn router(app: &State) -> Router<State> {
+    let upload_limit = app
+        .config
+        .limits
+        .largest_upload_bytes()
+        .saturating_add(1 << 20);
+    let upload_limit = usize::try_from(upload_limit).unwrap_or(usize::MAX);
+    Router::new()
+        .route("/", get(queue::page))
+        .route("/login", get(login::show).post(login::submit))
+        .route("/logout", post(login::logout))
+        .route(
+            "/submit",
+            get(submit::show)
+                .post(submit::submit)
+                .layer(DefaultBodyLimit::max(upload_limit)),
+        )
+        .route("/jobs/{id}", get(job::page))
+        .route("/jobs/{id}/sheets/{sheet}", get(job::sheet))
+        .route("/jobs/{id}/files/{file}", get(job::download))
+        .route("/jobs/{id}/cut", post(actions::cut))
+        .route("/jobs/{id}/pause", post(actions::pause))
+        .route("/jobs/{id}/resume", post(actions::resume))
+        .route("/jobs/{id}/cancel", post(actions::cancel))
+        .route("/devices", get(devices::page))
+        .route("/devices/{id}/reset", post(actions::reset))
+        .route("/dashboard/events", get(events))
+        .route("/dashboard/fragments/queue", get(queue::fragment))
+        .route("/dashboard/fragments/jobs/{id}", get(job::fragment))
+        .route("/dashboard/fragments/devices", get(devices::fragment))
+        .route("/dashboard/assets/app.css", get(css))
+        .route("/dashboard/assets/app.js", get(js))
+}

@@ -1,0 +1,326 @@
+//! `/submit`: upload a mesh, pick the sheet, material, joint and ribs; the job is queued for its pattern and the
+//! browser goes to the job's page, which shows each sheet and the warnings once the pattern is made.
+
+use super::page::{html_response, Page, PageError, Section};
+use super::session::{SameOrigin, Viewer};
+use crate::api::State;
+use crate::error::Error;
+use crate::model::{JobState, MeshRef, Person};
+use crate::store::NewJob;
+use axum::extract::{FromRequest, Multipart, Request};
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Redirect, Response};
+use foldmold_core::material::Materials;
+use foldmold_core::settings::{Settings, SHEET_PRESETS};
+use maud::{html, Markup};
+use serde_json::json;
+
+/// The joints a maker can pick (the core's names).
+const JOINTS: [(&str, &str); 5] = [
+    ("glue_tab", "Glue tabs"),
+    ("sawtooth", "Sawtooth (interlocking teeth)"),
+    ("pin", "Pins and slots"),
+    ("plain", "Plain (no feature, tape it)"),
+    ("auto", "Automatic (by edge length)"),
+];
+
+/// What the form holds, kept to show it again after an error.
+#[derive(Debug, Clone)]
+struct Choices {
+    sheet: String,
+    material: String,
+    joint: String,
+    ribs: [String; 3],
+    fit_size: String,
+}
+
+impl Default for Choices {
+    fn default() -> Self {
+        let d = Settings::default();
+        Choices {
+            sheet: d.sheet,
+            material: d.material,
+            joint: d.joint,
+            ribs: d.ribs.map(|n| n.to_string()),
+            fit_size: String::new(),
+        }
+    }
+}
+
+fn form(choices: &Choices, error: Option<(&str, &str)>) -> Markup {
+    let materials = Materials::builtin();
+    let field_error = |name: &str| {
+        error
+            .filter(|(f, _)| *f == name)
+            .map(|(_, m)| m.to_string())
+    };
+    let invalid = |name: &str| field_error(name).map(|_| "true");
+    html! {
+        h1 { "Submit a mold" }
+        p.lede { "Upload a mesh and choose how to unfold it. The pattern is made in the background; the job's page shows each sheet and any warnings before an operator cuts it." }
+        @if let Some((field, message)) = error {
+            div.alert.error role="alert" id="submit-error" { strong { "Not submitted (" (field) ")" } (message) }
+        }
+        form.card.stack method="post" action="/submit" enctype="multipart/form-data" {
+            div.field {
+                label for="mesh" { "Mesh file" }
+                input #mesh type="file" name="mesh" required accept=".obj,.stl,.ply" aria-describedby="mesh-hint" aria-invalid=[invalid("mesh")];
+                span.hint #mesh-hint { "OBJ, STL or PLY. Units are millimetres." }
+            }
+            div.grid-form {
+                div.field {
+                    label for="sheet" { "Sheet" }
+                    select #sheet name="sheet" aria-invalid=[invalid("sheet")] {
+                        @for (name, w, h) in SHEET_PRESETS {
+                            option value=(name) selected[choices.sheet == name] { (name) " (" (w) " × " (h) " mm)" }
+                        }
+                    }
+                }
+                div.field {
+                    label for="material" { "Material" }
+                    select #material name="material" aria-invalid=[invalid("material")] {
+                        @for m in materials.iter() {
+                            option value=(m.name) selected[choices.material == m.name] { (m.name) " — " (m.thickness) " mm" }
+                        }
+                    }
+                }
+                div.field {
+                    label for="joint" { "Joints" }
+                    select #joint name="joint" aria-invalid=[invalid("joint")] {
+                        @for (value, label) in JOINTS {
+                            option value=(value) selected[choices.joint == value] { (label) }
+                        }
+                    }
+                }
+                div.field {
+                    label for="fit_size" { "Fit to size (mm)" }
+                    input #fit_size type="number" name="fit_size" min="1" max="10000" step="any" inputmode="decimal"
+                        value=(choices.fit_size) aria-describedby="fit-hint" aria-invalid=[invalid("fit_size")];
+                    span.hint #fit-hint { "Largest dimension; leave empty to keep the mesh's size." }
+                }
+            }
+            fieldset {
+                legend { "Support ribs (how many along each axis; 0 for none)" }
+                div.grid-form {
+                    @for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+                        div.field {
+                            label for={ "ribs_" (axis) } { "Along " (axis.to_uppercase()) }
+                            input id={ "ribs_" (axis) } type="number" name={ "ribs_" (axis) } min="0" max="50" step="1"
+                                inputmode="numeric" value=(choices.ribs[i]) aria-invalid=[invalid("ribs")];
+                        }
+                    }
+                }
+            }
+            div.actions { button type="submit" { "Submit the mold" } }
+        }
+    }
+}
+
+fn page(viewer: &Person, choices: &Choices, error: Option<(&str, &str)>) -> Markup {
+    Page {
+        title: "Submit a mold".into(),
+        viewer: Some(viewer),
+        section: Section::Submit,
+        after: None,
+        body: form(choices, error),
+    }
+    .render()
+}
+
+/// The form.
+pub async fn show(viewer: Viewer) -> Response {
+    html_response(StatusCode::OK, page(&viewer.0, &Choices::default(), None))
+}
+
+fn parse_ribs(ribs: &[String; 3]) -> Result<[u32; 3], Error> {
+    let mut out = [0u32; 3];
+    for (i, text) in ribs.iter().enumerate() {
+        let t = text.trim();
+        out[i] = if t.is_empty() {
+            0
+        } else {
+            t.parse::<u32>().ok().filter(|n| *n <= 50).ok_or_else(|| {
+                Error::invalid(
+                    "ribs",
+                    format!("{t:?} is not a number of ribs from 0 to 50"),
+                )
+            })?
+        };
+    }
+    Ok(out)
+}
+
+/// Reads the form, checks the settings, stores the mesh and queues the job; then the job's page.
+pub async fn submit(
+    _same: SameOrigin,
+    viewer: Viewer,
+    axum::extract::State(app): axum::extract::State<State>,
+    request: Request,
+) -> Result<Response, PageError> {
+    let person = viewer.0;
+    let mut choices = Choices::default();
+    match take(&app, &person, request, &mut choices).await {
+        Ok(id) => Ok(Redirect::to(&format!("/jobs/{id}")).into_response()),
+        Err(e) => {
+            let (status, _) = e.status();
+            if status.is_server_error() || status == StatusCode::FORBIDDEN {
+                return Err(e.into());
+            }
+            let field = match &e {
+                Error::Invalid { field, .. } => field.clone(),
+                Error::TooLarge(_) => "mesh".into(),
+                _ => "form".into(),
+            };
+            let message = e.to_string();
+            Ok(html_response(
+                status,
+                page(&person, &choices, Some((&field, &message))),
+            ))
+        }
+    }
+}
+
+async fn take(
+    app: &State,
+    person: &Person,
+    request: Request,
+    choices: &mut Choices,
+) -> Result<i64, Error> {
+    app.check_job_limit(person).await?;
+    let limit = app.config.limits.upload_bytes_of(&person.name);
+    let too_large = || {
+        Error::TooLarge(format!(
+            "the mesh is larger than {} MiB, the limit for {}; simplify or decimate it",
+            limit >> 20,
+            person.name
+        ))
+    };
+    let mut multipart = Multipart::from_request(request, app)
+        .await
+        .map_err(|e| Error::BadRequest(e.body_text()))?;
+    let mut mesh: Option<(String, Vec<u8>)> = None;
+    loop {
+        let field = match multipart.next_field().await {
+            Ok(Some(f)) => f,
+            Ok(None) => break,
+            Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => return Err(too_large()),
+            Err(e) => {
+                return Err(Error::BadRequest(format!(
+                    "the form is broken: {}",
+                    e.body_text()
+                )))
+            }
+        };
+        let name = field.name().unwrap_or("").to_string();
+        if name == "mesh" {
+            let file = field
+                .file_name()
+                .map(|f| {
+                    f.rsplit(['/', '\\'])
+                        .next()
+                        .unwrap_or("")
+                        .trim()
+                        .to_string()
+                })
+                .unwrap_or_default();
+            let mut field = field;
+            let mut bytes = Vec::new();
+            loop {
+                match field.chunk().await {
+                    Ok(Some(chunk)) => {
+                        if (bytes.len() + chunk.len()) as u64 > limit {
+                            while let Ok(Some(_)) = field.chunk().await {}
+                            return Err(too_large());
+                        }
+                        bytes.extend_from_slice(&chunk);
+                    }
+                    Ok(None) => break,
+                    Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+                        return Err(too_large())
+                    }
+                    Err(e) => {
+                        return Err(Error::BadRequest(format!(
+                            "the mesh upload is broken: {}",
+                            e.body_text()
+                        )))
+                    }
+                }
+            }
+            mesh = Some((file, bytes));
+            continue;
+        }
+        let text = field.text().await.map_err(|e| {
+            Error::BadRequest(format!(
+                "the form field {name:?} is broken: {}",
+                e.body_text()
+            ))
+        })?;
+        let text = text.trim().chars().take(200).collect::<String>();
+        match name.as_str() {
+            "sheet" => choices.sheet = text,
+            "material" => choices.material = text,
+            "joint" => choices.joint = text,
+            "fit_size" => choices.fit_size = text,
+            "ribs_x" => choices.ribs[0] = text,
+            "ribs_y" => choices.ribs[1] = text,
+            "ribs_z" => choices.ribs[2] = text,
+            _ => {}
+        }
+    }
+    let ribs = parse_ribs(&choices.ribs)?;
+    let mut settings = json!({
+        "sheet": choices.sheet,
+        "material": choices.material,
+        "joint": choices.joint,
+        "ribs": ribs,
+    });
+    if !choices.fit_size.is_empty() {
+        let size: f64 = choices.fit_size.parse().map_err(|_| {
+            Error::invalid(
+                "fit_size",
+                format!("{:?} is not a size in mm", choices.fit_size),
+            )
+        })?;
+        settings["fit_size"] = json!(size);
+    }
+    let settings = Settings::from_json(&settings.to_string())
+        .map_err(|e| Error::invalid(&e.field, e.to_string()))?;
+    let (file, bytes) = mesh
+        .ok_or_else(|| Error::invalid("mesh", "choose a mesh file (OBJ, STL or PLY) to upload"))?;
+    if file.is_empty() || bytes.is_empty() {
+        return Err(Error::invalid(
+            "mesh",
+            "choose a mesh file (OBJ, STL or PLY) to upload",
+        ));
+    }
+    let ext = file
+        .rsplit_once('.')
+        .map(|(_, e)| e.to_ascii_lowercase())
+        .unwrap_or_default();
+    if !["obj", "stl", "ply"].contains(&ext.as_str()) {
+        return Err(Error::invalid(
+            "mesh",
+            format!("{file:?} is not an OBJ, STL or PLY file (by its extension)"),
+        ));
+    }
+    let size = bytes.len() as i64;
+    let files = app.files.clone();
+    let sha = tokio::task::spawn_blocking(move || files.put_upload(&bytes))
+        .await
+        .map_err(|e| Error::Internal(e.to_string()))??;
+    let settings = serde_json::to_value(&settings).map_err(|e| Error::Internal(e.to_string()))?;
+    let job = app
+        .submit(NewJob {
+            state: JobState::Queued,
+            owner: person.name.clone(),
+            mesh: Some(MeshRef {
+                file,
+                sha256: sha,
+                bytes: size,
+            }),
+            settings,
+            pattern: None,
+        })
+        .await?;
+    Ok(job.id)
+}
