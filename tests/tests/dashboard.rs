@@ -1,0 +1,485 @@
+//! The dashboard over plain HTTP (no browser): the login cookie, the redirect to the login page, refused tokens,
+//! roles and cross-origin form posts, the cookie-authenticated live stream and the submit form.
+
+use foldmold_daemon::model::Role;
+use foldmold_tests::{box_obj, squares_pattern, Options, TestDaemon};
+use serde_json::json;
+use std::time::Duration;
+
+/// A client that follows no redirects and sends the dashboard's cookie, as a browser would.
+struct Browserish {
+    http: reqwest::Client,
+    base: String,
+    origin: String,
+    cookie: Option<String>,
+}
+
+struct Answer {
+    status: u16,
+    location: String,
+    set_cookie: Vec<String>,
+    body: String,
+}
+
+impl Browserish {
+    fn new(base: &str) -> Browserish {
+        Browserish {
+            http: reqwest::Client::builder()
+                .redirect(reqwest::redirect::Policy::none())
+                .build()
+                .unwrap(),
+            base: base.to_string(),
+            origin: base.to_string(),
+            cookie: None,
+        }
+    }
+
+    fn with_token(base: &str, token: &str) -> Browserish {
+        let mut b = Browserish::new(base);
+        b.cookie = Some(format!("foldmold_token={token}"));
+        b
+    }
+
+    fn req(&self, method: reqwest::Method, path: &str) -> reqwest::RequestBuilder {
+        let r = self.http.request(method, format!("{}{path}", self.base));
+        match &self.cookie {
+            Some(c) => r.header("cookie", c),
+            None => r,
+        }
+    }
+
+    async fn send(r: reqwest::RequestBuilder) -> Answer {
+        let resp = r.send().await.unwrap();
+        let status = resp.status().as_u16();
+        let location = resp
+            .headers()
+            .get("location")
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or("")
+            .to_string();
+        let set_cookie = resp
+            .headers()
+            .get_all("set-cookie")
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .map(str::to_string)
+            .collect();
+        let body = resp.text().await.unwrap_or_default();
+        Answer {
+            status,
+            location,
+            set_cookie,
+            body,
+        }
+    }
+
+    async fn get(&self, path: &str) -> Answer {
+        Self::send(self.req(reqwest::Method::GET, path)).await
+    }
+
+    /// A form post from the dashboard's own origin.
+    async fn post(&self, path: &str, form: &[(&str, &str)]) -> Answer {
+        Self::send(
+            self.req(reqwest::Method::POST, path)
+                .header("origin", &self.origin)
+                .form(form),
+        )
+        .await
+    }
+}
+
+async fn ready_job(d: &TestDaemon, maker: &str) -> i64 {
+    let r = d
+        .client(maker)
+        .submit_pattern(squares_pattern(1, 40.0))
+        .await;
+    assert_eq!(r.status, 202, "{:?}", r.json);
+    r.json["id"].as_i64().unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn logging_in_sets_an_http_only_strict_cookie_and_logging_out_clears_it() {
+    let d = TestDaemon::start(Options::default()).await;
+    let token = d.token("ana", Role::Maker).await;
+    let b = Browserish::new(&d.base);
+    let r = b
+        .post("/login", &[("token", &token), ("next", "/devices")])
+        .await;
+    assert_eq!((r.status, r.location.as_str()), (303, "/devices"));
+    assert_eq!(
+        r.set_cookie,
+        [format!(
+            "foldmold_token={token}; HttpOnly; SameSite=Strict; Path=/; Max-Age=2592000"
+        )]
+    );
+    // Behind a TLS proxy the cookie is also Secure.
+    let tls = Browserish::send(
+        b.req(reqwest::Method::POST, "/login")
+            .header("origin", &b.origin)
+            .header("x-forwarded-proto", "https")
+            .form(&[("token", token.as_str())]),
+    )
+    .await;
+    assert!(
+        tls.set_cookie[0].ends_with("; Secure"),
+        "{:?}",
+        tls.set_cookie
+    );
+    // A login never sends anyone off the site.
+    let r = b
+        .post("/login", &[("token", &token), ("next", "//evil.example/")])
+        .await;
+    assert_eq!(r.location, "/");
+    // With the cookie the queue shows, with the person's name.
+    let me = Browserish::with_token(&d.base, &token);
+    let page = me.get("/").await;
+    assert_eq!(page.status, 200);
+    assert!(page.body.contains("<h1>Cut queue</h1>") && page.body.contains("<strong>ana</strong>"));
+    let out = me.post("/logout", &[]).await;
+    assert_eq!((out.status, out.location.as_str()), (303, "/login"));
+    assert!(
+        out.set_cookie[0].starts_with("foldmold_token=;")
+            && out.set_cookie[0].contains("Max-Age=0"),
+        "{:?}",
+        out.set_cookie
+    );
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn without_a_cookie_every_dashboard_page_redirects_to_the_login_page() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.token("ana", Role::Maker).await;
+    let id = ready_job(&d, &ana).await;
+    let anonymous = Browserish::new(&d.base);
+    for path in [
+        "/".to_string(),
+        "/?state=ready".into(),
+        "/submit".into(),
+        format!("/jobs/{id}"),
+        format!("/jobs/{id}/sheets/1"),
+        format!("/jobs/{id}/files/pattern.pdf"),
+        "/devices".into(),
+        "/dashboard/events".into(),
+        "/dashboard/fragments/queue".into(),
+        format!("/dashboard/fragments/jobs/{id}"),
+        "/dashboard/fragments/devices".into(),
+    ] {
+        let r = anonymous.get(&path).await;
+        assert_eq!(r.status, 303, "GET {path}");
+        assert!(
+            r.location.starts_with("/login"),
+            "GET {path} → {}",
+            r.location
+        );
+        assert!(
+            !r.body.contains("squares"),
+            "GET {path} shows nothing of the jobs"
+        );
+    }
+    assert_eq!(
+        anonymous.get(&format!("/jobs/{id}")).await.location,
+        format!("/login?next=/jobs/{id}"),
+        "the login page sends the person back where they were going"
+    );
+    for path in [
+        format!("/jobs/{id}/cut"),
+        format!("/jobs/{id}/cancel"),
+        "/devices/sim-a/reset".into(),
+    ] {
+        let r = anonymous
+            .post(&path, &[("device", "sim-a"), ("material_loaded", "1")])
+            .await;
+        assert_eq!(
+            (r.status, r.location.as_str()),
+            (303, "/login"),
+            "POST {path}"
+        );
+    }
+    assert_eq!(
+        d.client(&ana).job(id).await["state"],
+        "ready",
+        "nothing changed"
+    );
+    // Only the login page, its assets and /healthz answer without a cookie.
+    assert_eq!(anonymous.get("/login").await.status, 200);
+    let css = anonymous.get("/dashboard/assets/app.css").await;
+    assert_eq!(css.status, 200);
+    assert!(css.body.contains(".badge"));
+    assert_eq!(anonymous.get("/dashboard/assets/app.js").await.status, 200);
+    assert_eq!(anonymous.get("/healthz").await.status, 200);
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_bad_token_gets_the_login_page_with_an_error_and_no_cookie() {
+    let d = TestDaemon::start(Options::default()).await;
+    let b = Browserish::new(&d.base);
+    let r = b
+        .post(
+            "/login",
+            &[(
+                "token",
+                "fm_0000000000000000000000000000000000000000000000000000000000000000",
+            )],
+        )
+        .await;
+    assert_eq!(r.status, 401);
+    assert!(r.set_cookie.is_empty(), "{:?}", r.set_cookie);
+    assert!(r.body.contains("id=\"login-error\""), "{}", r.body);
+    assert!(r.body.contains("That token is not valid"), "{}", r.body);
+    let empty = b.post("/login", &[("token", "  ")]).await;
+    assert_eq!(empty.status, 401);
+    assert!(empty.body.contains("Paste your token"));
+    // A revoked token's cookie is forgotten on its next visit.
+    let token = d.token("gone", Role::Maker).await;
+    let admin = d.client(&d.token("root", Role::Admin).await);
+    assert_eq!(admin.delete("/api/v1/tokens/gone").await.status, 204);
+    let r = Browserish::with_token(&d.base, &token).get("/").await;
+    assert_eq!((r.status, r.location.as_str()), (303, "/login"));
+    assert!(r.set_cookie[0].contains("Max-Age=0"), "{:?}", r.set_cookie);
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_makers_cookie_is_refused_every_operator_action_and_nothing_changes() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.token("ana", Role::Maker).await;
+    let olga = d.token("olga", Role::Operator).await;
+    let maker = Browserish::with_token(&d.base, &ana);
+    let ready = ready_job(&d, &ana).await;
+
+    let r = maker
+        .post(
+            &format!("/jobs/{ready}/cut"),
+            &[("device", "sim-a"), ("material_loaded", "1")],
+        )
+        .await;
+    assert_eq!(r.status, 403, "{}", r.body);
+    assert!(
+        r.body.contains("Not allowed") && r.body.contains("only an operator"),
+        "{}",
+        r.body
+    );
+    assert_eq!(d.client(&ana).job(ready).await["state"], "ready");
+    assert!(d.sim("sim-a").last_cut().is_none(), "nothing was cut");
+
+    // A cut the operator started: the maker may not pause or cancel it.
+    let big = d
+        .client(&ana)
+        .submit_pattern(squares_pattern(1, 250.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let slow_cut = json!({"device": "sim-b", "material_loaded": true});
+    assert_eq!(
+        d.client(&olga)
+            .post(&format!("/api/v1/jobs/{big}/cut"), slow_cut)
+            .await
+            .status,
+        202
+    );
+    for action in ["pause", "cancel"] {
+        let r = maker.post(&format!("/jobs/{big}/{action}"), &[]).await;
+        assert_eq!(r.status, 403, "{action}: {}", r.body);
+    }
+    let job = d.client(&ana).job(big).await;
+    assert_eq!(
+        (job["state"].as_str(), job["paused"].as_bool()),
+        (Some("cutting"), Some(false))
+    );
+    assert_eq!(maker.post("/devices/sim-a/reset", &[]).await.status, 403);
+    // And the maker's pages offer none of these buttons.
+    for path in [
+        format!("/jobs/{ready}"),
+        format!("/jobs/{big}"),
+        "/devices".into(),
+    ] {
+        let page = maker.get(&path).await;
+        assert_eq!(page.status, 200);
+        assert!(
+            !page.body.contains("op-action") && !page.body.contains("data-action"),
+            "{path}"
+        );
+    }
+    let op_page = Browserish::with_token(&d.base, &olga)
+        .get(&format!("/jobs/{big}"))
+        .await;
+    assert!(
+        op_page.body.contains("data-action=\"pause\""),
+        "the operator does get them"
+    );
+    d.client(&olga)
+        .post(&format!("/api/v1/jobs/{big}/cancel"), json!({}))
+        .await;
+    d.client(&ana).wait_state(big, "cancelled").await;
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_cross_origin_form_post_is_refused() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.token("ana", Role::Maker).await;
+    let olga = d.token("olga", Role::Operator).await;
+    let id = ready_job(&d, &ana).await;
+    let mut op = Browserish::with_token(&d.base, &olga);
+    let form = [("device", "sim-a"), ("material_loaded", "1")];
+    op.origin = "http://evil.example".into();
+    let r = op.post(&format!("/jobs/{id}/cut"), &form).await;
+    assert_eq!(r.status, 403);
+    assert!(r.body.contains("not from this dashboard"), "{}", r.body);
+    // Neither Origin nor Referer: refused too.
+    let bare = Browserish::send(
+        op.req(reqwest::Method::POST, &format!("/jobs/{id}/cut"))
+            .form(&form),
+    )
+    .await;
+    assert_eq!(bare.status, 403);
+    // A login form on another site cannot log a browser in either.
+    let r = op.post("/login", &[("token", &olga)]).await;
+    assert_eq!(r.status, 403);
+    assert!(r.set_cookie.is_empty());
+    assert_eq!(
+        d.client(&ana).job(id).await["state"],
+        "ready",
+        "nothing changed"
+    );
+
+    // From the dashboard itself the same form starts the cut.
+    op.origin = d.base.clone();
+    let r = op.post(&format!("/jobs/{id}/cut"), &form).await;
+    assert_eq!(
+        (r.status, r.location.as_str()),
+        (303, format!("/jobs/{id}").as_str()),
+        "{}",
+        r.body
+    );
+    d.client(&ana).wait_state(id, "done").await;
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_dashboard_stream_takes_the_cookie_and_replays_after_last_event_id() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.token("ana", Role::Maker).await;
+    let id = ready_job(&d, &ana).await;
+    // The JSON API stays bearer-only: a cookie opens nothing there.
+    let cookie_on_api = Browserish::with_token(&d.base, &ana)
+        .get("/api/v1/jobs")
+        .await;
+    assert_eq!(cookie_on_api.status, 401);
+
+    let resp = reqwest::Client::new()
+        .get(format!("{}/dashboard/events", d.base))
+        .header("cookie", format!("foldmold_token={ana}"))
+        .header("last-event-id", "0")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(resp.status(), 200);
+    assert!(resp.headers()["content-type"]
+        .to_str()
+        .unwrap()
+        .starts_with("text/event-stream"));
+    let mut stream = resp.bytes_stream();
+    let mut text = String::new();
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+    use futures::StreamExt;
+    while !text.contains(&format!("\"subject_id\":\"{id}\"")) {
+        match tokio::time::timeout_at(deadline, stream.next()).await {
+            Ok(Some(Ok(chunk))) => text.push_str(&String::from_utf8_lossy(&chunk)),
+            other => panic!("the replay never named job {id}: {other:?}; got {text}"),
+        }
+    }
+    assert!(
+        text.contains("id: 1\n") || text.contains("id:1\n"),
+        "{text}"
+    );
+    assert!(
+        text.contains("event: job") || text.contains("event:job"),
+        "{text}"
+    );
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.token("ana", Role::Maker).await;
+    let send = |sheet: &'static str, ribs: &'static str| {
+        let form = reqwest::multipart::Form::new()
+            .part(
+                "mesh",
+                reqwest::multipart::Part::bytes(box_obj(40.0, 40.0, 40.0)).file_name("cube.obj"),
+            )
+            .text("sheet", sheet)
+            .text("material", "cardstock")
+            .text("joint", "pin")
+            .text("ribs_x", ribs)
+            .text("ribs_y", "0")
+            .text("ribs_z", "0")
+            .text("fit_size", "");
+        let b = Browserish::with_token(&d.base, &ana);
+        async move {
+            Browserish::send(
+                b.req(reqwest::Method::POST, "/submit")
+                    .header("origin", &b.origin)
+                    .multipart(form),
+            )
+            .await
+        }
+    };
+    let r = send("a4", "1").await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    let id: i64 = r
+        .location
+        .strip_prefix("/jobs/")
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("not a job page: {}", r.location));
+    let job = d.client(&ana).wait_state(id, "ready").await;
+    assert_eq!(job["owner"], "ana");
+    assert_eq!(job["mesh"]["file"], "cube.obj");
+    assert_eq!(
+        (
+            &job["settings"]["sheet"],
+            &job["settings"]["material"],
+            &job["settings"]["joint"]
+        ),
+        (&json!("a4"), &json!("cardstock"), &json!("pin"))
+    );
+    assert_eq!(job["settings"]["ribs"], json!([1, 0, 0]));
+    // The job's page shows the sheet previews, which are PNGs behind the cookie.
+    let me = Browserish::with_token(&d.base, &ana);
+    let page = me.get(&format!("/jobs/{id}")).await;
+    let pages = job["pages"].as_i64().unwrap();
+    assert!(
+        page.body.contains(&format!("/jobs/{id}/sheets/{pages}")),
+        "{}",
+        page.body
+    );
+    let png = me
+        .http
+        .get(format!("{}/jobs/{id}/sheets/1", d.base))
+        .header("cookie", format!("foldmold_token={ana}"))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(png.headers()["content-type"], "image/png");
+    assert!(png.bytes().await.unwrap().starts_with(b"\x89PNG"));
+    assert_eq!(
+        me.get(&format!("/jobs/{id}/sheets/{}", pages + 1))
+            .await
+            .status,
+        404
+    );
+
+    let bad = send("a0-huge", "0").await;
+    assert_eq!(bad.status, 422);
+    assert!(bad.body.contains("Not submitted (sheet)"), "{}", bad.body);
+    assert!(
+        bad.body.contains("value=\"cardstock\" selected"),
+        "the form keeps the choices"
+    );
+    let _ = d.stop().await;
+}
