@@ -208,7 +208,7 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     let started = Instant::now();
     // One simulated cutter, slowed so a one-sheet cut takes several seconds and its bar can be seen moving.
     let d = TestDaemon::start(Options {
-        sims: vec![("sim".into(), 6.0)],
+        sims: vec![("sim".into(), 5.0)],
         ..Options::default()
     })
     .await;
@@ -367,6 +367,14 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     .click()
     .await
     .expect("open the start form");
+    wait_js(
+        &c,
+        "the job's start form",
+        &format!(
+            "return location.pathname === '/jobs/{id}' && document.readyState === 'complete';"
+        ),
+    )
+    .await;
     let form = "form[action$='/cut']:has(input[name=device][value=sim])";
     let shown = js(
         &c,
@@ -402,11 +410,56 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         .await
         .expect("start");
 
+    wait_js(
+        &c,
+        "the job page to show the cut",
+        &format!(
+            "return location.pathname === '/jobs/{id}' && document.querySelector('.job-head [data-state]')?.dataset.state === 'cutting';"
+        ),
+    )
+    .await;
     step(started, "cut started");
-    // The device panel shows the cut with its bar; the queue's bar moves and the row reaches `done`.
+    // One of bo's jobs is asked for on the busy device: it waits in the device's queue.
+    let blocker = id - 1;
+    c.goto(&format!("{}/jobs/{blocker}", d.base))
+        .await
+        .expect("blocker job");
+    wait_js(
+        &c,
+        "the page to load",
+        "return document.readyState === 'complete';",
+    )
+    .await;
+    c.find(Locator::Css(
+        "form[action$='/cut']:has(input[name=device][value=sim]) button[type=submit]",
+    ))
+    .await
+    .expect("a queue button for the busy device")
+    .click()
+    .await
+    .expect("queue it");
+    wait_js(
+        &c,
+        "the job page to say it waits in the device's queue",
+        "return document.querySelector('#start-sim [data-action=unqueue]') !== null;",
+    )
+    .await;
+
+    // The device panel shows the cut with its bar and the queue; the queue's bar moves and the row reaches `done`.
     c.goto(&format!("{}/devices", d.base))
         .await
         .expect("devices");
+    let queued = js(
+        &c,
+        "return [...document.querySelectorAll(\"section[data-device='sim'] [data-queued-job]\")]
+             .map(l => Number(l.dataset.queuedJob));",
+    )
+    .await;
+    assert_eq!(
+        queued,
+        json!([blocker]),
+        "the device's queue is on the panel"
+    );
     wait_js(
         &c,
         "the device to show the running cut",
@@ -423,8 +476,8 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     .await;
     assert_eq!(
         buttons,
-        json!(["pause", "cancel"]),
-        "an operator gets pause and cancel for a running cut"
+        json!(["pause", "cancel", "unqueue"]),
+        "an operator gets pause and cancel for a running cut, and can take the waiting job out of the queue"
     );
     shoot(&c, "operator.png").await;
 

@@ -483,3 +483,64 @@ async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
     );
     let _ = d.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_cut_asked_for_on_a_busy_device_waits_in_its_queue_shown_on_the_panel() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.token("ana", Role::Maker).await;
+    let olga = d.token("olga", Role::Operator).await;
+    let op = Browserish::with_token(&d.base, &olga);
+    let big = d
+        .client(&ana)
+        .submit_pattern(squares_pattern(1, 250.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let next = ready_job(&d, &ana).await;
+    let r = op
+        .post(
+            &format!("/jobs/{big}/cut"),
+            &[("device", "sim-a"), ("material_loaded", "1")],
+        )
+        .await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    // sim-a is busy: the job page offers to queue the next job there, without the material checkbox.
+    let page = op.get(&format!("/jobs/{next}")).await;
+    assert!(page.body.contains("Queue on sim-a"), "{}", page.body);
+    let r = op
+        .post(&format!("/jobs/{next}/cut"), &[("device", "sim-a")])
+        .await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    let job = d.client(&ana).job(next).await;
+    assert_eq!(job["state"], "ready");
+    assert_eq!(job["queue"], json!({"device": "sim-a", "position": 1}));
+    let panel = op.get("/devices").await;
+    assert!(
+        panel.body.contains(&format!("data-queued-job=\"{next}\"")),
+        "{}",
+        panel.body
+    );
+    let queue = op.get("/").await;
+    assert!(
+        queue.body.contains("waiting for sim-a (number 1)"),
+        "{}",
+        queue.body
+    );
+    // Taken out again from the panel.
+    let r = op
+        .post(&format!("/jobs/{next}/unqueue"), &[("back", "/devices")])
+        .await;
+    assert_eq!(
+        (r.status, r.location.as_str()),
+        (303, "/devices"),
+        "{}",
+        r.body
+    );
+    assert_eq!(d.client(&ana).job(next).await["queue"], json!(null));
+    d.client(&olga)
+        .post(&format!("/api/v1/jobs/{big}/cancel"), json!({}))
+        .await;
+    d.client(&ana).wait_state(big, "cancelled").await;
+    let _ = d.stop().await;
+}

@@ -49,11 +49,11 @@ pub async fn cut(
     require(person, Role::Operator, "start a cut")?;
     let id = job_id(&id)?;
     let job = app.job(id).await?;
-    let device = app.device(&form.device)?.view();
+    let model = app.device(&form.device)?.view(Vec::new()).model;
     let overrides = if form.device_defaults.is_some() {
         Overrides::default()
     } else {
-        match tools::material_tools(&material_of(&job), tools::machine_of(&device.model)) {
+        match tools::material_tools(&material_of(&job), tools::machine_of(&model)) {
             Some(t) => Overrides {
                 draw: Some(t.draw),
                 score: Some(t.score),
@@ -116,6 +116,19 @@ pub async fn cancel(
 ) -> Result<Response, PageError> {
     let id = job_id(&id)?;
     app.cancel(&viewer.0, id).await?;
+    Ok(back(&form, id))
+}
+
+/// Takes a job out of its device's cut queue.
+pub async fn unqueue(
+    _same: SameOrigin,
+    viewer: Viewer,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path(id): Path<String>,
+    Form(form): Form<BackForm>,
+) -> Result<Response, PageError> {
+    let id = job_id(&id)?;
+    app.unqueue(&viewer.0, id).await?;
     Ok(back(&form, id))
 }
 

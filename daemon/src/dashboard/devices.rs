@@ -8,12 +8,22 @@ use super::page::{
 };
 use super::session::Viewer;
 use crate::api::State;
+use crate::devices::DeviceView;
 use crate::model::{Job, JobState, Person};
 use crate::store::JobFilter;
 use axum::http::StatusCode;
 use axum::response::Response;
 use maud::{html, Markup};
 use std::collections::BTreeMap;
+
+/// Every device as the API shows it, with its queue.
+pub async fn views(app: &State) -> Result<Vec<DeviceView>, PageError> {
+    let mut views = Vec::with_capacity(app.devices.len());
+    for d in &app.devices {
+        views.push(app.device_view(d).await?);
+    }
+    Ok(views)
+}
 
 async fn waiting(app: &State) -> Result<Vec<Job>, PageError> {
     let (jobs, _) = app
@@ -32,18 +42,20 @@ async fn waiting(app: &State) -> Result<Vec<Job>, PageError> {
 async fn panel(app: &State, viewer: &Person) -> Result<Markup, PageError> {
     let operator = is_operator(viewer);
     let waiting = waiting(app).await?;
+    let views = views(app).await?;
+    // The jobs on and waiting for the devices, by id.
     let mut on: BTreeMap<i64, Job> = BTreeMap::new();
-    for d in &app.devices {
-        if let Some(id) = d.view().current_job {
-            if let Some(job) = app.store.job(id).await? {
-                on.insert(id, job);
+    for v in &views {
+        for id in v.current_job.iter().chain(v.queue.iter()) {
+            if let Some(job) = app.store.job(*id).await? {
+                on.insert(*id, job);
             }
         }
     }
+    let unqueued: Vec<&Job> = waiting.iter().filter(|j| j.queue.is_none()).collect();
     Ok(html! {
         div.devices {
-            @for d in &app.devices {
-                @let view = d.view();
+            @for view in &views {
                 @let head = format!("device-{}", view.id);
                 section class={ "device is-" (view.state) } aria-labelledby=(head) data-device=(view.id) data-state=(view.state) {
                     h2 #(head) { (view.id) }
@@ -73,13 +85,36 @@ async fn panel(app: &State, viewer: &Person) -> Result<Markup, PageError> {
                             button type="submit" data-action="reset" { "Reset " (view.id) }
                         }
                     }
-                    @if operator && view.state == "idle" && !waiting.is_empty() {
+                    @if !view.queue.is_empty() {
+                        h3 { "Queue (" (view.queue.len()) ")" }
+                        ol.queue-list {
+                            @for (i, id) in view.queue.iter().enumerate() {
+                                li data-queued-job=(id) {
+                                    @if let Some(job) = on.get(id) {
+                                        a href={ "/jobs/" (id) } { "#" (id) " " (job_name(job)) } " (" (job.owner) ")"
+                                    } @else {
+                                        a href={ "/jobs/" (id) } { "#" (id) }
+                                    }
+                                    @if operator {
+                                        " "
+                                        @if i == 0 && view.state == "idle" {
+                                            a.op-action.button href={ "/jobs/" (id) "#start-" (view.id) } data-start-job=(id) { "Start…" }
+                                            " "
+                                        }
+                                        (action_button(*id, "unqueue", "Take out", "secondary", "/devices"))
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    @if operator && !matches!(view.state.as_str(), "error" | "offline") && !unqueued.is_empty() {
                         h3 { "Ready to cut" }
                         ol {
-                            @for job in &waiting {
+                            @for job in &unqueued {
                                 li {
                                     a.op-action href={ "/jobs/" (job.id) "#start-" (view.id) } data-start-job=(job.id) {
-                                        "Start #" (job.id) " " (job_name(job))
+                                        @if view.state == "idle" && view.queue.is_empty() { "Start" } @else { "Queue" }
+                                        " #" (job.id) " " (job_name(job))
                                     }
                                     " (" (job.owner) ", " (state_badge(job.state.as_str())) ")"
                                 }
@@ -91,7 +126,7 @@ async fn panel(app: &State, viewer: &Person) -> Result<Markup, PageError> {
         }
         @if !operator {
             p.lede { "Only an operator starts, pauses and cancels cuts." }
-        } @else if waiting.is_empty() {
+        } @else if unqueued.is_empty() && views.iter().all(|v| v.queue.is_empty()) {
             p.lede { "No job is waiting to be cut." }
         }
     })

@@ -8,7 +8,7 @@ use super::page::{
 use super::session::Viewer;
 use super::tools;
 use crate::api::State;
-use crate::devices::Device;
+use crate::devices::DeviceView;
 use crate::error::Error;
 use crate::export::Format;
 use crate::model::{Event, Job, JobState, Person};
@@ -108,7 +108,7 @@ fn history(events: &[Event]) -> Markup {
     }
 }
 
-fn start_forms(job: &Job, devices: &[std::sync::Arc<Device>]) -> Markup {
+fn start_forms(job: &Job, devices: &[DeviceView]) -> Markup {
     let material = material_of(job);
     let pages = job.pages.unwrap_or(0);
     let next = job.pages_cut.min(pages.saturating_sub(1)) + 1;
@@ -117,29 +117,46 @@ fn start_forms(job: &Job, devices: &[std::sync::Arc<Device>]) -> Markup {
         section #start aria-labelledby="start-h" {
             h2 #start-h { "Start the cut" }
             p { "Sheet " strong { (next) } " of " (pages) " is next. Load a " strong { (sheet) } " sheet of "
-                strong { (material) } ", then start it on a device." }
+                strong { (material) } ", then start it on a device. A busy device keeps it in its queue until its turn." }
             div.devices {
-                @for d in devices {
-                    @let view = d.view();
+                @for view in devices {
                     @let id = format!("start-{}", view.id);
-                    form.device.op-action method="post" action={ "/jobs/" (job.id) "/cut" } aria-labelledby=(id) {
-                        input type="hidden" name="device" value=(view.id);
-                        h3 #(id) { "On " (view.id) " " (state_badge(&view.state)) }
-                        p.model { (view.model) }
-                        (tools::table_for(&material, &view))
-                        details {
-                            summary { "The device's own defaults" }
-                            (tools::table(&view.tools, "Device defaults"))
-                            label.check {
-                                input type="checkbox" name="device_defaults" value="1";
-                                "Use the device's defaults instead of the material's"
+                    @let waiting_here = view.queue.iter().position(|j| *j == job.id);
+                    @let now = view.state == "idle" && view.queue.first().is_none_or(|j| *j == job.id);
+                    section.device id=(id) aria-labelledby={ (id) "-h" } {
+                        h3 id={ (id) "-h" } { "On " (view.id) " " (state_badge(&view.state)) }
+                        p.model { (view.model) @if !view.queue.is_empty() { " · " (view.queue.len()) " waiting" } }
+                        @if matches!(view.state.as_str(), "offline" | "error") {
+                            p { (view.id) " is " (view.state) "; an operator resets it on the Devices page." }
+                        } @else if now {
+                            form.op-action method="post" action={ "/jobs/" (job.id) "/cut" } {
+                                input type="hidden" name="device" value=(view.id);
+                                (tools::table_for(&material, view))
+                                details {
+                                    summary { "The device's own defaults" }
+                                    (tools::table(&view.tools, "Device defaults"))
+                                    label.check {
+                                        input type="checkbox" name="device_defaults" value="1";
+                                        "Use the device's defaults instead of the material's"
+                                    }
+                                }
+                                label.check {
+                                    input type="checkbox" name="material_loaded" value="1" required;
+                                    "The " (material) " sheet is loaded on " (view.id) " and aligned"
+                                }
+                                div.actions { button type="submit" { "Start on " (view.id) } }
+                            }
+                        } @else if let Some(at) = waiting_here {
+                            p { "Waiting in " (view.id) "'s queue: " strong { "number " (at + 1) } " of " (view.queue.len()) "." }
+                            (action_button(job.id, "unqueue", "Take it out of the queue", "secondary", &format!("/jobs/{}", job.id)))
+                        } @else {
+                            form.op-action method="post" action={ "/jobs/" (job.id) "/cut" } {
+                                input type="hidden" name="device" value=(view.id);
+                                (tools::table_for(&material, view))
+                                p { (view.id) " is busy; the job waits as number " (view.queue.len() + 1) " in its queue, and you start it when its turn comes." }
+                                div.actions { button.secondary type="submit" { "Queue on " (view.id) } }
                             }
                         }
-                        label.check {
-                            input type="checkbox" name="material_loaded" value="1" required;
-                            "The " (material) " sheet is loaded on " (view.id) " and aligned"
-                        }
-                        div.actions { button type="submit" name="start" value=(view.id) { "Start on " (view.id) } }
                     }
                 }
             }
@@ -147,7 +164,7 @@ fn start_forms(job: &Job, devices: &[std::sync::Arc<Device>]) -> Markup {
     }
 }
 
-fn controls(job: &Job, viewer: &Person, devices: &[std::sync::Arc<Device>]) -> Markup {
+fn controls(job: &Job, viewer: &Person, devices: &[DeviceView]) -> Markup {
     let operator = is_operator(viewer);
     let back = format!("/jobs/{}", job.id);
     let cancellable = matches!(
@@ -189,12 +206,7 @@ pub fn action_button(job: i64, action: &str, label: &str, class: &str, back: &st
     }
 }
 
-fn body(
-    job: &Job,
-    events: &[Event],
-    viewer: &Person,
-    devices: &[std::sync::Arc<Device>],
-) -> Markup {
+fn body(job: &Job, events: &[Event], viewer: &Person, devices: &[DeviceView]) -> Markup {
     let islands = job
         .report
         .as_ref()
@@ -220,6 +232,9 @@ fn body(
             div { dt { "Submitted" } dd { (time_tag(&job.created_at)) } }
         }
         (job_progress(job))
+        @if let Some(slot) = &job.queue {
+            div.alert.warn role="status" { strong { "Waiting for " (slot.device) } "Number " (slot.position) " in its cut queue." }
+        }
         @if let Some(e) = &job.error {
             div.alert.error role="alert" { strong { "Error" } (e) }
         }
@@ -283,9 +298,10 @@ pub async fn page(
     let (job, events) = load(&app, &id).await?;
     let live = format!("/dashboard/fragments/jobs/{}", job.id);
     let on = format!("job:{}", job.id);
+    let devices = super::devices::views(&app).await?;
     let content = html! {
         p { a href="/" { "← The queue" } }
-        div #job data-live=(live) data-live-on=(on) { (body(&job, &events, &viewer.0, &app.devices)) }
+        div #job data-live=(live) data-live-on=(on) { (body(&job, &events, &viewer.0, &devices)) }
     };
     Ok(html_response(
         StatusCode::OK,
@@ -307,9 +323,10 @@ pub async fn fragment(
     Path(id): Path<String>,
 ) -> Result<Response, PageError> {
     let (job, events) = load(&app, &id).await?;
+    let devices = super::devices::views(&app).await?;
     Ok(html_response(
         StatusCode::OK,
-        body(&job, &events, &viewer.0, &app.devices),
+        body(&job, &events, &viewer.0, &devices),
     ))
 }
 

@@ -13,7 +13,7 @@
 //! | `GET /jobs/{id}` | a job: sheets, counts, warnings, history, downloads, controls |
 //! | `GET /jobs/{id}/sheets/{n}` | sheet `n` (from 1) as PNG |
 //! | `GET /jobs/{id}/files/pattern.{pdf,svg,json}` | downloads |
-//! | `POST /jobs/{id}/{cut,pause,resume,cancel}`, `POST /devices/{id}/reset` | actions |
+//! | `POST /jobs/{id}/{cut,pause,resume,cancel,unqueue}`, `POST /devices/{id}/reset` | actions |
 //! | `GET /devices` | the device panel |
 //! | `GET /dashboard/events` | the live stream |
 //! | `GET /dashboard/fragments/...` | the live regions' HTML |
@@ -98,6 +98,7 @@ pub fn router(app: &State) -> Router<State> {
         .route("/jobs/{id}/pause", post(actions::pause))
         .route("/jobs/{id}/resume", post(actions::resume))
         .route("/jobs/{id}/cancel", post(actions::cancel))
+        .route("/jobs/{id}/unqueue", post(actions::unqueue))
         .route("/devices", get(devices::page))
         .route("/devices/{id}/reset", post(actions::reset))
         .route("/dashboard/events", get(events))

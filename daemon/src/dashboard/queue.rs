@@ -128,7 +128,13 @@ fn table(jobs: &[Job], total: i64, filters: &Filters) -> Markup {
                                 (state_badge(job.state.as_str()))
                                 @if job.paused { " " span.badge.s-paused { "paused" } }
                             }
-                            td data-label="Device" { (job.device.as_deref().unwrap_or("—")) }
+                            td data-label="Device" {
+                                @if let Some(slot) = &job.queue {
+                                    "waiting for " (slot.device) " (number " (slot.position) ")"
+                                } @else {
+                                    (job.device.as_deref().unwrap_or("—"))
+                                }
+                            }
                             td data-label="Progress" {
                                 @match job.state {
                                     JobState::Generating | JobState::Cutting => (job_progress(job)),
