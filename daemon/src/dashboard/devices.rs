@@ -116,7 +116,7 @@ async fn panel(app: &State, viewer: &Person) -> Result<Markup, PageError> {
                                         @if view.state == "idle" && view.queue.is_empty() { "Start" } @else { "Queue" }
                                         " #" (job.id) " " (job_name(job))
                                     }
-                                    " (" (job.owner) ", " (state_badge(job.state.as_str())) ")"
+                                    " (" (job.owner) ", " (job.state.as_str()) ")"
                                 }
                             }
                         }
