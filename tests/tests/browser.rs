@@ -19,10 +19,10 @@ use std::time::{Duration, Instant};
 const PATIENCE: Duration = Duration::from_secs(30);
 
 fn find_program(env: &str, candidates: &[&str]) -> Option<PathBuf> {
-    if let Some(p) = std::env::var_os(env) {
-        return Some(PathBuf::from(p));
+    match std::env::var_os(env) {
+        Some(p) => Some(PathBuf::from(p)).filter(|p| p.exists()),
+        None => candidates.iter().map(PathBuf::from).find(|p| p.exists()),
     }
-    candidates.iter().map(PathBuf::from).find(|p| p.exists())
 }
 
 fn screenshots_dir() -> PathBuf {
@@ -136,6 +136,7 @@ async fn log_in(c: &Client, base: &str, token: &str) {
         .await
         .expect("open the dashboard");
     let url = c.current_url().await.expect("url");
+    shoot(c, "login.png").await;
     assert_eq!(
         url.path(),
         "/login",
@@ -254,6 +255,7 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
          return true;",
     )
     .await;
+    shoot(&c, "submit.png").await;
     c.find(Locator::Css("form[action='/submit'] button[type=submit]"))
         .await
         .expect("submit button")
@@ -385,6 +387,12 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         shown,
         "Tool settings: the cardstock preset for a blade cutter"
     );
+    js(
+        &c,
+        "document.querySelector('#start').scrollIntoView(); return true;",
+    )
+    .await;
+    shoot(&c, "start.png").await;
     // The browser refuses to send the form until the material is confirmed.
     c.find(Locator::Css(&format!("{form} button[type=submit]")))
         .await

@@ -141,7 +141,7 @@ pub async fn page(
     let content = panel(&app, &viewer.0).await?;
     let body = html! {
         h1 { "Devices" }
-        div #devices data-live="/dashboard/fragments/devices" aria-live="polite" { (content) }
+        div #devices data-live="/dashboard/fragments/devices" { (content) }
     };
     Ok(html_response(
         StatusCode::OK,

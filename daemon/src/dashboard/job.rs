@@ -129,7 +129,7 @@ fn start_forms(job: &Job, devices: &[DeviceView]) -> Markup {
                         @if matches!(view.state.as_str(), "offline" | "error") {
                             p { (view.id) " is " (view.state) "; an operator resets it on the Devices page." }
                         } @else if now {
-                            form.op-action method="post" action={ "/jobs/" (job.id) "/cut" } {
+                            form.op-action.stack method="post" action={ "/jobs/" (job.id) "/cut" } {
                                 input type="hidden" name="device" value=(view.id);
                                 (tools::table_for(&material, view))
                                 details {
@@ -150,7 +150,7 @@ fn start_forms(job: &Job, devices: &[DeviceView]) -> Markup {
                             p { "Waiting in " (view.id) "'s queue: " strong { "number " (at + 1) } " of " (view.queue.len()) "." }
                             (action_button(job.id, "unqueue", "Take it out of the queue", "secondary", &format!("/jobs/{}", job.id)))
                         } @else {
-                            form.op-action method="post" action={ "/jobs/" (job.id) "/cut" } {
+                            form.op-action.stack method="post" action={ "/jobs/" (job.id) "/cut" } {
                                 input type="hidden" name="device" value=(view.id);
                                 (tools::table_for(&material, view))
                                 p { (view.id) " is busy; the job waits as number " (view.queue.len() + 1) " in its queue, and you start it when its turn comes." }

@@ -210,7 +210,7 @@ pub async fn page(
             button.secondary type="submit" { "Apply" }
             @if filters != Filters::default() { a href="/" { "Clear the filters" } }
         }
-        div #queue data-live=(fragment_url(&filters)) aria-live="polite" {
+        div #queue data-live=(fragment_url(&filters)) {
             (table(&jobs, total, &filters))
         }
     };
