@@ -544,3 +544,138 @@ async fn a_cut_asked_for_on_a_busy_device_waits_in_its_queue_shown_on_the_panel(
     d.client(&ana).wait_state(big, "cancelled").await;
     let _ = d.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_panel_shows_a_device_in_error_with_its_error_and_a_reset_for_operators() {
+    let faults = foldmold_drivers::mock::grbl::Faults {
+        alarm_at_line: Some((6, 1)),
+        ..Default::default()
+    };
+    let d = TestDaemon::start(Options {
+        sims: Vec::new(),
+        grbl: true,
+        grbl_faults: faults,
+        ..Options::default()
+    })
+    .await;
+    let ana = d.token("ana", Role::Maker).await;
+    let olga = d.token("olga", Role::Operator).await;
+    let id = ready_job(&d, &ana).await;
+    let op = Browserish::with_token(&d.base, &olga);
+    let r = op
+        .post(
+            &format!("/jobs/{id}/cut"),
+            &[("device", "laser"), ("material_loaded", "1")],
+        )
+        .await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    d.client(&olga)
+        .wait_job(id, "the cut to end", |j| j["state"] != "cutting")
+        .await;
+    let error = d.client(&olga).get("/api/v1/devices/laser").await.json["last_error"]
+        .as_str()
+        .unwrap()
+        .to_string();
+    let panel = op.get("/devices").await;
+    assert!(
+        panel.body.contains("class=\"device is-error\""),
+        "{}",
+        panel.body
+    );
+    assert!(panel.body.contains("Device error"), "{}", panel.body);
+    let shown = error.replace('"', "&quot;");
+    assert!(
+        panel.body.contains(&shown),
+        "the panel shows {error:?}: {}",
+        panel.body
+    );
+    assert!(panel.body.contains("action=\"/devices/laser/reset\""));
+    let maker_panel = Browserish::with_token(&d.base, &ana).get("/devices").await;
+    assert!(
+        maker_panel.body.contains("Device error"),
+        "makers see the error too"
+    );
+    assert!(
+        !maker_panel.body.contains("/devices/laser/reset"),
+        "but no reset button"
+    );
+    // A start on the device in error is refused with its reason; the reset from the panel clears it.
+    let other = ready_job(&d, &ana).await;
+    let r = op
+        .post(
+            &format!("/jobs/{other}/cut"),
+            &[("device", "laser"), ("material_loaded", "1")],
+        )
+        .await;
+    assert_eq!(r.status, 503, "{}", r.body);
+    assert!(r.body.contains("Device not available"), "{}", r.body);
+    let r = op.post("/devices/laser/reset", &[]).await;
+    assert_eq!((r.status, r.location.as_str()), (303, "/devices"));
+    let panel = op.get("/devices").await;
+    assert!(
+        panel.body.contains("class=\"device is-idle\""),
+        "{}",
+        panel.body
+    );
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_operator_pauses_resumes_and_cancels_a_cut_from_the_forms() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.token("ana", Role::Maker).await;
+    let olga = d.token("olga", Role::Operator).await;
+    let op = Browserish::with_token(&d.base, &olga);
+    let big = d
+        .client(&ana)
+        .submit_pattern(squares_pattern(1, 250.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let r = op
+        .post(
+            &format!("/jobs/{big}/cut"),
+            &[("device", "sim-b"), ("material_loaded", "1")],
+        )
+        .await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    let r = op
+        .post(&format!("/jobs/{big}/pause"), &[("back", "/devices")])
+        .await;
+    assert_eq!(
+        (r.status, r.location.as_str()),
+        (303, "/devices"),
+        "{}",
+        r.body
+    );
+    assert_eq!(d.client(&ana).job(big).await["paused"], true);
+    let panel = op.get("/devices").await;
+    assert!(
+        panel.body.contains("data-action=\"resume\""),
+        "{}",
+        panel.body
+    );
+    let r = op.post(&format!("/jobs/{big}/resume"), &[]).await;
+    assert_eq!(
+        (r.status, r.location.as_str()),
+        (303, format!("/jobs/{big}").as_str())
+    );
+    assert_eq!(d.client(&ana).job(big).await["paused"], false);
+    let r = op.post(&format!("/jobs/{big}/cancel"), &[]).await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    d.client(&ana).wait_state(big, "cancelled").await;
+    let history = op.get(&format!("/jobs/{big}")).await.body;
+    for what in [
+        "paused",
+        "resumed",
+        "cancel requested",
+        "cutting → cancelled",
+    ] {
+        assert!(
+            history.contains(what),
+            "the history says {what:?}: {history}"
+        );
+    }
+    let _ = d.stop().await;
+}
