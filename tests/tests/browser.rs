@@ -537,6 +537,8 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         .await
         .expect("devices");
     shoot(&c, "devices-phone.png").await;
+    c.goto(&format!("{}/", d.base)).await.expect("queue");
+    shoot(&c, "queue-phone.png").await;
 
     c.close().await.expect("close the browser");
     drop(driver);
