@@ -58,7 +58,7 @@ pub fn open(config: &DeviceConfig) -> Result<Box<dyn Cutter>, String> {
 }
 
 /// A device as the API shows it.
-#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize, utoipa::ToSchema)]
 pub struct DeviceView {
     /// Stable id.
     pub id: String,
@@ -78,6 +78,9 @@ pub struct DeviceView {
     pub tools: ToolDefaults,
     /// The jobs waiting for it, next first. The next one starts when an operator confirms its sheet is loaded.
     pub queue: Vec<i64>,
+    /// The daemon driving it, when several daemons share one database (absent with SQLite).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub daemon: Option<String>,
 }
 
 /// What a device is doing.
@@ -230,6 +233,7 @@ impl Device {
             progress: status.progress,
             tools: self.tools.clone(),
             queue,
+            daemon: None,
         }
     }
 

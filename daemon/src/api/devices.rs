@@ -10,7 +10,7 @@ use serde::Serialize;
 /// Every device.
 #[derive(Debug, Serialize, utoipa::ToSchema)]
 pub struct DeviceList {
-    /// In configuration order.
+    /// This daemon's in configuration order, then (several daemons on one database) the others' by id.
     pub devices: Vec<DeviceView>,
 }
 
@@ -21,11 +21,9 @@ pub async fn list(
     _caller: Caller,
     axum::extract::State(app): axum::extract::State<State>,
 ) -> Result<Json<DeviceList>, Error> {
-    let mut devices = Vec::with_capacity(app.devices.len());
-    for d in &app.devices {
-        devices.push(app.device_view(d).await?);
-    }
-    Ok(Json(DeviceList { devices }))
+    Ok(Json(DeviceList {
+        devices: app.device_views().await?,
+    }))
 }
 
 /// One device.
@@ -36,8 +34,7 @@ pub async fn show(
     axum::extract::State(app): axum::extract::State<State>,
     Path(id): Path<String>,
 ) -> Result<Json<DeviceView>, Error> {
-    let device = app.device(&id)?.clone();
-    Ok(Json(app.device_view(&device).await?))
+    Ok(Json(app.any_device_view(&id).await?))
 }
 
 /// Clear a device's error, reopening it if it was offline (operator).
