@@ -8,7 +8,8 @@
 # missing). Needs `target/release/foldmold` (cargo build --release -p foldmold), python3, and for the add-on
 # Debian's `blender` (which ships io_export_paper_model). Prints a Markdown table on stdout; progress on stderr.
 #
-# FoldMold: the whole run of `foldmold unfold MESH -o OUT.json` (process start to JSON written), best of N runs
+# FoldMold: the whole run of `foldmold unfold MESH -o OUT.json --ribs 0 --no-compensation` (process start to JSON
+# written; without ribs and surface offset, which the add-on does not make either), best of N runs
 # (default 3), wall clock and CPU (user + sys). Export Paper Model: one run of its export operator (unfold, tabs,
 # page layout, PDF) timed inside Blender by bench/epm_unfold.py, so Blender's start-up and the import are not in
 # it; a run that takes longer than the timeout (default 300 s, Blender's start-up included) shows as "> N s".
@@ -53,7 +54,7 @@ if ((${#meshes[@]} == 0)); then
         /work/shared/meshes/sphere_with_hole.stl
         "$root/examples/planter.obj" "$root/examples/cup.obj" "$root/examples/grip.obj"
         "$bench/sphere-1k.obj" "$bench/torus-5k.obj" "$bench/scan-5800.obj" "$bench/sphere-10k.obj"
-        "$bench/torus-20k.obj" "$bench/sphere-75k.obj"
+        "$bench/torus-20k.obj" "$bench/sphere-75k.obj" "$bench/sphere-100k.obj"
     )
 fi
 
@@ -66,7 +67,9 @@ foldmold_runs() {
     python3 - "$runs" "$work" "$foldmold" "$1" <<'EOF'
 import resource, subprocess, sys, time
 runs, work, foldmold, mesh = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
-cmd = [foldmold, "unfold", mesh, "-o", f"{work}/fm.json", "--sheet", "a4", "--margin", "5", "--fit-size", "150"]
+# Like the add-on: no support ribs and no offset for the paper's thickness (it has neither).
+cmd = [foldmold, "unfold", mesh, "-o", f"{work}/fm.json", "--sheet", "a4", "--margin", "5", "--fit-size", "150",
+       "--ribs", "0", "--no-compensation"]
 walls, cpus = [], []
 for _ in range(runs):
     before = resource.getrusage(resource.RUSAGE_CHILDREN)

@@ -142,6 +142,15 @@ impl Aabb {
         (x0..=x1).flat_map(move |x| (y0..=y1).map(move |y| (x, y)))
     }
 
+    /// Whether the two boxes are strictly apart (a gap between them along x or y).
+    #[inline]
+    pub fn apart(&self, other: &Aabb) -> bool {
+        self.max.x < other.min.x
+            || other.max.x < self.min.x
+            || self.max.y < other.min.y
+            || other.max.y < self.min.y
+    }
+
     /// Width and height.
     pub fn size(&self) -> DVec2 {
         (self.max - self.min).max(DVec2::ZERO)
@@ -203,13 +212,9 @@ pub fn candidate_angles(hull: &[DVec2]) -> Vec<f64> {
 /// How far the hull is from fitting in `w × h` in its best orientation: `<= 0` when it fits. Returns the excess
 /// and the best angle.
 pub fn fit_excess(hull: &[DVec2], w: f64, h: f64) -> (f64, f64) {
-    let excess_at = |a: f64| {
-        let e = extent_at(hull, a);
-        (e.x - w).max(e.y - h).min((e.y - w).max(e.x - h))
-    };
     let mut best = (f64::INFINITY, 0.0);
     for a in candidate_angles(hull) {
-        let excess = excess_at(a);
+        let excess = excess_at(hull, w, h, a);
         if excess < best.0 {
             best = (excess, a);
         }
@@ -217,20 +222,47 @@ pub fn fit_excess(hull: &[DVec2], w: f64, h: f64) -> (f64, f64) {
     if best.0 <= 0.0 {
         return best;
     }
-    // Refine between the fan's neighbours (golden-section search).
+    refine(hull, w, h, best)
+}
+
+/// An angle at which the hull fits in `w × h`, if any: fits exactly when [`fit_excess`] says so, but stops at
+/// the first angle that fits instead of looking for the best one.
+pub fn fitting_angle(hull: &[DVec2], w: f64, h: f64) -> Option<f64> {
+    let mut best = (f64::INFINITY, 0.0);
+    for a in candidate_angles(hull) {
+        let excess = excess_at(hull, w, h, a);
+        if excess <= 0.0 {
+            return Some(a);
+        }
+        if excess < best.0 {
+            best = (excess, a);
+        }
+    }
+    let (excess, angle) = refine(hull, w, h, best);
+    (excess <= 0.0).then_some(angle)
+}
+
+/// How far the hull turned by `angle` is from fitting in `w × h`, either way round.
+fn excess_at(hull: &[DVec2], w: f64, h: f64, angle: f64) -> f64 {
+    let e = extent_at(hull, angle);
+    (e.x - w).max(e.y - h).min((e.y - w).max(e.x - h))
+}
+
+/// Refines the best of the candidate angles between the fan's neighbours (golden-section search).
+fn refine(hull: &[DVec2], w: f64, h: f64, mut best: (f64, f64)) -> (f64, f64) {
     let step = std::f64::consts::FRAC_PI_2 / 45.0;
     let (mut lo, mut hi) = (best.1 - step, best.1 + step);
     let g = 0.618_033_988_749_895;
     for _ in 0..40 {
         let (a, b) = (hi - g * (hi - lo), lo + g * (hi - lo));
-        if excess_at(a) < excess_at(b) {
+        if excess_at(hull, w, h, a) < excess_at(hull, w, h, b) {
             hi = b;
         } else {
             lo = a;
         }
     }
     let mid = 0.5 * (lo + hi);
-    let e = excess_at(mid);
+    let e = excess_at(hull, w, h, mid);
     if e < best.0 {
         best = (e, mid);
     }

@@ -73,9 +73,6 @@ impl Bitmap {
             self.bits[y * self.words + x / 64] |= 1 << (x % 64);
         }
     }
-    fn get(&self, x: usize, y: usize) -> bool {
-        x < self.w && y < self.h && self.bits[y * self.words + x / 64] & (1 << (x % 64)) != 0
-    }
     /// 64 bits of row `y` starting at column `x` (bits past the end are 0).
     fn window(&self, x: usize, y: usize) -> u64 {
         let row = &self.bits[y * self.words..(y + 1) * self.words];
@@ -119,45 +116,78 @@ impl Bitmap {
         }
         None
     }
-    /// The first column of the run of set cells that ends at (or holds) `x` in row `y`.
-    fn run_start(&self, mut x: usize, y: usize) -> usize {
-        while x > 0 && self.get(x - 1, y) {
-            x -= 1;
+    fn row(&self, y: usize) -> &[u64] {
+        &self.bits[y * self.words..(y + 1) * self.words]
+    }
+    /// The first column at or after `x` in row `y` whose cell is set (`set`) or free (`!set`), or `w`.
+    fn next(&self, x: usize, y: usize, set: bool) -> usize {
+        if x >= self.w {
+            return self.w;
         }
-        x
+        let row = self.row(y);
+        let flip = if set { 0 } else { !0 };
+        let mut i = x / 64;
+        let mut word = (row[i] ^ flip) & (!0u64 << (x % 64));
+        while word == 0 {
+            i += 1;
+            if i == self.words {
+                return self.w;
+            }
+            word = row[i] ^ flip;
+        }
+        (i * 64 + word.trailing_zeros() as usize).min(self.w)
+    }
+    /// The last free column before `x` in row `y`, if any.
+    fn prev_free(&self, x: usize, y: usize) -> Option<usize> {
+        let j = x.checked_sub(1)?;
+        let row = self.row(y);
+        let mut i = j / 64;
+        let keep = j % 64;
+        let mask = if keep == 63 {
+            !0
+        } else {
+            (1u64 << (keep + 1)) - 1
+        };
+        let mut word = !row[i] & mask;
+        while word == 0 {
+            i = i.checked_sub(1)?;
+            word = !row[i];
+        }
+        Some(i * 64 + 63 - word.leading_zeros() as usize)
+    }
+    /// The first column of the run of set cells that holds `x` in row `y`.
+    fn run_start(&self, x: usize, y: usize) -> usize {
+        self.prev_free(x, y).map_or(0, |f| f + 1)
     }
     /// The last column of the run of set cells that holds `x` in row `y`.
-    fn run_end(&self, mut x: usize, y: usize) -> usize {
-        while self.get(x + 1, y) {
-            x += 1;
-        }
-        x
+    fn run_end(&self, x: usize, y: usize) -> usize {
+        self.next(x, y, false).saturating_sub(1).max(x)
+    }
+    /// The runs of set cells of row `y`, as `[start, end)`.
+    fn set_runs(&self, y: usize) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let mut x = self.next(0, y, true);
+        std::iter::from_fn(move || {
+            if x >= self.w {
+                return None;
+            }
+            let end = self.next(x, y, false);
+            let run = (x, end);
+            x = self.next(end, y, true);
+            Some(run)
+        })
     }
     /// The longest run of free cells in row `y`.
     fn longest_free(&self, y: usize) -> usize {
-        let (mut best, mut run) = (0, 0);
-        for x in 0..self.w {
-            if self.get(x, y) {
-                run = 0;
-            } else {
-                run += 1;
-                best = best.max(run);
-            }
+        let (mut best, mut at) = (0, 0);
+        for (s, e) in self.set_runs(y) {
+            best = best.max(s - at);
+            at = e;
         }
-        best
+        best.max(self.w - at)
     }
     /// The longest run of set cells in row `y`: it needs a free run at least as long.
     fn span(&self, y: usize) -> usize {
-        let (mut best, mut run) = (0, 0);
-        for x in 0..self.w {
-            if self.get(x, y) {
-                run += 1;
-                best = best.max(run);
-            } else {
-                run = 0;
-            }
-        }
-        best
+        self.set_runs(y).map(|(s, e)| e - s).max().unwrap_or(0)
     }
     /// Number of set cells.
     fn count(&self) -> usize {
@@ -166,20 +196,14 @@ impl Bitmap {
     /// ORs `piece` in at (`ox`, `oy`), grown by `grow` cells in every direction.
     fn stamp(&mut self, piece: &Bitmap, ox: usize, oy: usize, grow: usize) {
         let mut grown = vec![0u64; self.words];
+        let last = self.w.saturating_sub(1);
         for y in 0..piece.h {
             grown.iter_mut().for_each(|w| *w = 0);
             let mut any = false;
-            for x in 0..piece.w {
-                if piece.get(x, y) {
-                    any = true;
-                    let (x0, x1) = (
-                        (ox + x).saturating_sub(grow),
-                        (ox + x + grow).min(self.w.saturating_sub(1)),
-                    );
-                    for xx in x0..=x1 {
-                        grown[xx / 64] |= 1 << (xx % 64);
-                    }
-                }
+            for (s, e) in piece.set_runs(y) {
+                any = true;
+                let (x0, x1) = ((ox + s).saturating_sub(grow), (ox + e - 1 + grow).min(last));
+                fill(&mut grown, x0, x1);
             }
             if !any {
                 continue;
@@ -200,6 +224,27 @@ impl Bitmap {
             self.free_run[yy] = self.longest_free(yy);
         }
     }
+}
+
+/// Sets bits `x0..=x1` of a row.
+fn fill(row: &mut [u64], x0: usize, x1: usize) {
+    if x0 > x1 {
+        return;
+    }
+    let (i0, i1) = (x0 / 64, x1 / 64);
+    let lo = !0u64 << (x0 % 64);
+    let hi = if x1 % 64 == 63 {
+        !0
+    } else {
+        (1u64 << (x1 % 64 + 1)) - 1
+    };
+    if i0 == i1 {
+        row[i0] |= lo & hi;
+        return;
+    }
+    row[i0] |= lo;
+    row[i0 + 1..i1].iter_mut().for_each(|w| *w = !0);
+    row[i1] |= hi;
 }
 
 /// The cells a polygon touches, with the polygon's box corner at cell (0, 0).

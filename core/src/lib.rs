@@ -7,6 +7,7 @@
 #![deny(missing_docs)]
 
 pub mod export;
+pub mod fast_hash;
 pub mod geom;
 pub mod joinery;
 pub mod layout;

@@ -1,6 +1,7 @@
 //! From flat islands to cuttable shapes: the outline with its glue tabs, holes, fold scores and the pattern's
 //! face and edge records, in an island's own page frame (y down, before placement on a sheet).
 
+use crate::fast_hash::FastMap;
 use crate::geom::{signed_area2, Aabb, Rigid};
 use crate::joinery::{self, Fit, Role, TileSet};
 use crate::mesh::Mesh;
@@ -8,7 +9,6 @@ use crate::pattern::{Edge, EdgeKind, Warning};
 use crate::tabs::{fit_tab, Obstacles, TabFit};
 use crate::unfold::{EdgeClass, FlatIsland, HalfEdge, Unfolding};
 use glam::DVec2;
-use std::collections::HashMap;
 
 /// Folds flatter than this are not scored, degrees.
 pub const SCORE_MIN_ANGLE_DEG: f64 = 1.0;
@@ -246,24 +246,24 @@ const RUN_TURN_DEG: f64 = 20.0;
 struct Boundaries<'a> {
     unfolding: &'a Unfolding,
     mesh: &'a Mesh,
-    edge_of: HashMap<(u32, u32), usize>,
+    edge_of: FastMap<(u32, u32), usize>,
     /// Island, loop and index of every boundary half-edge.
-    pos: HashMap<(u32, u32), (usize, usize, usize)>,
+    pos: FastMap<(u32, u32), (usize, usize, usize)>,
     /// The joint of every edge (meaningful on seams).
     joint: Vec<String>,
     /// Per seam label, the cells (along the 3D edge) whose features are left out for lack of room.
-    skip: HashMap<usize, std::collections::BTreeSet<usize>>,
+    skip: FastMap<usize, std::collections::BTreeSet<usize>>,
 }
 
 impl<'a> Boundaries<'a> {
     fn new(mesh: &'a Mesh, unfolding: &'a Unfolding) -> Self {
-        let mut edge_of = HashMap::new();
+        let mut edge_of = FastMap::default();
         for (i, e) in unfolding.edges.iter().enumerate() {
             for s in &e.sides {
                 edge_of.insert(*s, i);
             }
         }
-        let mut pos = HashMap::new();
+        let mut pos = FastMap::default();
         for (ii, isl) in unfolding.islands.iter().enumerate() {
             for (l, lp) in isl.loops.iter().enumerate() {
                 for (k, h) in lp.iter().enumerate() {
@@ -278,7 +278,7 @@ impl<'a> Boundaries<'a> {
             edge_of,
             pos,
             joint,
-            skip: HashMap::new(),
+            skip: FastMap::default(),
         }
     }
 
@@ -352,7 +352,7 @@ impl<'a> Boundaries<'a> {
     /// edge's place in its run.
     fn labels(&self) -> (Vec<usize>, Vec<usize>) {
         let mut order = vec![0usize; self.unfolding.edges.len()];
-        let mut run_len: HashMap<usize, usize> = HashMap::new();
+        let mut run_len: FastMap<usize, usize> = FastMap::default();
         let mut label = vec![0usize; self.unfolding.edges.len()];
         let mut next = 0;
         for isl in &self.unfolding.islands {
@@ -437,7 +437,7 @@ impl<'a> Boundaries<'a> {
 
     /// Whether a run of seam edges curves (its edges turn in the model): pins suit it best.
     fn curved(&self, label: &[usize]) -> Vec<bool> {
-        let mut dirs: HashMap<usize, Vec<glam::DVec3>> = HashMap::new();
+        let mut dirs: FastMap<usize, Vec<glam::DVec3>> = FastMap::default();
         for (i, e) in self.unfolding.edges.iter().enumerate() {
             if label[i] != 0 {
                 let d =
@@ -447,7 +447,7 @@ impl<'a> Boundaries<'a> {
                     .push(d.normalize_or_zero());
             }
         }
-        let curved_run: HashMap<usize, bool> = dirs
+        let curved_run: FastMap<usize, bool> = dirs
             .into_iter()
             .map(|(l, ds)| {
                 let turn = ds
@@ -663,7 +663,7 @@ fn island_shape(
     let mut rings: Vec<Vec<DVec2>> = Vec::new();
     let run_limit = 4.0 * options.tab_height;
     // Tiled joint features first, so the glue tabs keep clear of them: by the run's first half-edge.
-    let mut features: HashMap<(u32, u32), (joinery::Placed, usize)> = HashMap::new();
+    let mut features: FastMap<(u32, u32), (joinery::Placed, usize)> = FastMap::default();
     if let Some(tiles) = options.tiles.as_ref() {
         for lp in &isl.loops {
             for (start, count) in bd.tiled_runs(lp, seam_label, tiles) {
@@ -958,29 +958,67 @@ const LABEL_MAX_MM: f64 = 3.0;
 const LABEL_MIN_MM: f64 = 1.2;
 const NAME_MAX_MM: f64 = 6.0;
 
-/// The seam numbers on their tabs and the piece's name on its largest face, as single-stroke draw paths that
-/// stay inside the tab or face (so they never cross a cut or a score).
-/// Whether any score line enters a label's box (touching its border does not count).
-fn crosses_scores(corners: &[[f64; 2]; 4], scores: &[Vec<DVec2>]) -> bool {
-    let b: Vec<DVec2> = corners.iter().map(|c| DVec2::new(c[0], c[1])).collect();
-    let inside = |p: DVec2| {
-        let s = crate::geom::signed_area2(&b).signum();
-        (0..4).all(|i| crate::geom::orient(b[i], b[(i + 1) % 4], p) * s > 0.0)
-    };
-    let cross = |p: DVec2, q: DVec2, r: DVec2, t: DVec2| {
-        let (o1, o2) = (crate::geom::orient(p, q, r), crate::geom::orient(p, q, t));
-        let (o3, o4) = (crate::geom::orient(r, t, p), crate::geom::orient(r, t, q));
-        o1 * o2 < 0.0 && o3 * o4 < 0.0
-    };
-    scores.iter().flat_map(|line| line.windows(2)).any(|w| {
-        inside(w[0]) || inside(w[1]) || (0..4).any(|i| cross(w[0], w[1], b[i], b[(i + 1) % 4]))
-    })
+/// The score lines' segments in a grid of cells, so a label's box is tested only against those near it.
+struct ScoreIndex {
+    cell: f64,
+    segments: Vec<(DVec2, DVec2)>,
+    grid: FastMap<(i64, i64), Vec<u32>>,
 }
 
+impl ScoreIndex {
+    /// Cell side, mm: about a label's size.
+    const CELL_MM: f64 = 8.0;
+
+    fn new(scores: &[Vec<DVec2>]) -> ScoreIndex {
+        let mut index = ScoreIndex {
+            cell: Self::CELL_MM,
+            segments: Vec::new(),
+            grid: FastMap::default(),
+        };
+        for w in scores.iter().flat_map(|line| line.windows(2)) {
+            let id = index.segments.len() as u32;
+            for c in Aabb::of([w[0], w[1]]).cells(index.cell) {
+                index.grid.entry(c).or_default().push(id);
+            }
+            index.segments.push((w[0], w[1]));
+        }
+        index
+    }
+
+    /// Whether any score line enters a label's box (touching its border does not count).
+    fn crosses(&self, corners: &[[f64; 2]; 4]) -> bool {
+        let b: Vec<DVec2> = corners.iter().map(|c| DVec2::new(c[0], c[1])).collect();
+        let bounds = Aabb::of(b.iter().copied());
+        let s = crate::geom::signed_area2(&b).signum();
+        let inside =
+            |p: DVec2| (0..4).all(|i| crate::geom::orient(b[i], b[(i + 1) % 4], p) * s > 0.0);
+        let cross = |p: DVec2, q: DVec2, r: DVec2, t: DVec2| {
+            let (o1, o2) = (crate::geom::orient(p, q, r), crate::geom::orient(p, q, t));
+            let (o3, o4) = (crate::geom::orient(r, t, p), crate::geom::orient(r, t, q));
+            o1 * o2 < 0.0 && o3 * o4 < 0.0
+        };
+        // A segment whose box is apart from the label's can neither end inside it nor cross its border.
+        bounds.cells(self.cell).any(|c| {
+            self.grid.get(&c).is_some_and(|ids| {
+                ids.iter().any(|&id| {
+                    let (p, q) = self.segments[id as usize];
+                    !bounds.apart(&Aabb::of([p, q]))
+                        && (inside(p)
+                            || inside(q)
+                            || (0..4).any(|i| cross(p, q, b[i], b[(i + 1) % 4])))
+                })
+            })
+        })
+    }
+}
+
+/// The seam numbers on their tabs and the piece's name on its largest face, as single-stroke draw paths that
+/// stay inside the tab or face (so they never cross a cut or a score).
 fn labels(shape: &Shape) -> Vec<Vec<DVec2>> {
     use crate::text::{box_inside_polygon, stroke_text, text_box, Align};
     let arr = |p: DVec2| [p.x, p.y];
     let mut out = Vec::new();
+    let scores = ScoreIndex::new(&shape.scores);
     let mut place = |text: &str, centre: DVec2, mut angle: f64, max_h: f64, area: &[DVec2]| {
         // Keep text upright on the page.
         if angle.cos() < -1e-9 {
@@ -990,7 +1028,7 @@ fn labels(shape: &Shape) -> Vec<Vec<DVec2>> {
         let mut h = max_h;
         while h >= LABEL_MIN_MM {
             let corners = text_box(text, arr(centre), h, angle, Align::Middle);
-            if box_inside_polygon(&corners, &poly) && !crosses_scores(&corners, &shape.scores) {
+            if box_inside_polygon(&corners, &poly) && !scores.crosses(&corners) {
                 for stroke in stroke_text(text, arr(centre), h, angle, Align::Middle) {
                     out.push(stroke.into_iter().map(|p| DVec2::new(p[0], p[1])).collect());
                 }

@@ -5,9 +5,9 @@
 //! outer side of the island. Its top follows the run at the tab's height (mitred at the run's inner corners)
 //! and is tapered at both ends, so tabs of neighbouring edges do not collide at corners.
 
+use crate::fast_hash::FastMap;
 use crate::geom::{orient, shrunk, signed_area2, Aabb};
 use glam::DVec2;
-use std::collections::HashMap;
 
 /// The side angle of a tab against its base line (45° keeps neighbouring tabs apart at corners).
 pub const TAPER_DEG: f64 = 45.0;
@@ -129,6 +129,10 @@ fn is_simple(poly: &[DVec2]) -> bool {
 }
 
 fn segments_meet(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
+    // Segments with a common point have boxes that share it.
+    if Aabb::of([a, b]).apart(&Aabb::of([c, d])) {
+        return false;
+    }
     let (o1, o2, o3, o4) = (
         orient(a, b, c),
         orient(a, b, d),
@@ -146,11 +150,21 @@ fn boxes_touch(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
 /// Whether the interiors of two simple polygons overlap (after shrinking both by the relative
 /// [`crate::geom::SHRINK`], so polygons that only touch do not).
 pub fn polygons_overlap(a: &[DVec2], b: &[DVec2]) -> bool {
-    let (a, b) = (shrunk(a), shrunk(b));
+    shrunk_overlap(&shrunk(a), &shrunk(b))
+}
+
+/// [`polygons_overlap`] of polygons already shrunk.
+fn shrunk_overlap(a: &[DVec2], b: &[DVec2]) -> bool {
     let (na, nb) = (a.len(), b.len());
     for i in 0..na {
+        let (p, q) = (a[i], a[(i + 1) % na]);
+        let pq = Aabb::of([p, q]);
         for j in 0..nb {
-            let (p, q, r, s) = (a[i], a[(i + 1) % na], b[j], b[(j + 1) % nb]);
+            let (r, s) = (b[j], b[(j + 1) % nb]);
+            // Segments whose boxes are apart cannot cross: the exact signs only for the others.
+            if pq.apart(&Aabb::of([r, s])) {
+                continue;
+            }
             let (o1, o2, o3, o4) = (
                 orient(p, q, r),
                 orient(p, q, s),
@@ -162,7 +176,11 @@ pub fn polygons_overlap(a: &[DVec2], b: &[DVec2]) -> bool {
             }
         }
     }
-    a.iter().any(|p| strictly_inside(*p, &b)) || b.iter().any(|p| strictly_inside(*p, &a))
+    // A point outside a polygon's box is not inside it.
+    let (ba, bb) = (Aabb::of(a.iter().copied()), Aabb::of(b.iter().copied()));
+    let within = |p: &DVec2, b: &Aabb| b.min.cmple(*p).all() && b.max.cmpge(*p).all();
+    a.iter().any(|p| within(p, &bb) && strictly_inside(*p, b))
+        || b.iter().any(|p| within(p, &ba) && strictly_inside(*p, a))
 }
 
 fn strictly_inside(p: DVec2, poly: &[DVec2]) -> bool {
@@ -170,10 +188,9 @@ fn strictly_inside(p: DVec2, poly: &[DVec2]) -> bool {
     let mut inside = false;
     for i in 0..n {
         let (a, b) = (poly[i], poly[(i + 1) % n]);
-        if orient(a, b, p) == 0.0
-            && Aabb::of([a, b]).min.cmple(p).all()
-            && Aabb::of([a, b]).max.cmpge(p).all()
-        {
+        // On the edge (within its box, and exactly on its line): on the boundary, not inside.
+        let edge = Aabb::of([a, b]);
+        if edge.min.cmple(p).all() && edge.max.cmpge(p).all() && orient(a, b, p) == 0.0 {
             return false;
         }
         if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x) {
@@ -186,8 +203,9 @@ fn strictly_inside(p: DVec2, poly: &[DVec2]) -> bool {
 /// A spatial index of polygons that tabs must not overlap.
 pub struct Obstacles {
     cell: f64,
+    /// Each polygon's box and its corners shrunk by [`crate::geom::SHRINK`].
     polys: Vec<(Aabb, Vec<DVec2>)>,
-    grid: HashMap<(i64, i64), Vec<u32>>,
+    grid: FastMap<(i64, i64), Vec<u32>>,
 }
 
 impl Obstacles {
@@ -196,7 +214,7 @@ impl Obstacles {
         Obstacles {
             cell: cell.max(1e-3),
             polys: Vec::new(),
-            grid: HashMap::new(),
+            grid: FastMap::default(),
         }
     }
 
@@ -212,12 +230,13 @@ impl Obstacles {
         for c in cells {
             self.grid.entry(c).or_default().push(id);
         }
-        self.polys.push((bounds, poly.to_vec()));
+        self.polys.push((bounds, shrunk(poly)));
     }
 
     /// Whether a simple polygon overlaps any polygon in the index.
     pub fn hits(&self, poly: &[DVec2]) -> bool {
         let bounds = Aabb::of(poly.iter().copied());
+        let shr = shrunk(poly);
         let mut seen = Vec::new();
         for c in self.cells(&bounds) {
             for &id in self.grid.get(&c).into_iter().flatten() {
@@ -228,7 +247,7 @@ impl Obstacles {
                         || bounds.min.x > b.max.x
                         || b.min.y > bounds.max.y
                         || bounds.min.y > b.max.y;
-                    if !apart && polygons_overlap(poly, other) {
+                    if !apart && shrunk_overlap(&shr, other) {
                         return true;
                     }
                 }

@@ -186,7 +186,7 @@ fn weld(points: &[DVec3], used: &[bool], tol: f64) -> (Vec<DVec3>, Vec<u32>) {
             (p.z / tol).floor() as i64,
         )
     };
-    let mut grid: HashMap<(i64, i64, i64), Vec<u32>> = HashMap::new();
+    let mut grid: crate::fast_hash::FastMap<(i64, i64, i64), Vec<u32>> = Default::default();
     let mut out: Vec<DVec3> = Vec::new();
     let mut map = vec![0u32; points.len()];
     for (i, p) in points.iter().enumerate() {

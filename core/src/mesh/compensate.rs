@@ -14,8 +14,8 @@
 //! into triangles (each part keeps the face's `source`).
 
 use super::{Mesh, MeshFace};
+use crate::fast_hash::FastMap;
 use glam::{DMat3, DVec3};
-use std::collections::HashMap;
 
 /// Largest displacement of a vertex, as a multiple of its largest face offset.
 pub const MAX_STRETCH: f64 = 4.0;
@@ -189,7 +189,7 @@ fn planar(positions: &[DVec3], verts: &[u32]) -> bool {
 pub fn volume(mesh: &Mesh) -> f64 {
     let p = &mesh.positions;
     let mut vol = 0.0;
-    let mut directed: HashMap<(u32, u32), usize> = HashMap::new();
+    let mut directed: FastMap<(u32, u32), usize> = FastMap::default();
     for f in &mesh.faces {
         let k = f.verts.len();
         for i in 1..k.saturating_sub(1) {

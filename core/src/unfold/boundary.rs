@@ -55,7 +55,7 @@ impl Twins {
 pub(super) fn loops(
     mesh: &Mesh,
     faces: &[u32],
-    pos: &[Vec<DVec2>],
+    pos: impl Fn(u32, u32) -> DVec2,
     twins: &Twins,
 ) -> Vec<Vec<HalfEdge>> {
     let corners = |f: u32| mesh.faces[f as usize].verts.len() as u32;
@@ -107,7 +107,7 @@ pub(super) fn loops(
         }
         out.push(lp);
     }
-    let point = |h: &HalfEdge| pos[h.face as usize][h.corner as usize];
+    let point = |h: &HalfEdge| pos(h.face, h.corner);
     let area = |l: &Vec<HalfEdge>| signed_area2(&l.iter().map(point).collect::<Vec<_>>());
     // The outer loop has the largest (positive) area.
     if let Some(outer) =

@@ -2,11 +2,14 @@
 
 use super::boundary::{self, Twins};
 use super::{flatten_face, EdgeClass, FlatIsland, MeshEdge, UnfoldError, UnfoldOptions, Unfolding};
-use crate::geom::{convex_hull, convex_overlap, extent_at, fit_excess, shrunk, Aabb, Rigid};
+use crate::fast_hash::FastMap;
+use crate::geom::{
+    convex_hull, convex_overlap, extent_at, fit_excess, fitting_angle, shrunk, Aabb, Rigid,
+};
 use crate::mesh::Mesh;
 use crate::pattern::Warning;
 use glam::DVec2;
-use std::collections::{BTreeSet, HashMap};
+use std::collections::BTreeSet;
 
 /// A candidate fold: an edge with exactly two consistently oriented faces.
 #[derive(Debug, Clone)]
@@ -40,22 +43,23 @@ pub(super) fn unfold(
         .fold(0.0, f64::max)
         .max(1e-12);
     let cell = cell_size(&flat);
+    let faces = FlatFaces::new(&flat);
 
     let attempt = |(wa, wl): (f64, f64)| {
+        let cost: Vec<f64> = candidates
+            .iter()
+            .map(|c| {
+                if c.keep {
+                    f64::NEG_INFINITY
+                } else {
+                    wa * c.angle.abs() / 180.0 - wl * c.length / longest
+                }
+            })
+            .collect();
         let mut order: Vec<usize> = (0..candidates.len()).collect();
-        let cost = |c: &Candidate| {
-            if c.keep {
-                f64::NEG_INFINITY
-            } else {
-                wa * c.angle.abs() / 180.0 - wl * c.length / longest
-            }
-        };
-        order.sort_by(|&a, &b| {
-            cost(&candidates[a])
-                .total_cmp(&cost(&candidates[b]))
-                .then(a.cmp(&b))
-        });
-        let mut state = State::new(&flat, cell);
+        // Ties by index: the order is total, so an unstable sort gives the one order.
+        order.sort_unstable_by(|&a, &b| cost[a].total_cmp(&cost[b]).then(a.cmp(&b)));
+        let mut state = State::new(&faces, cell);
         let folded = state.run(&candidates, &order, options.max_size);
         let score = (
             state.island_count(),
@@ -145,7 +149,7 @@ fn classify_edges(mesh: &Mesh, options: &UnfoldOptions) -> (Vec<MeshEdge>, Vec<C
         .map(key)
         .collect();
     let keep: BTreeSet<[u32; 2]> = options.keep_edges.iter().map(key).collect();
-    let mut sides: HashMap<[u32; 2], Sides> = HashMap::new();
+    let mut sides: FastMap<[u32; 2], Sides> = FastMap::default();
     for (fi, f) in mesh.faces.iter().enumerate() {
         let n = f.verts.len();
         for i in 0..n {
@@ -257,10 +261,40 @@ type Cell = (i64, i64);
 /// Islands of at most this many faces have no spatial index: their faces are tested one by one.
 const SMALL_ISLAND: usize = 24;
 
+/// Every face's corners in one array: face `f` is `pts[start[f]..start[f + 1]]`.
+struct FlatFaces {
+    start: Vec<u32>,
+    pos: Vec<DVec2>,
+    /// The same corners shrunk by [`crate::geom::SHRINK`], for the overlap tests.
+    shr: Vec<DVec2>,
+}
+
+impl FlatFaces {
+    fn new(flat: &[Vec<DVec2>]) -> FlatFaces {
+        let mut start = Vec::with_capacity(flat.len() + 1);
+        let (mut pos, mut shr) = (Vec::new(), Vec::new());
+        for f in flat {
+            start.push(pos.len() as u32);
+            pos.extend_from_slice(f);
+            shr.extend(shrunk(f));
+        }
+        start.push(pos.len() as u32);
+        FlatFaces { start, pos, shr }
+    }
+
+    fn range(&self, f: u32) -> std::ops::Range<usize> {
+        self.start[f as usize] as usize..self.start[f as usize + 1] as usize
+    }
+}
+
 struct Island {
     faces: Vec<u32>,
-    grid: HashMap<Cell, Vec<u32>>,
+    grid: FastMap<Cell, Vec<u32>>,
+    /// Points whose convex hull is the island's: the hull itself after a fit check, else the last hull plus the
+    /// hulls joined since (the hull is only made when the size check needs it, or when the points pile up).
     hull: Vec<DVec2>,
+    /// How many points `hull` had when it was last made a hull.
+    hull_len: usize,
     bounds: Aabb,
     version: u32,
     /// The last rotation found to fit the sheet (tried first next time).
@@ -268,42 +302,118 @@ struct Island {
 }
 
 /// The state of one greedy run.
-struct State {
-    pos: Vec<Vec<DVec2>>,
-    shr: Vec<Vec<DVec2>>,
+struct State<'a> {
+    /// Where each face's corners are in `pos` and `shr`.
+    faces: &'a FlatFaces,
+    /// Every face's corners in its island's frame.
+    pos: Vec<DVec2>,
+    /// The same, shrunk.
+    shr: Vec<DVec2>,
     island_of: Vec<u32>,
     islands: Vec<Option<Island>>,
     cell: f64,
-    stamp: Vec<u32>,
-    tick: u32,
-    failed: HashMap<(u32, u32, u32, u32), u8>,
+    failed: FastMap<(u32, u32, u32, u32), u8>,
+    scratch: Scratch,
 }
 
-impl State {
-    fn new(flat: &[Vec<DVec2>], cell: f64) -> State {
-        let mut islands = Vec::with_capacity(flat.len());
-        for (f, pts) in flat.iter().enumerate() {
-            let bounds = Aabb::of(pts.iter().copied());
-            islands.push(Some(Island {
-                faces: vec![f as u32],
-                grid: HashMap::new(),
-                // Faces are convex: a face is its own hull.
-                hull: pts.clone(),
-                fit_angle: 0.0,
-                bounds,
-                version: 0,
-            }));
+/// Reused buffers of the overlap test.
+struct Scratch {
+    cell: f64,
+    /// The tick at which each face was last tested (each pair once per moved face).
+    stamp: Vec<u32>,
+    tick: u32,
+    /// A moved face.
+    moved: Vec<DVec2>,
+}
+
+/// The shrunk corners of every face.
+#[derive(Clone, Copy)]
+struct Faces<'a> {
+    at: &'a FlatFaces,
+    shr: &'a [DVec2],
+}
+
+impl Faces<'_> {
+    fn shr(&self, f: u32) -> &[DVec2] {
+        &self.shr[self.at.range(f)]
+    }
+}
+
+/// Whether any face of island `m`, moved by `t`, overlaps a face of island `k`.
+fn overlaps(faces: Faces, k: &Island, m: &Island, t: &Rigid, s: &mut Scratch) -> bool {
+    s.tick = s.tick.wrapping_add(1);
+    for &h in &m.faces {
+        s.moved.clear();
+        s.moved.extend(faces.shr(h).iter().map(|p| t.apply(*p)));
+        let b = Aabb::of(s.moved.iter().copied());
+        // Convex faces whose boxes are apart cannot overlap: the exact test only for the others.
+        let hit = |other: u32| {
+            let o = faces.shr(other);
+            !b.apart(&Aabb::of(o.iter().copied())) && convex_overlap(&s.moved, o)
+        };
+        if k.faces.len() <= SMALL_ISLAND {
+            // Few faces: test them all (no index yet).
+            if k.faces.iter().any(|&other| hit(other)) {
+                return true;
+            }
+            continue;
         }
+        for cell in cells(&b, s.cell) {
+            let Some(list) = k.grid.get(&cell) else {
+                continue;
+            };
+            for &other in list {
+                if s.stamp[other as usize] == s.tick {
+                    continue;
+                }
+                s.stamp[other as usize] = s.tick;
+                if hit(other) {
+                    return true;
+                }
+            }
+        }
+        s.tick = s.tick.wrapping_add(1);
+    }
+    false
+}
+
+impl<'a> State<'a> {
+    fn new(faces: &'a FlatFaces, cell: f64) -> State<'a> {
+        let n = faces.start.len() - 1;
+        let islands = (0..n as u32)
+            .map(|f| {
+                let pts = &faces.pos[faces.range(f)];
+                Some(Island {
+                    faces: vec![f],
+                    grid: FastMap::default(),
+                    // Faces are convex: a face is its own hull.
+                    hull: pts.to_vec(),
+                    hull_len: pts.len(),
+                    fit_angle: 0.0,
+                    bounds: Aabb::of(pts.iter().copied()),
+                    version: 0,
+                })
+            })
+            .collect();
         State {
-            pos: flat.to_vec(),
-            shr: flat.iter().map(|p| shrunk(p)).collect(),
-            island_of: (0..flat.len() as u32).collect(),
+            faces,
+            pos: faces.pos.clone(),
+            shr: faces.shr.clone(),
+            island_of: (0..n as u32).collect(),
             islands,
             cell,
-            stamp: vec![0; flat.len()],
-            tick: 0,
-            failed: HashMap::new(),
+            failed: FastMap::default(),
+            scratch: Scratch {
+                cell,
+                stamp: vec![0; n],
+                tick: 0,
+                moved: Vec::new(),
+            },
         }
+    }
+
+    fn pos(&self, f: u32) -> &[DVec2] {
+        &self.pos[self.faces.range(f)]
     }
 
     fn island_count(&self) -> usize {
@@ -329,7 +439,7 @@ impl State {
     }
 
     fn edge_points(&self, face: u32, corner: u32) -> (DVec2, DVec2) {
-        let p = &self.pos[face as usize];
+        let p = self.pos(face);
         (p[corner as usize], p[(corner as usize + 1) % p.len()])
     }
 
@@ -380,48 +490,28 @@ impl State {
             let h = convex_hull(&pts);
             let e = extent_at(&h, k.fit_angle);
             if !(e.x <= max.x && e.y <= max.y) {
-                let (excess, angle) = fit_excess(&h, max.x, max.y);
-                if excess > 0.0 {
+                let Some(angle) = fitting_angle(&h, max.x, max.y) else {
                     *self.failed.entry(key).or_insert(0) += 1;
                     return false;
-                }
+                };
                 fit_angle = Some(angle);
             }
             hull = Some(h);
         }
         // Overlap: every moved face against the faces of the kept island near it.
-        self.tick = self.tick.wrapping_add(1);
-        let mut moved = Vec::new();
-        for &h in &m.faces {
-            moved.clear();
-            moved.extend(self.shr[h as usize].iter().map(|p| t.apply(*p)));
-            let b = Aabb::of(moved.iter().copied());
-            if k.faces.len() <= SMALL_ISLAND {
-                // Few faces: test them all (no index yet).
-                for &other in &k.faces {
-                    if convex_overlap(&moved, &self.shr[other as usize]) {
-                        *self.failed.entry(key).or_insert(0) += 1;
-                        return false;
-                    }
-                }
-                continue;
-            }
-            for cell in cells(&b, self.cell) {
-                let Some(list) = k.grid.get(&cell) else {
-                    continue;
-                };
-                for &other in list {
-                    if self.stamp[other as usize] == self.tick {
-                        continue;
-                    }
-                    self.stamp[other as usize] = self.tick;
-                    if convex_overlap(&moved, &self.shr[other as usize]) {
-                        *self.failed.entry(key).or_insert(0) += 1;
-                        return false;
-                    }
-                }
-            }
-            self.tick = self.tick.wrapping_add(1);
+        let clash = overlaps(
+            Faces {
+                at: self.faces,
+                shr: &self.shr,
+            },
+            k,
+            m,
+            &t,
+            &mut self.scratch,
+        );
+        if clash {
+            *self.failed.entry(key).or_insert(0) += 1;
+            return false;
         }
         // Join.
         let Some(mut m) = self.islands[moving as usize].take() else {
@@ -432,10 +522,8 @@ impl State {
             return false;
         };
         for &h in &m.faces {
-            for p in self.pos[h as usize]
-                .iter_mut()
-                .chain(self.shr[h as usize].iter_mut())
-            {
+            let r = self.faces.range(h);
+            for p in self.pos[r.clone()].iter_mut().chain(&mut self.shr[r]) {
                 *p = t.apply(*p);
             }
             self.island_of[h as usize] = keep;
@@ -449,18 +537,26 @@ impl State {
                 m.faces.clone()
             };
             for h in new {
-                let b = Aabb::of(self.pos[h as usize].iter().copied());
+                let b = Aabb::of(self.pos[self.faces.range(h)].iter().copied());
                 for c in cells(&b, cell) {
                     k.grid.entry(c).or_default().push(h);
                 }
             }
         }
         k.faces.append(&mut m.faces);
-        k.hull = hull.unwrap_or_else(|| {
-            let mut pts = k.hull.clone();
-            pts.extend_from_slice(&moved_hull);
-            convex_hull(&pts)
-        });
+        match hull {
+            Some(h) => {
+                k.hull_len = h.len();
+                k.hull = h;
+            }
+            None => {
+                k.hull.extend_from_slice(&moved_hull);
+                if k.hull.len() > 2 * k.hull_len.max(16) {
+                    k.hull = convex_hull(&k.hull);
+                    k.hull_len = k.hull.len();
+                }
+            }
+        }
         k.bounds = bounds;
         k.version += 1;
         if let Some(a) = fit_angle {
@@ -471,14 +567,13 @@ impl State {
 
     fn into_islands(self, mesh: &Mesh, twins: &Twins) -> Vec<FlatIsland> {
         let mut out: Vec<FlatIsland> = Vec::new();
+        let (at, pos) = (self.faces, &self.pos);
+        let pos = |f: u32| &pos[at.range(f)];
         for isl in self.islands.into_iter().flatten() {
             let mut faces = isl.faces;
             faces.sort_unstable();
-            let corners = faces
-                .iter()
-                .map(|&f| self.pos[f as usize].clone())
-                .collect();
-            let loops = boundary::loops(mesh, &faces, &self.pos, twins);
+            let corners = faces.iter().map(|&f| pos(f).to_vec()).collect();
+            let loops = boundary::loops(mesh, &faces, |f, c| pos(f)[c as usize], twins);
             out.push(FlatIsland {
                 faces,
                 corners,

@@ -1,0 +1,43 @@
+//! One pattern run of a mesh file, for profilers and memory meters: `cargo bench -p foldmold-core --bench one_run
+//! -- MESH [--ribs] [--compensate]` (or the built binary under `target/release/deps/one_run-*` directly, e.g. under
+//! `valgrind --tool=callgrind`).
+//!
+//! Runs `foldmold_core::generate` once with the settings of `bench/compare-blender.sh` (A4, 5 mm margin, fitted
+//! to 150 mm), without ribs and compensation unless asked, and prints the report's counts and seconds.
+
+use foldmold_core::settings::Settings;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let Some(path) = args.iter().find(|a| !a.starts_with("--")) else {
+        eprintln!("usage: one_run MESH [--ribs] [--compensate]");
+        std::process::exit(2);
+    };
+    let settings = Settings {
+        sheet: "a4".into(),
+        margin: 5.0,
+        fit_size: Some(150.0),
+        ribs: if args.iter().any(|a| a == "--ribs") {
+            [3, 3, 2]
+        } else {
+            [0, 0, 0]
+        },
+        no_compensation: !args.iter().any(|a| a == "--compensate"),
+        ..Settings::default()
+    };
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let t = std::time::Instant::now();
+    let made = foldmold_core::generate(path, &bytes, &settings).unwrap_or_else(|e| panic!("{e}"));
+    let r = &made.report;
+    println!(
+        "{path}: {} faces, {} islands, {} sheets, {:.1} ms (import {:.1}, unfold {:.1}, pack {:.1}), {} attempts",
+        r.faces,
+        r.islands,
+        r.sheets,
+        t.elapsed().as_secs_f64() * 1e3,
+        r.import_s * 1e3,
+        r.unfold_s * 1e3,
+        r.layout_s * 1e3,
+        r.unfold_attempts
+    );
+}
