@@ -203,8 +203,9 @@ fn strictly_inside(p: DVec2, poly: &[DVec2]) -> bool {
 /// A spatial index of polygons that tabs must not overlap.
 pub struct Obstacles {
     cell: f64,
-    /// Each polygon's box and its corners shrunk by [`crate::geom::SHRINK`].
-    polys: Vec<(Aabb, Vec<DVec2>)>,
+    /// Each polygon's box, its corners shrunk by [`crate::geom::SHRINK`], and whether it is convex and
+    /// counter-clockwise (then a polygon clearly outside one of its edges cannot overlap it).
+    polys: Vec<(Aabb, Vec<DVec2>, bool)>,
     grid: FastMap<(i64, i64), Vec<u32>>,
 }
 
@@ -230,7 +231,9 @@ impl Obstacles {
         for c in cells {
             self.grid.entry(c).or_default().push(id);
         }
-        self.polys.push((bounds, shrunk(poly)));
+        let shr = shrunk(poly);
+        let convex = is_convex_ccw(&shr);
+        self.polys.push((bounds, shr, convex));
     }
 
     /// Whether a simple polygon overlaps any polygon in the index.
@@ -242,12 +245,15 @@ impl Obstacles {
             for &id in self.grid.get(&c).into_iter().flatten() {
                 if !seen.contains(&id) {
                     seen.push(id);
-                    let (b, other) = &self.polys[id as usize];
+                    let (b, other, convex) = &self.polys[id as usize];
                     let apart = b.min.x > bounds.max.x
                         || bounds.min.x > b.max.x
                         || b.min.y > bounds.max.y
                         || bounds.min.y > b.max.y;
-                    if !apart && shrunk_overlap(&shr, other) {
+                    if !apart
+                        && !(*convex && outside_an_edge(&shr, other))
+                        && shrunk_overlap(&shr, other)
+                    {
                         return true;
                     }
                 }
@@ -255,6 +261,34 @@ impl Obstacles {
         }
         false
     }
+}
+
+/// Whether a polygon is strictly convex and counter-clockwise (every corner turns left, clearly).
+fn is_convex_ccw(poly: &[DVec2]) -> bool {
+    let n = poly.len();
+    n >= 3
+        && (0..n).all(|i| {
+            let (a, b, c) = (poly[i], poly[(i + 1) % n], poly[(i + 2) % n]);
+            (b - a).perp_dot(c - b) > 1e-9 * (b - a).length() * (c - b).length()
+        })
+}
+
+/// Whether every corner of `a` lies clearly on the outer side of one edge of the convex counter-clockwise
+/// polygon `b`: then their interiors are apart (a quick answer before the exact test; "clearly" is far above the
+/// rounding error and far below the gap that shrinking leaves between polygons that touch).
+fn outside_an_edge(a: &[DVec2], b: &[DVec2]) -> bool {
+    let scale = a
+        .iter()
+        .chain(b)
+        .fold(0.0f64, |m, p| m.max(p.x.abs()).max(p.y.abs()))
+        .max(1.0);
+    let n = b.len();
+    (0..n).any(|i| {
+        let (r, s) = (b[i], b[(i + 1) % n]);
+        let d = s - r;
+        let tol = 1e-10 * d.length() * scale;
+        a.iter().all(|p| d.perp_dot(*p - r) < -tol)
+    })
 }
 
 /// Outcome of fitting one tab.
