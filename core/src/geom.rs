@@ -226,11 +226,16 @@ pub fn fit_excess(hull: &[DVec2], w: f64, h: f64) -> (f64, f64) {
 }
 
 /// An angle at which the hull fits in `w × h`, if any: fits exactly when [`fit_excess`] says so, but stops at
-/// the first angle that fits instead of looking for the best one.
+/// the first angle that fits instead of looking for the best one, and finds the extents at the candidate angles
+/// with rotating calipers (linear in the hull's size, not quadratic: islands near the sheet's size have hulls of
+/// a thousand corners and more).
 pub fn fitting_angle(hull: &[DVec2], w: f64, h: f64) -> Option<f64> {
+    let angles = candidate_angles(hull);
     let mut best = (f64::INFINITY, 0.0);
-    for a in candidate_angles(hull) {
-        let excess = excess_at(hull, w, h, a);
+    let mut calipers = Calipers::new(hull);
+    for a in angles {
+        let e = calipers.extent_at(a);
+        let excess = (e.x - w).max(e.y - h).min((e.y - w).max(e.x - h));
         if excess <= 0.0 {
             return Some(a);
         }
@@ -240,6 +245,66 @@ pub fn fitting_angle(hull: &[DVec2], w: f64, h: f64) -> Option<f64> {
     }
     let (excess, angle) = refine(hull, w, h, best);
     (excess <= 0.0).then_some(angle)
+}
+
+/// The extents of a convex counter-clockwise hull at angles asked in ascending order: four support corners
+/// (largest and smallest x and y after the turn) followed around the hull as the angle grows.
+struct Calipers<'a> {
+    hull: &'a [DVec2],
+    /// Support corners: largest x, smallest x, largest y, smallest y; none before the first angle.
+    support: Option<[usize; 4]>,
+}
+
+impl<'a> Calipers<'a> {
+    fn new(hull: &'a [DVec2]) -> Self {
+        Calipers {
+            hull,
+            support: None,
+        }
+    }
+
+    /// The extent (width, height) of the hull turned by `angle`: the same as [`extent_at`].
+    fn extent_at(&mut self, angle: f64) -> DVec2 {
+        let n = self.hull.len();
+        if n < 4 {
+            return extent_at(self.hull, angle);
+        }
+        let r = Rigid::rotation(angle);
+        let at = |i: usize| r.apply(self.hull[i]);
+        // The value each support corner maximises.
+        let key = |k: usize, p: DVec2| match k {
+            0 => p.x,
+            1 => -p.x,
+            2 => p.y,
+            _ => -p.y,
+        };
+        let support = self.support.get_or_insert_with(|| {
+            let mut s = [0usize; 4];
+            for (k, best) in s.iter_mut().enumerate() {
+                *best = (0..n)
+                    .max_by(|&i, &j| key(k, at(i)).total_cmp(&key(k, at(j))).then(j.cmp(&i)))
+                    .unwrap_or(0);
+            }
+            s
+        });
+        // Each corner's value is unimodal around a convex hull: climb to the top, either way.
+        for (k, i) in support.iter_mut().enumerate() {
+            let mut v = key(k, at(*i));
+            for step in [n - 1, 1] {
+                loop {
+                    let j = (*i + step) % n;
+                    let vj = key(k, at(j));
+                    if vj > v {
+                        (*i, v) = (j, vj);
+                    } else {
+                        break;
+                    }
+                }
+            }
+        }
+        let [xmax, xmin, ymax, ymin] = *support;
+        DVec2::new(at(xmax).x - at(xmin).x, at(ymax).y - at(ymin).y).max(DVec2::ZERO)
+    }
 }
 
 /// How far the hull turned by `angle` is from fitting in `w × h`, either way round.
@@ -304,6 +369,32 @@ mod tests {
         assert!((r.apply(DVec2::new(0.0, 1.0)) - DVec2::new(4.0, 5.0)).length() < 1e-12);
         let back = r.inverse().after(&r);
         assert!((back.apply(DVec2::new(3.0, 7.0)) - DVec2::new(3.0, 7.0)).length() < 1e-12);
+    }
+
+    #[test]
+    fn calipers_give_the_extents_of_a_round_hull_at_every_candidate_angle() {
+        // A 300-gon, slightly squashed, off the origin: the calipers walk must match the full scan.
+        let pts: Vec<DVec2> = (0..300)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 300.0;
+                DVec2::new(40.0 + 90.0 * a.cos(), -7.0 + 35.0 * a.sin())
+            })
+            .collect();
+        let hull = convex_hull(&pts);
+        let mut calipers = Calipers::new(&hull);
+        for a in candidate_angles(&hull) {
+            let (fast, full) = (calipers.extent_at(a), extent_at(&hull, a));
+            assert!(
+                (fast - full).abs().max_element() < 1e-12,
+                "{a}: {fast} vs {full}"
+            );
+        }
+        assert_eq!(
+            fitting_angle(&hull, 200.0, 80.0).is_some(),
+            fit_excess(&hull, 200.0, 80.0).0 <= 0.0
+        );
+        assert_eq!(fitting_angle(&hull, 150.0, 60.0), None);
+        assert!(fit_excess(&hull, 150.0, 60.0).0 > 0.0);
     }
 
     #[test]
