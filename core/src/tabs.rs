@@ -250,10 +250,9 @@ impl Obstacles {
                         || bounds.min.x > b.max.x
                         || b.min.y > bounds.max.y
                         || bounds.min.y > b.max.y;
-                    if !apart
-                        && !(*convex && outside_an_edge(&shr, other))
-                        && shrunk_overlap(&shr, other)
-                    {
+                    // Quick answers first: boxes apart, or clearly outside an edge of a convex polygon.
+                    let clear = apart || (*convex && outside_an_edge(&shr, other));
+                    if !clear && shrunk_overlap(&shr, other) {
                         return true;
                     }
                 }
