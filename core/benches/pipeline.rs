@@ -1,8 +1,9 @@
 //! The whole pattern run, file bytes to packed pattern: `cargo bench -p foldmold-core --bench pipeline`.
 //!
-//! Each case is `foldmold_core::generate` on an OBJ file's bytes (import, clean, compensate, unfold, tabs, ribs,
-//! packing: what `foldmold unfold` and the daemon do) with the settings of `bench/compare-blender.sh`: A4, 5 mm
-//! margin, the model fitted to 150 mm, defaults otherwise. Two families of meshes, made here:
+//! Each case is `foldmold_core::generate` on an OBJ file's bytes (import, clean, unfold, tabs, labels, packing:
+//! what `foldmold unfold` and the daemon do) with the settings of `bench/compare-blender.sh`: A4, 5 mm
+//! margin, the model fitted to 150 mm, no ribs, no compensation, defaults otherwise. Two families of meshes,
+//! made here:
 //!
 //! - `torus`: a smooth torus of near-square quads (`n = 2k` segments), 98 to 100,352 faces;
 //! - `scan`: [`primitives::scan_blob`], an irregular lumpy triangle mesh like a scan, 100 to 100,000 faces.
@@ -41,12 +42,15 @@ fn meshes() -> Vec<(&'static str, usize, Polyhedron)> {
     .collect()
 }
 
-/// The settings of `bench/compare-blender.sh`.
+/// The settings of `bench/compare-blender.sh`: no support ribs and no offset for the paper's thickness (a
+/// separate feature each, which Export Paper Model does not have; `bench/README.md` times ribs on their own).
 pub fn settings() -> Settings {
     Settings {
         sheet: "a4".into(),
         margin: 5.0,
         fit_size: Some(150.0),
+        ribs: [0, 0, 0],
+        no_compensation: true,
         ..Settings::default()
     }
 }
