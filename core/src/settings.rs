@@ -230,6 +230,16 @@ pub struct SettingsError {
     pub message: String,
 }
 
+/// The key a serde "unknown field `KEY`, expected one of ..." message names, whole even when the key holds
+/// backticks itself.
+pub fn unknown_field_name(message: &str) -> Option<&str> {
+    let rest = message.strip_prefix("unknown field `")?;
+    let end = rest
+        .rfind("`, expected")
+        .or_else(|| rest.rfind("`, there are no fields"))?;
+    Some(&rest[..end])
+}
+
 fn bad(field: &str, message: impl Into<String>) -> SettingsError {
     SettingsError {
         field: field.into(),
@@ -524,7 +534,10 @@ impl Settings {
             let inner = e.inner().to_string();
             let path = e.path().to_string();
             let field = if inner.starts_with("unknown field") {
-                inner.split('`').nth(1).unwrap_or("settings").to_string()
+                match unknown_field_name(&inner) {
+                    Some(name) if !name.is_empty() => name.to_string(),
+                    _ => "settings".to_string(),
+                }
             } else if path == "." || path.is_empty() {
                 "settings".to_string()
             } else {

@@ -106,8 +106,32 @@ fn inset(poly: &[DVec2], d: f64) -> Vec<DVec2> {
         .collect()
 }
 
+/// The pages that hold pieces, in order (a pattern from outside may declare any number of pages).
+fn used_pages(p: &Pattern) -> std::collections::BTreeSet<usize> {
+    p.pieces.iter().map(|x| x.page).collect()
+}
+
+/// Most grid cells across the items of one page: coordinates far off the sheet (possible in a pattern from
+/// outside) make the cells coarser instead of too many to visit.
+const MAX_CELLS_ACROSS: f64 = 256.0;
+
+/// `base`, or coarser so the boxes' span has at most [`MAX_CELLS_ACROSS`] cells a side.
+fn cell_size<'a>(base: f64, boxes: impl Iterator<Item = &'a Aabb>) -> f64 {
+    let mut all = Aabb::EMPTY;
+    for b in boxes {
+        all.add(b.min);
+        all.add(b.max);
+    }
+    let span = all.size().max_element();
+    if span.is_finite() {
+        base.max(span / MAX_CELLS_ACROSS)
+    } else {
+        f64::MAX
+    }
+}
+
 fn faces_do_not_overlap(p: &Pattern, out: &mut Vec<String>) {
-    for page in 0..p.pages {
+    for page in used_pages(p) {
         let mut polys: Vec<(String, Vec<DVec2>)> = Vec::new();
         for piece in p.pieces.iter().filter(|x| x.page == page) {
             for (k, f) in piece.faces.iter().enumerate() {
@@ -118,10 +142,14 @@ fn faces_do_not_overlap(p: &Pattern, out: &mut Vec<String>) {
                 polys.push((format!("piece {} face {k}", piece.id), q));
             }
         }
-        let cell = 10.0;
+        let boxes: Vec<Aabb> = polys
+            .iter()
+            .map(|(_, q)| Aabb::of(q.iter().copied()))
+            .collect();
+        let cell = cell_size(10.0, boxes.iter());
         let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
-        for (i, (_, q)) in polys.iter().enumerate() {
-            for c in cells(&Aabb::of(q.iter().copied()), cell) {
+        for (i, b) in boxes.iter().enumerate() {
+            for c in cells(b, cell) {
                 grid.entry(c).or_default().push(i);
             }
         }
@@ -223,7 +251,7 @@ fn outlines(p: &Pattern, out: &mut Vec<String>) {
         rings.push((piece.page, piece.id.clone(), outline));
     }
     // Self-crossings and crossings between outlines, on a grid of segments.
-    for page in 0..p.pages {
+    for page in used_pages(p) {
         let mut segs: Vec<(usize, DVec2, DVec2)> = Vec::new();
         for (r, (pg, _, ring)) in rings.iter().enumerate() {
             if *pg == page {
@@ -232,9 +260,11 @@ fn outlines(p: &Pattern, out: &mut Vec<String>) {
                 }
             }
         }
+        let boxes: Vec<Aabb> = segs.iter().map(|(_, a, b)| Aabb::of([*a, *b])).collect();
+        let cell = cell_size(5.0, boxes.iter());
         let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
-        for (s, (_, a, b)) in segs.iter().enumerate() {
-            for c in cells(&Aabb::of([*a, *b]), 5.0) {
+        for (s, b) in boxes.iter().enumerate() {
+            for c in cells(b, cell) {
                 grid.entry(c).or_default().push(s);
             }
         }

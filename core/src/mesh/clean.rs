@@ -58,9 +58,16 @@ pub(super) fn clean(
         scale = s / extent.max_element().max(f64::MIN_POSITIVE);
     }
     let diag = extent.length() * scale;
-    if !(diag.is_finite() && diag > 0.0) {
+    if diag == 0.0 {
         return Err(invalid(
             "all vertices are at one point: there is no surface to unfold".into(),
+        ));
+    }
+    if !diag.is_finite() {
+        return Err(invalid(
+            "the model's coordinates are too large to measure (its size overflows a 64-bit number): check \
+             --units and --scale, or re-export the model"
+                .into(),
         ));
     }
     if diag > 1e6 {
@@ -178,13 +185,18 @@ pub(super) fn clean(
 }
 
 /// Welds vertices closer than `tol`; returns the welded positions and the map from input to welded index.
+///
+/// Grid cells count from the used points' lowest corner, so a small model far from the origin still gets cell
+/// numbers of at most about `extent / tol` (the caller keeps that near 10⁶) and no cell arithmetic overflows.
 fn weld(points: &[DVec3], used: &[bool], tol: f64) -> (Vec<DVec3>, Vec<u32>) {
+    let lo = points
+        .iter()
+        .zip(used)
+        .filter(|(_, &u)| u)
+        .fold(DVec3::splat(f64::INFINITY), |lo, (p, _)| lo.min(*p));
     let cell = |p: DVec3| {
-        (
-            (p.x / tol).floor() as i64,
-            (p.y / tol).floor() as i64,
-            (p.z / tol).floor() as i64,
-        )
+        let c = ((p - lo) / tol).floor();
+        (c.x as i64, c.y as i64, c.z as i64)
     };
     let mut grid: HashMap<(i64, i64, i64), Vec<u32>> = HashMap::new();
     let mut out: Vec<DVec3> = Vec::new();

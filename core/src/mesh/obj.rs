@@ -5,6 +5,7 @@
 //! the `.mtl` file is loaded (we only need the names).
 
 use super::{MeshError, RawFace, RawMesh};
+use std::collections::HashMap;
 
 /// Parses OBJ text.
 pub fn parse(file: &str, bytes: &[u8]) -> Result<RawMesh, MeshError> {
@@ -18,6 +19,8 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<RawMesh, MeshError> {
     raw.materials.push(String::new());
     let mut group = 0u32;
     let mut material = 0u32;
+    let mut group_index = HashMap::from([(String::new(), 0u32)]);
+    let mut material_index = HashMap::from([(String::new(), 0u32)]);
     let err = |line: usize, message: String| MeshError::Parse {
         file: file.into(),
         at: format!("line {line}"),
@@ -87,11 +90,11 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<RawMesh, MeshError> {
             }
             "g" | "o" => {
                 let name = words.collect::<Vec<_>>().join(" ");
-                group = intern(&mut raw.groups, name);
+                group = intern(&mut raw.groups, &mut group_index, name);
             }
             "usemtl" => {
                 let name = words.collect::<Vec<_>>().join(" ");
-                material = intern(&mut raw.materials, name);
+                material = intern(&mut raw.materials, &mut material_index, name);
             }
             _ => {}
         }
@@ -99,12 +102,14 @@ pub fn parse(file: &str, bytes: &[u8]) -> Result<RawMesh, MeshError> {
     Ok(raw)
 }
 
-fn intern(names: &mut Vec<String>, name: String) -> u32 {
-    match names.iter().position(|n| *n == name) {
-        Some(i) => i as u32,
-        None => {
-            names.push(name);
-            (names.len() - 1) as u32
-        }
+/// The index of `name` in `names` (looked up in `index`), added at the end when new: one lookup per name, so a
+/// file with very many group or material names stays linear.
+fn intern(names: &mut Vec<String>, index: &mut HashMap<String, u32>, name: String) -> u32 {
+    if let Some(&i) = index.get(&name) {
+        return i;
     }
+    let i = names.len() as u32;
+    index.insert(name.clone(), i);
+    names.push(name);
+    i
 }

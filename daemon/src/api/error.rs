@@ -80,7 +80,15 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, Err
             return Error::BadRequest(format!("the body is not JSON: {inner}"));
         }
         let text = inner.to_string();
-        let named = || text.split('`').nth(1).unwrap_or("body").to_string();
+        let named = || {
+            let name = foldmold_core::settings::unknown_field_name(&text)
+                .or_else(|| {
+                    let rest = text.strip_prefix("missing field `")?;
+                    rest.rfind('`').map(|end| &rest[..end])
+                })
+                .unwrap_or("");
+            if name.is_empty() { "body" } else { name }.to_string()
+        };
         let field = if path != "." && !path.is_empty() {
             path
         } else if text.starts_with("unknown field") || text.starts_with("missing field") {
@@ -113,6 +121,10 @@ mod tests {
         }
         match parse_json::<Body>(br#"{"device": "sim", "page": "one"}"#).unwrap_err() {
             Error::Invalid { field, .. } => assert_eq!(field, "page"),
+            e => panic!("{e:?}"),
+        }
+        match parse_json::<Body>(br#"{"device": "sim", "a`b`c": 1}"#).unwrap_err() {
+            Error::Invalid { field, .. } => assert_eq!(field, "a`b`c"),
             e => panic!("{e:?}"),
         }
         match parse_json::<Body>(br#"{}"#).unwrap_err() {

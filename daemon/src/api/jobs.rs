@@ -122,6 +122,7 @@ pub async fn submit(
         let text = submission.pattern.to_string();
         let pattern =
             Pattern::from_json(&text).map_err(|e| Error::invalid("pattern", e.to_string()))?;
+        check_pattern(&submission.pattern, &pattern)?;
         let files = app.files.clone();
         let json = pattern.to_json();
         let sha = tokio::task::spawn_blocking(move || files.put_pattern(&json))
@@ -191,10 +192,11 @@ pub async fn submit(
                 }
                 let mut bytes = Vec::new();
                 let mut field = field;
+                let used = settings_text.as_ref().map_or(0, String::len);
                 loop {
                     match field.chunk().await {
                         Ok(Some(chunk)) => {
-                            if (bytes.len() + chunk.len()) as u64 > limit {
+                            if (used + bytes.len() + chunk.len()) as u64 > limit {
                                 // Let the client finish sending, so it reads the answer.
                                 while let Ok(Some(_)) = field.chunk().await {}
                                 while let Ok(Some(mut f)) = multipart.next_field().await {
@@ -222,12 +224,36 @@ pub async fn submit(
                 mesh = Some((file, bytes));
             }
             "settings" => {
-                let text = field.text().await.map_err(|e| {
-                    if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
-                        too_large()
-                    } else {
-                        Error::BadRequest(e.body_text())
+                // The settings count towards the person's upload limit with the mesh.
+                let mut bytes = Vec::new();
+                let mut field = field;
+                let used = mesh.as_ref().map_or(0, |(_, m)| m.len());
+                loop {
+                    match field.chunk().await {
+                        Ok(Some(chunk)) => {
+                            if (used + bytes.len() + chunk.len()) as u64 > limit {
+                                while let Ok(Some(_)) = field.chunk().await {}
+                                while let Ok(Some(mut f)) = multipart.next_field().await {
+                                    while let Ok(Some(_)) = f.chunk().await {}
+                                }
+                                return Err(too_large());
+                            }
+                            bytes.extend_from_slice(&chunk);
+                        }
+                        Ok(None) => break,
+                        Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
+                            return Err(too_large())
+                        }
+                        Err(e) => {
+                            return Err(Error::BadRequest(format!(
+                                "the settings part is broken: {}",
+                                e.body_text()
+                            )))
+                        }
                     }
+                }
+                let text = String::from_utf8(bytes).map_err(|_| {
+                    Error::invalid("settings", "the settings part is not UTF-8 text")
                 })?;
                 settings_text = Some(text);
             }
@@ -287,12 +313,98 @@ pub async fn submit(
     Ok(accepted(job))
 }
 
+/// The most pages a submitted pattern may have.
+const MAX_PATTERN_PAGES: usize = 1000;
+
+/// The largest sheet side a submitted pattern may have, mm (as for the `sheet` setting).
+const MAX_SHEET_MM: f64 = 10_000.0;
+
+/// What [`Pattern::from_json`] lets through but a stored job must not hold: fields the format does not have (they
+/// would be dropped without a word), sheets and points beyond any cutter, and more pages than anyone cuts.
+fn check_pattern(sent: &serde_json::Value, read: &Pattern) -> Result<(), Error> {
+    let written = serde_json::to_value(read).map_err(|e| Error::Internal(e.to_string()))?;
+    if let Some(path) = unknown_key(sent, &written, "pattern") {
+        return Err(Error::invalid(
+            "pattern",
+            format!("{path} is not a field of a foldmold.pattern/1 document: remove it or check its spelling"),
+        ));
+    }
+    let (w, h) = (read.sheet.width, read.sheet.height);
+    if w > MAX_SHEET_MM || h > MAX_SHEET_MM {
+        return Err(Error::invalid(
+            "pattern",
+            format!("the sheet is {w} × {h} mm; sheets of at most {MAX_SHEET_MM} mm a side are accepted"),
+        ));
+    }
+    let reach = 2.0 * MAX_SHEET_MM;
+    if let Some(i) = read
+        .paths
+        .iter()
+        .position(|p| p.points.iter().flatten().any(|c| c.abs() > reach))
+    {
+        return Err(Error::invalid(
+            "pattern",
+            format!("path {i} has a point more than {reach} mm from the sheet's corner"),
+        ));
+    }
+    if read.pages > MAX_PATTERN_PAGES {
+        return Err(Error::invalid(
+            "pattern",
+            format!(
+                "the pattern declares {} pages; at most {MAX_PATTERN_PAGES} are accepted",
+                read.pages
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The path of the first key of `sent` that did not survive reading (is absent from `read`, the document
+/// written back), skipping what a writer leaves out anyway: nulls and empty lists.
+fn unknown_key(sent: &serde_json::Value, read: &serde_json::Value, path: &str) -> Option<String> {
+    use serde_json::Value;
+    match (sent, read) {
+        (Value::Object(s), Value::Object(r)) => s.iter().find_map(|(k, v)| match r.get(k) {
+            Some(rv) => unknown_key(v, rv, &format!("{path}.{k}")),
+            None if v.is_null() || v.as_array().is_some_and(Vec::is_empty) => None,
+            None => Some(format!("{path}.{k}")),
+        }),
+        (Value::Array(s), Value::Array(r)) => s
+            .iter()
+            .zip(r)
+            .enumerate()
+            .find_map(|(i, (sv, rv))| unknown_key(sv, rv, &format!("{path}[{i}]"))),
+        _ => None,
+    }
+}
+
+/// The longest stored mesh file name, in characters.
+const MAX_NAME_CHARS: usize = 120;
+
+/// The name an uploaded mesh is stored and shown under: the last component of what the client sent (no
+/// directories, Unix or Windows style), without control characters (NUL included), at most
+/// [`MAX_NAME_CHARS`] characters with its extension kept. Empty when nothing usable is left. The name is only
+/// ever data (uploads are stored by content hash), but it is shown in lists and messages.
 fn base_name(name: &str) -> String {
-    name.rsplit(['/', '\\'])
-        .next()
-        .unwrap_or("")
-        .trim()
-        .to_string()
+    let last = name.rsplit(['/', '\\']).next().unwrap_or("");
+    let clean: String = last.chars().filter(|c| !c.is_control()).collect();
+    let clean = clean.trim();
+    if clean == "." || clean == ".." {
+        return String::new();
+    }
+    if clean.chars().count() <= MAX_NAME_CHARS {
+        return clean.to_string();
+    }
+    let (stem, ext) = clean
+        .rsplit_once('.')
+        .filter(|(_, e)| e.chars().count() <= 8)
+        .unwrap_or((clean, ""));
+    if ext.is_empty() {
+        return stem.chars().take(MAX_NAME_CHARS).collect();
+    }
+    let keep = MAX_NAME_CHARS - ext.chars().count() - 1;
+    let stem: String = stem.chars().take(keep).collect();
+    format!("{stem}.{ext}")
 }
 
 fn query_i64(
@@ -552,5 +664,25 @@ async fn drain(body: axum::body::Body, max: u64) {
         if seen > max {
             break;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stored_mesh_names_lose_directories_control_characters_and_excess_length() {
+        assert_eq!(base_name("../../etc/passwd.obj"), "passwd.obj");
+        assert_eq!(base_name("/etc/passwd.obj"), "passwd.obj");
+        assert_eq!(base_name("C:\\Users\\ana\\..\\cup.stl"), "cup.stl");
+        assert_eq!(base_name("cu\0p\r\n.ply"), "cup.ply");
+        assert_eq!(base_name("models/.."), "");
+        assert_eq!(base_name("  \u{7f} "), "");
+        let long = format!("{}.obj", "é".repeat(5000));
+        let stored = base_name(&long);
+        assert_eq!(stored.chars().count(), MAX_NAME_CHARS);
+        assert!(stored.ends_with("é.obj"), "{stored}");
+        assert_eq!(base_name(&"x".repeat(300)).len(), MAX_NAME_CHARS);
     }
 }
