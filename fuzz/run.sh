@@ -2,6 +2,7 @@
 # Runs each fuzz target for SECONDS, one after another, one process each (-jobs=1 -workers=1).
 #
 #   fuzz/run.sh SECONDS [TARGET...]     e.g. fuzz/run.sh 150, or fuzz/run.sh 60 mesh_obj unfold
+#   KEEP_GOING=1 fuzz/run.sh ...        go on after a finding (libFuzzer fork mode), to collect several
 #
 # Needs cargo-fuzz (`cargo install cargo-fuzz`). Only the stable toolchain is assumed: cargo-fuzz passes nightly
 # flags to rustc, so this script sets RUSTC_BOOTSTRAP=1. Corpora grow in fuzz/corpus/TARGET (seeded from
@@ -65,7 +66,10 @@ for t in "${targets[@]}"; do
     status=0
     # -timeout: one input running over 10 s is an endless run; -rss_limit_mb / -malloc_limit_mb: memory.
     d=$(dict "$t")
-    cargo fuzz run -O -a "$t" "corpus/$t" -- ${d:+-dict="$d"} \
+    # KEEP_GOING=1: fork mode, so a finding is saved and the run goes on to look for others.
+    keep=()
+    [ "${KEEP_GOING:-0}" = 1 ] && keep=(-fork=1 -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1)
+    cargo fuzz run -O -a "$t" "corpus/$t" -- ${d:+-dict="$d"} "${keep[@]}" \
         -max_total_time="$secs" -jobs=1 -workers=1 -max_len="$(max_len "$t")" \
         -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -print_final_stats=1 \
         -artifact_prefix="artifacts/$t/" >/dev/null 2>&1 || status=$?

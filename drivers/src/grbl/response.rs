@@ -172,12 +172,17 @@ pub fn parse_line(line: &str) -> Response {
     Response::Other(line.to_string())
 }
 
+/// A finite number: Rust also reads `inf`, `NaN` and `1e999`, which no controller means.
+fn finite(text: &str) -> Option<f64> {
+    text.trim().parse::<f64>().ok().filter(|v| v.is_finite())
+}
+
 fn parse_xyz(text: &str) -> Option<[f64; 3]> {
     let mut out = [0.0; 3];
     let mut n = 0;
     for (i, part) in text.split(',').enumerate() {
         if i < 3 {
-            out[i] = part.trim().parse().ok()?;
+            out[i] = finite(part)?;
         }
         n += 1;
     }
@@ -204,18 +209,19 @@ pub fn parse_status(line: &str) -> Option<Status> {
             continue;
         };
         match name {
-            "MPos" => status.mpos = parse_xyz(value),
-            "WPos" => status.wpos = parse_xyz(value),
-            "WCO" => status.wco = parse_xyz(value),
+            // A garbled field makes the whole report garbage: nothing of it is trusted.
+            "MPos" => status.mpos = Some(parse_xyz(value)?),
+            "WPos" => status.wpos = Some(parse_xyz(value)?),
+            "WCO" => status.wco = Some(parse_xyz(value)?),
             "Bf" => {
                 let (a, b) = value.split_once(',')?;
                 status.buffer = Some((a.parse().ok()?, b.parse().ok()?));
             }
             "FS" => {
                 let (a, b) = value.split_once(',')?;
-                status.feed_s = Some((a.parse().ok()?, b.parse().ok()?));
+                status.feed_s = Some((finite(a)?, finite(b)?));
             }
-            "F" => status.feed_s = Some((value.parse().ok()?, 0.0)),
+            "F" => status.feed_s = Some((finite(value)?, 0.0)),
             "A" => status.accessories = Some(value.to_string()),
             _ => {}
         }
