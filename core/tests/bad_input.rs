@@ -598,3 +598,20 @@ fn a_pattern_declaring_usize_max_pages_is_checked_page_by_used_page() {
         "{problems:?}"
     );
 }
+
+#[test]
+#[ignore = "open bug in core/src/ribs (not this test's files): rib Z1a's outline crosses itself at the µm scale; \
+            found by fuzz/unfold, see bench/README.md (Fuzzing)"]
+fn fuzzed_mesh_with_an_open_top_gives_ribs_whose_outlines_do_not_cross() {
+    // fuzz/findings/unfold/crash-05fe81a1…: a cube whose top corner is pulled out, with degenerate faces.
+    let obj =
+        "v 0 0 0\nv 40 0 0\nv 40 40 0\nv 0 40 0\nv 44 0 40\nv 40 0 40\nv 40 40 40\nv 0 40 40\n\
+               f 1 4 3 2\nf 5 6 1 1\nf 8 2 6\nf 2 2 3\nf 6 2 3\nf 8 7 2 4\n";
+    let settings = Settings {
+        open_faces: foldmold_core::settings::OpenFaces::Top,
+        ..Settings::default()
+    };
+    let out = generate("rib.obj", obj.as_bytes(), &settings).expect("a pattern");
+    let problems = validate::check(&out.pattern);
+    assert!(problems.is_empty(), "{problems:?}");
+}

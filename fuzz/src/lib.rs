@@ -69,7 +69,8 @@ pub fn settings(text: &str) -> Option<Settings> {
 }
 
 /// Reads a pattern document: a refusal has a message; an accepted pattern can be checked against the validity
-/// rules (which must not panic), written and read back to the same document.
+/// rules (which must end, whatever they find), written and read back to the same document. Numbers may move by
+/// an ulp or two: serde_json's default float parsing is best-effort, not correctly rounded.
 pub fn pattern(text: &str) {
     match Pattern::from_json(text) {
         Err(e) => assert!(!e.to_string().is_empty()),
@@ -78,8 +79,30 @@ pub fn pattern(text: &str) {
             let json = p.to_json();
             let back = Pattern::from_json(&json)
                 .unwrap_or_else(|e| panic!("a written pattern does not read back: {e}"));
-            assert_eq!(back.to_json(), json, "the pattern changes in a round trip");
+            let (a, b): (serde_json::Value, serde_json::Value) = (
+                serde_json::from_str(&json).expect("written JSON"),
+                serde_json::from_str(&back.to_json()).expect("written JSON"),
+            );
+            assert!(same(&a, &b), "the pattern changes in a round trip:\n{json}");
         }
+    }
+}
+
+/// Equal JSON, numbers within a relative 1e-15.
+fn same(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+    use serde_json::Value;
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) => match (x.as_f64(), y.as_f64()) {
+            (Some(x), Some(y)) => x == y || (x - y).abs() <= 1e-15 * x.abs().max(y.abs()),
+            _ => x == y,
+        },
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(x, y)| same(x, y))
+        }
+        (Value::Object(x), Value::Object(y)) => {
+            x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| same(v, w)))
+        }
+        _ => a == b,
     }
 }
 
