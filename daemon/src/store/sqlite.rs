@@ -1,7 +1,9 @@
 //! The SQLite store: one database file in WAL mode, migrations embedded in the binary.
 
-use super::{DeviceRow, JobFilter, JobUpdate, NewEvent, NewJob, Store, StoreError};
-use crate::model::{now, Event, Job, JobState, MeshRef, Person, Role, Timings, SYSTEM};
+use super::{
+    CutAsk, DeviceRow, JobFilter, JobUpdate, NewEvent, NewJob, QueuedCut, Store, StoreError,
+};
+use crate::model::{now, Event, Job, JobState, MeshRef, Person, QueueSlot, Role, Timings, SYSTEM};
 use async_trait::async_trait;
 use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow, SqliteSynchronous,
@@ -10,7 +12,7 @@ use sqlx::{Row, Sqlite, SqlitePool, Transaction};
 use std::path::Path;
 use std::time::Duration;
 
-static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
+static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/sqlite");
 
 /// The SQLite implementation of [`Store`].
 #[derive(Debug, Clone)]
@@ -20,12 +22,23 @@ pub struct SqliteStore {
 
 const JOB_COLUMNS: &str = "id, state, owner, created_at, updated_at, mesh_file, mesh_sha256, mesh_bytes, settings, \
      pattern_sha256, device, progress, paused, pages, pages_cut, warnings, report, error, generation_started_at, \
-     generated_at, generation_s, cut_started_at, finished_at, cut_s";
+     generated_at, generation_s, cut_started_at, finished_at, cut_s, \
+     (SELECT q.device FROM cut_queue q WHERE q.job_id = jobs.id) AS queue_device, \
+     (SELECT COUNT(*) FROM cut_queue q JOIN cut_queue mine ON mine.job_id = jobs.id \
+      WHERE q.device = mine.device AND q.seq <= mine.seq) AS queue_position";
+
+/// The states a job may wait in a cut queue in.
+const QUEUEABLE: [JobState; 2] = [JobState::Ready, JobState::Interrupted];
 
 const EVENT_COLUMNS: &str =
     "id, at, actor, subject, subject_id, kind, from_state, to_state, message";
 
 impl SqliteStore {
+    /// The connection pool (for tests and tools).
+    pub fn pool(&self) -> &SqlitePool {
+        &self.pool
+    }
+
     /// Opens (creating if needed) the database at `path` and applies the migrations.
     pub async fn open(path: &Path) -> Result<SqliteStore, StoreError> {
         let options = SqliteConnectOptions::new()
@@ -74,6 +87,95 @@ impl SqliteStore {
             .fetch_optional(&mut **tx)
             .await?;
         row.as_ref().map(job_from_row).transpose()
+    }
+
+    async fn enqueue_in(
+        tx: &mut Transaction<'_, Sqlite>,
+        ask: CutAsk,
+    ) -> Result<(QueuedCut, Event), StoreError> {
+        let job = Self::job_in(tx, ask.job)
+            .await?
+            .ok_or(StoreError::NoJob(ask.job))?;
+        if !QUEUEABLE.contains(&job.state) {
+            return Err(StoreError::Conflict {
+                id: ask.job,
+                current: job.state,
+                wanted: "queued for cutting".into(),
+            });
+        }
+        let stays = job
+            .queue
+            .as_ref()
+            .is_some_and(|q| q.device == ask.device && !ask.front);
+        let seq: i64 = if stays {
+            sqlx::query_scalar("SELECT seq FROM cut_queue WHERE job_id = ?")
+                .bind(ask.job)
+                .fetch_one(&mut **tx)
+                .await?
+        } else if ask.front {
+            sqlx::query_scalar(
+                "SELECT COALESCE(MIN(seq), 1) - 1 FROM cut_queue WHERE device = ? AND job_id <> ?",
+            )
+            .bind(&ask.device)
+            .bind(ask.job)
+            .fetch_one(&mut **tx)
+            .await?
+        } else {
+            sqlx::query_scalar("SELECT COALESCE(MAX(seq), 0) + 1 FROM cut_queue")
+                .fetch_one(&mut **tx)
+                .await?
+        };
+        let at = now();
+        sqlx::query(
+            "INSERT INTO cut_queue (job_id, device, seq, page, overrides, requested_by, requested_at) \
+             VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT (job_id) DO UPDATE SET device = excluded.device, \
+             seq = excluded.seq, page = excluded.page, overrides = excluded.overrides, \
+             requested_by = excluded.requested_by, requested_at = excluded.requested_at",
+        )
+        .bind(ask.job)
+        .bind(&ask.device)
+        .bind(seq)
+        .bind(ask.page)
+        .bind(json_text(&ask.overrides))
+        .bind(&ask.actor)
+        .bind(&at)
+        .execute(&mut **tx)
+        .await?;
+        sqlx::query("UPDATE jobs SET device = ?, updated_at = ? WHERE id = ?")
+            .bind(&ask.device)
+            .bind(&at)
+            .bind(ask.job)
+            .execute(&mut **tx)
+            .await?;
+        let position: i64 =
+            sqlx::query_scalar("SELECT COUNT(*) FROM cut_queue WHERE device = ? AND seq <= ?")
+                .bind(&ask.device)
+                .bind(seq)
+                .fetch_one(&mut **tx)
+                .await?;
+        let event = Self::append(
+            tx,
+            &NewEvent {
+                actor: ask.actor.clone(),
+                subject: "job",
+                subject_id: ask.job.to_string(),
+                kind: "queued",
+                from: None,
+                to: None,
+                message: Some(format!("waiting for {}, position {position}", ask.device)),
+            },
+        )
+        .await?;
+        let queued = QueuedCut {
+            job: ask.job,
+            device: ask.device,
+            position,
+            page: ask.page,
+            overrides: ask.overrides,
+            requested_by: ask.actor,
+            requested_at: at,
+        };
+        Ok((queued, event))
     }
 }
 
@@ -152,6 +254,15 @@ fn job_from_row(row: &SqliteRow) -> Result<Job, StoreError> {
             cut_s: row.try_get("cut_s")?,
         },
         pattern_sha256: row.try_get("pattern_sha256")?,
+        queue: row
+            .try_get::<Option<String>, _>("queue_device")?
+            .map(|device| -> Result<QueueSlot, StoreError> {
+                Ok(QueueSlot {
+                    device,
+                    position: row.try_get("queue_position")?,
+                })
+            })
+            .transpose()?,
     })
 }
 
@@ -456,8 +567,25 @@ impl Store for SqliteStore {
             });
         }
         apply_update(&mut tx, id, &update).await?;
+        if !QUEUEABLE.contains(&to) {
+            sqlx::query("DELETE FROM cut_queue WHERE job_id = ?")
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
+        }
         let event =
             Self::append(&mut tx, &state_event(id, actor, before.state, to, message)).await?;
+        if let (Some(device), true) = (&update.queue_first, QUEUEABLE.contains(&to)) {
+            let ask = CutAsk {
+                job: id,
+                device: device.clone(),
+                page: None,
+                overrides: serde_json::json!({}),
+                actor: SYSTEM.into(),
+                front: true,
+            };
+            Self::enqueue_in(&mut tx, ask).await?;
+        }
         let job = Self::job_in(&mut tx, id)
             .await?
             .ok_or(StoreError::NoJob(id))?;
@@ -570,7 +698,7 @@ impl Store for SqliteStore {
 
     async fn recover(&self) -> Result<Vec<Event>, StoreError> {
         let rows = sqlx::query(
-            "SELECT id, state FROM jobs WHERE state IN ('generating', 'cutting') ORDER BY id",
+            "SELECT id, state, device FROM jobs WHERE state IN ('generating', 'cutting') ORDER BY id",
         )
         .fetch_all(&self.pool)
         .await?;
@@ -578,6 +706,7 @@ impl Store for SqliteStore {
         for row in rows {
             let id: i64 = row.try_get("id")?;
             let state: String = row.try_get("state")?;
+            let device: Option<String> = row.try_get("device")?;
             let (from, to, update, message) = if state == "generating" {
                 let u = JobUpdate {
                     progress: Some(0.0),
@@ -591,10 +720,13 @@ impl Store for SqliteStore {
                 )
             } else {
                 let msg = "the daemon stopped during the cut; check the material, then cut again or cancel";
+                // The sheet of an interrupted cut is still on its device: that job is the device's next decision
+                // (cut again or cancel), so it waits first in line.
                 let u = JobUpdate {
                     paused: Some(false),
                     error: Some(Some(msg.into())),
                     finished_at: Some(now()),
+                    queue_first: device,
                     ..JobUpdate::default()
                 };
                 (JobState::Cutting, JobState::Interrupted, u, msg)
@@ -648,6 +780,66 @@ impl Store for SqliteStore {
         )
     }
 
+    async fn enqueue_cut(&self, ask: CutAsk) -> Result<(QueuedCut, Event), StoreError> {
+        let mut tx = self.write().await?;
+        let done = Self::enqueue_in(&mut tx, ask).await?;
+        tx.commit().await?;
+        Ok(done)
+    }
+
+    async fn dequeue_cut(&self, job: i64, actor: &str) -> Result<Option<Event>, StoreError> {
+        let mut tx = self.write().await?;
+        let device: Option<String> =
+            sqlx::query_scalar("DELETE FROM cut_queue WHERE job_id = ? RETURNING device")
+                .bind(job)
+                .fetch_optional(&mut *tx)
+                .await?;
+        let Some(device) = device else {
+            return Ok(None);
+        };
+        let event = Self::append(
+            &mut tx,
+            &NewEvent {
+                actor: actor.to_string(),
+                subject: "job",
+                subject_id: job.to_string(),
+                kind: "unqueued",
+                from: None,
+                to: None,
+                message: Some(format!("taken out of the queue of {device}")),
+            },
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(Some(event))
+    }
+
+    async fn device_queue(&self, device: &str) -> Result<Vec<QueuedCut>, StoreError> {
+        let rows = sqlx::query(
+            "SELECT job_id, device, page, overrides, requested_by, requested_at FROM cut_queue \
+             WHERE device = ? ORDER BY seq",
+        )
+        .bind(device)
+        .fetch_all(&self.pool)
+        .await?;
+        rows.iter()
+            .enumerate()
+            .map(|(i, row)| {
+                let text: String = row.try_get("overrides")?;
+                Ok(QueuedCut {
+                    job: row.try_get("job_id")?,
+                    device: row.try_get("device")?,
+                    position: i as i64 + 1,
+                    page: row.try_get("page")?,
+                    overrides: serde_json::from_str(&text)
+                        .map_err(|e| StoreError::Corrupt(format!("queued cut overrides: {e}")))?,
+                    requested_by: row.try_get("requested_by")?,
+                    requested_at: row.try_get("requested_at")?,
+                })
+            })
+            .collect()
+    }
+
     async fn save_device(&self, d: &DeviceRow) -> Result<(), StoreError> {
         sqlx::query(
             "INSERT INTO devices (id, model, state, current_job, last_error, updated_at) VALUES (?, ?, ?, ?, ?, ?) \
@@ -663,146 +855,5 @@ impl Store for SqliteStore {
         .execute(&self.pool)
         .await?;
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    async fn store() -> (tempfile::TempDir, SqliteStore) {
-        let dir = tempfile::tempdir().unwrap();
-        let s = SqliteStore::open(&dir.path().join("t.db")).await.unwrap();
-        (dir, s)
-    }
-
-    fn new_job(owner: &str) -> NewJob {
-        NewJob {
-            state: JobState::Queued,
-            owner: owner.into(),
-            mesh: None,
-            settings: serde_json::json!({}),
-            pattern: None,
-        }
-    }
-
-    #[tokio::test]
-    async fn a_transition_from_the_wrong_state_is_a_conflict_and_records_nothing() {
-        let (_dir, s) = store().await;
-        let (job, created) = s.insert_job(new_job("ana")).await.unwrap();
-        assert_eq!(
-            (created.kind.as_str(), created.to.as_deref()),
-            ("created", Some("queued"))
-        );
-        let err = s
-            .transition(
-                job.id,
-                &[JobState::Ready],
-                JobState::Cutting,
-                "olga",
-                None,
-                JobUpdate::default(),
-            )
-            .await
-            .unwrap_err();
-        assert!(
-            matches!(
-                err,
-                StoreError::Conflict {
-                    current: JobState::Queued,
-                    ..
-                }
-            ),
-            "{err}"
-        );
-        assert_eq!(s.job_events(job.id).await.unwrap().len(), 1);
-        let (moved, e) = s.claim_queued().await.unwrap().unwrap();
-        assert_eq!(
-            (moved.state, e.from.as_deref(), e.to.as_deref()),
-            (JobState::Generating, Some("queued"), Some("generating"))
-        );
-        assert!(moved.timings.generation_started_at.is_some());
-        assert!(
-            s.claim_queued().await.unwrap().is_none(),
-            "nothing else queued"
-        );
-        assert!(matches!(
-            s.transition(
-                99,
-                &[JobState::Queued],
-                JobState::Failed,
-                "x",
-                None,
-                JobUpdate::default()
-            )
-            .await,
-            Err(StoreError::NoJob(99))
-        ));
-    }
-
-    #[tokio::test]
-    async fn events_cannot_be_changed_or_deleted() {
-        let (_dir, s) = store().await;
-        s.insert_job(new_job("ana")).await.unwrap();
-        assert!(sqlx::query("UPDATE events SET actor = 'mallory'")
-            .execute(&s.pool)
-            .await
-            .is_err());
-        assert!(sqlx::query("DELETE FROM events")
-            .execute(&s.pool)
-            .await
-            .is_err());
-        assert_eq!(s.events_after(0, 10).await.unwrap()[0].actor, "ana");
-    }
-
-    #[tokio::test]
-    async fn recovery_requeues_generation_and_interrupts_cuts() {
-        let (_dir, s) = store().await;
-        let (a, _) = s.insert_job(new_job("ana")).await.unwrap();
-        let (b, _) = s.insert_job(new_job("bo")).await.unwrap();
-        let (c, _) = s.insert_job(new_job("cy")).await.unwrap();
-        s.claim_queued().await.unwrap();
-        s.claim_queued().await.unwrap();
-        s.transition(
-            b.id,
-            &[JobState::Generating],
-            JobState::Ready,
-            SYSTEM,
-            None,
-            JobUpdate::default(),
-        )
-        .await
-        .unwrap();
-        s.transition(
-            b.id,
-            &[JobState::Ready],
-            JobState::Cutting,
-            "olga",
-            None,
-            JobUpdate::default(),
-        )
-        .await
-        .unwrap();
-        let events = s.recover().await.unwrap();
-        assert_eq!(events.len(), 2);
-        assert_eq!(s.job(a.id).await.unwrap().unwrap().state, JobState::Queued);
-        let b = s.job(b.id).await.unwrap().unwrap();
-        assert_eq!(b.state, JobState::Interrupted);
-        assert!(b.error.unwrap().contains("check the material"));
-        assert_eq!(s.job(c.id).await.unwrap().unwrap().state, JobState::Queued);
-        assert!(
-            s.recover().await.unwrap().is_empty(),
-            "recovery is idempotent"
-        );
-        let counts = s.count_by_state().await.unwrap();
-        assert_eq!(
-            counts
-                .iter()
-                .find(|(st, _)| *st == JobState::Queued)
-                .unwrap()
-                .1,
-            2
-        );
-        assert_eq!(counts.len(), JobState::ALL.len());
     }
 }
