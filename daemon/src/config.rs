@@ -95,6 +95,11 @@ pub struct DeviceConfig {
     /// Sim: how many times faster than a real machine it runs.
     #[serde(default)]
     pub speedup: Option<f64>,
+    /// Sim: a file to which the simulator appends a line, flushed to disk, at the start and at the end of every
+    /// cut (`start <plan fingerprint> page=N strokes=N`, `end <plan fingerprint> complete|cancelled`); for tests
+    /// that check which cuts really ran, across crashes.
+    #[serde(default)]
+    pub cut_log: Option<PathBuf>,
     /// Cameo: the USB serial number (the first Cameo found when absent).
     #[serde(default)]
     pub serial: Option<String>,
@@ -115,6 +120,7 @@ impl Default for DeviceConfig {
             kind: DeviceKind::Sim,
             id: None,
             speedup: None,
+            cut_log: None,
             serial: None,
             port: None,
             baud: None,
@@ -328,6 +334,16 @@ mod tests {
         assert_eq!(c.limits.queued_jobs_of("ana"), 3);
         assert_eq!(c.limits.upload_bytes_of("ana"), 1 << 20);
         assert_eq!(c.limits.upload_bytes_of("bo"), 64 << 20);
+        assert_eq!(c.devices[0].cut_log, None);
+    }
+
+    #[test]
+    fn a_sim_device_may_name_a_cut_log() {
+        let c = Config::from_toml(
+            "[[devices]]\nkind = \"sim\"\nspeedup = 50\ncut_log = \"/tmp/cuts.log\"\n",
+        )
+        .unwrap();
+        assert_eq!(c.devices[0].cut_log, Some(PathBuf::from("/tmp/cuts.log")));
     }
 
     #[test]

@@ -25,9 +25,15 @@ pub const DEFAULT_SIM_SPEEDUP: f64 = 20.0;
 /// Opens the cutter a configuration entry names.
 pub fn open(config: &DeviceConfig) -> Result<Box<dyn Cutter>, String> {
     match config.kind {
-        DeviceKind::Sim => Ok(Box::new(foldmold_drivers::sim::SimCutter::new(
-            config.speedup.unwrap_or(DEFAULT_SIM_SPEEDUP),
-        ))),
+        DeviceKind::Sim => {
+            let sim = foldmold_drivers::sim::SimCutter::new(
+                config.speedup.unwrap_or(DEFAULT_SIM_SPEEDUP),
+            );
+            Ok(Box::new(match &config.cut_log {
+                Some(path) => sim.with_cut_log(path),
+                None => sim,
+            }))
+        }
         DeviceKind::Cameo => {
             let options = foldmold_drivers::gpgl::GpglOptions::default();
             let cutter = foldmold_drivers::usb::cameo_cutter(config.serial.as_deref(), options)

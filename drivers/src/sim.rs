@@ -6,10 +6,17 @@
 //! reports progress after every stroke (and at least every 50 ms of wall time), holds while paused and stops when
 //! cancelled. What it cut (the pen-down polylines in mm, per kind, cut short where a cancel stopped a stroke) is
 //! kept as a [`SimCut`], which renders to a PNG.
+//!
+//! With [`SimCutter::with_cut_log`] it also appends one line to a file, written and flushed to disk
+//! (`fsync`), when a cut starts and when it ends: `start <fingerprint> page=<n> strokes=<n>` and
+//! `end <fingerprint> complete|cancelled`, where the fingerprint is [`plan_fingerprint`] of the job's plan. Such
+//! a log survives a `kill -9` of the process driving the simulator, so a test can tell which cuts really ran.
 
 use crate::cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, Progress};
 use foldmold_core::pattern::{PathKind, Point2};
 use foldmold_core::plan::{kind_index, Plan, Speeds};
+use std::io::Write;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -167,6 +174,29 @@ pub struct SimCutter {
     speeds: Speeds,
     max_mm: [f64; 2],
     watch: SimWatch,
+    cut_log: Option<PathBuf>,
+}
+
+/// A short, stable name of a plan: FNV-1a (64 bit) of its JSON, in hex. Two plans get the same fingerprint
+/// only when they are equal (up to hash collisions), so a cut log line names the job it cut.
+pub fn plan_fingerprint(plan: &Plan) -> String {
+    let text = serde_json::to_string(plan).unwrap_or_default();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// Appends one line to the cut log and flushes it to disk.
+fn append_line(path: &Path, line: &str) -> std::io::Result<()> {
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(path)?;
+    f.write_all(format!("{line}\n").as_bytes())?;
+    f.sync_data()
 }
 
 impl Default for SimCutter {
@@ -189,6 +219,26 @@ impl SimCutter {
             speeds: SIM_SPEEDS,
             max_mm: [304.8, 609.6],
             watch: SimWatch::default(),
+            cut_log: None,
+        }
+    }
+
+    /// The same simulator appending a line to `path` (created if missing) at the start and at the end of every
+    /// cut, each flushed to disk before the cut goes on (see the module documentation).
+    pub fn with_cut_log(mut self, path: impl Into<PathBuf>) -> Self {
+        self.cut_log = Some(path.into());
+        self
+    }
+
+    fn log(&self, line: &str) -> Result<(), CutError> {
+        match &self.cut_log {
+            None => Ok(()),
+            Some(path) => append_line(path, line).map_err(|e| {
+                CutError::Device(format!(
+                    "cannot write the simulator's cut log {}: {e}",
+                    path.display()
+                ))
+            }),
         }
     }
 
@@ -243,6 +293,34 @@ impl Cutter for SimCutter {
     }
 
     fn run(
+        &mut self,
+        job: &CutJob,
+        control: &CutControl,
+        progress: &mut dyn FnMut(&Progress),
+    ) -> Result<CutReport, CutError> {
+        let fingerprint = self.cut_log.as_ref().map(|_| plan_fingerprint(&job.plan));
+        if let Some(f) = &fingerprint {
+            self.log(&format!(
+                "start {f} page={} strokes={}",
+                job.plan.page,
+                job.plan.stroke_count()
+            ))?;
+        }
+        let result = self.cut(job, control, progress);
+        if let Some(f) = &fingerprint {
+            let how = if result.is_ok() {
+                "complete"
+            } else {
+                "cancelled"
+            };
+            self.log(&format!("end {f} {how}"))?;
+        }
+        result
+    }
+}
+
+impl SimCutter {
+    fn cut(
         &mut self,
         job: &CutJob,
         control: &CutControl,
@@ -543,6 +621,50 @@ mod tests {
         if let Some(s) = cut.strokes.first() {
             assert!(polyline_length(&s.points) < 40.0);
         }
+    }
+
+    #[test]
+    fn the_cut_log_names_each_cut_at_its_start_and_end() {
+        let dir = std::env::temp_dir().join(format!("foldmold-sim-log-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("cuts.log");
+        let _ = std::fs::remove_file(&path);
+        let mut sim = SimCutter::new(f64::INFINITY).with_cut_log(&path);
+        sim.run(&job(), &CutControl::new(), &mut |_| {}).unwrap();
+        let control = CutControl::new();
+        control.cancel();
+        assert_eq!(
+            sim.run(&job(), &control, &mut |_| {}),
+            Err(CutError::Cancelled)
+        );
+        let f = plan_fingerprint(&job().plan);
+        assert_eq!(f.len(), 16);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        let start = format!("start {f} page=0 strokes=3");
+        assert_eq!(
+            lines,
+            [
+                start.as_str(),
+                &format!("end {f} complete"),
+                start.as_str(),
+                &format!("end {f} cancelled")
+            ]
+        );
+        let mut other = job();
+        other.plan.page = 1;
+        assert_ne!(plan_fingerprint(&other.plan), f);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_cut_log_that_cannot_be_written_stops_the_cut_before_it_starts() {
+        let mut sim = SimCutter::new(f64::INFINITY).with_cut_log("/nonexistent-dir/cuts.log");
+        let err = sim
+            .run(&job(), &CutControl::new(), &mut |_| {})
+            .unwrap_err();
+        assert!(err.to_string().contains("cut log"), "{err}");
+        assert!(sim.last_cut().is_none(), "nothing was cut");
     }
 
     #[test]
