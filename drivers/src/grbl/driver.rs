@@ -619,6 +619,8 @@ impl<L: Link> GrblCutter<L> {
         let mut last_ack = Instant::now();
         let sent_at_start = self.bytes_sent;
         self.last_rx = Instant::now();
+        // Bytes that parse as nothing GRBL says (noise) keep `last_rx` fresh but are no sign of life.
+        let mut last_understood = Instant::now();
         let mut report =
             |me: &Self, acked: usize, strokes_done: usize, estimate_done: f64, paused: bool| {
                 let p = GrblProgress {
@@ -680,9 +682,18 @@ impl<L: Link> GrblCutter<L> {
                 last_poll = Some(now);
             }
             if now.duration_since(self.last_rx) > self.options.silence_timeout {
+                self.stop_unheard();
                 return Err(CutError::Protocol(format!(
-                    "{} sent nothing for {:?} (no acknowledgement, no status) after {acked} of {total} lines: check \
-                     the machine and the cable",
+                    "{} sent nothing for {:?} (no acknowledgement, no status) after {acked} of {total} lines: a feed \
+                     hold and a soft reset were sent in case it still listens; check the machine and the cable",
+                    self.options.id, self.options.silence_timeout
+                )));
+            }
+            if now.duration_since(last_understood) > self.options.silence_timeout {
+                self.stop_unheard();
+                return Err(CutError::Protocol(format!(
+                    "{} sent only noise (nothing readable as GRBL) for {:?} after {acked} of {total} lines: a feed \
+                     hold and a soft reset were sent in case it still listens; check the cable and the baud rate",
                     self.options.id, self.options.silence_timeout
                 )));
             }
@@ -693,6 +704,9 @@ impl<L: Link> GrblCutter<L> {
             let Some(r) = self.next_line(wait)? else {
                 continue;
             };
+            if !matches!(r, Response::Other(_)) {
+                last_understood = Instant::now();
+            }
             match r {
                 Response::Ok => {
                     let Some((i, len)) = in_flight.pop_front() else {
@@ -840,6 +854,13 @@ impl<L: Link> GrblCutter<L> {
             self.command("M5 S0")?;
         }
         Ok(())
+    }
+
+    /// A feed hold and a soft reset sent without waiting for any answer: for a controller that no longer answers
+    /// (or only with noise) but may still listen, so that its laser goes off.
+    fn stop_unheard(&mut self) {
+        let _ = self.link.write_all(b"!", Duration::from_millis(200));
+        let _ = self.link.write_all(&[0x18], Duration::from_millis(200));
     }
 
     /// Stops a running job: feed hold, rest, soft reset, laser off.

@@ -6,7 +6,9 @@
 //! everything else ends on ETX, several commands per transfer), answers queries and status FIFO, reports
 //! status `1` while it has work (simulated time: moves at the set speed, tool changes, AutoBlade clicks), `2`
 //! without media, `3` when paused on its "panel", holds back the last command until another arrives
-//! (look-ahead), and stalls OUT transfers while its input buffer is full. It can be unplugged at a chosen byte.
+//! (look-ahead), and stalls OUT transfers while its input buffer is full. It can be unplugged at a chosen byte,
+//! stop answering ([`MockCameo::stall_replies`]) or garble its answers into line noise
+//! ([`MockCameo::garble_replies`]).
 //!
 //! Where the real machine fails silently it is stricter: it rejects non-ASCII bytes, unknown commands and
 //! escapes, malformed numbers, values outside its model's ranges, holder 2 on a one-holder model, `TF` on holder
@@ -247,7 +249,14 @@ struct Inner {
     underruns: u64,
     max_queued: usize,
     statuses: Vec<u8>,
+    /// Replies are thrown away (a stall).
+    mute: bool,
+    /// This many next replies are garbled.
+    garble: usize,
 }
+
+/// What a garbled reply turns into: bytes that are no GPGL answer, ending on ETX.
+const NOISE: &[u8] = &[0xfe, b'#', 0x00, b'9', ETX];
 
 /// The mock cutter. Clone it freely: every clone is a handle to the same machine.
 #[derive(Debug, Clone)]
@@ -294,6 +303,8 @@ impl MockCameo {
             underruns: 0,
             max_queued: 0,
             statuses: Vec::new(),
+            mute: false,
+            garble: 0,
         })))
     }
 
@@ -365,6 +376,19 @@ impl MockCameo {
         g.unplug_at = Some(g.bytes_in + n);
     }
 
+    /// Stops (`true`) or restores (`false`) every answer: the cutter still takes and runs commands but its
+    /// replies are lost, as with a firmware that hangs its USB IN side.
+    pub fn stall_replies(&self, stalled: bool) {
+        let mut g = self.inner();
+        g.mute = stalled;
+        g.replies.clear();
+    }
+
+    /// Garbles the next `n` replies into bytes that are no GPGL answer (line noise), each still ending on ETX.
+    pub fn garble_replies(&self, n: usize) {
+        self.inner().garble = n;
+    }
+
     /// Unplugs the cutter now.
     pub fn unplug(&self) {
         self.inner().unplug();
@@ -381,6 +405,8 @@ impl MockCameo {
         g.queued_bytes = 0;
         g.replies.clear();
         g.machine = Machine::new();
+        g.mute = false;
+        g.garble = 0;
     }
 
     /// Whether it is plugged in.
@@ -1242,7 +1268,18 @@ impl BulkDevice for MockUsbDevice {
         let mut g = lock(&self.mock.0);
         self.check(&mut g, endpoint, EP_IN)?;
         g.advance();
-        match g.replies.pop_front() {
+        if g.mute {
+            g.replies.clear();
+        }
+        let reply = g.replies.pop_front().map(|r| {
+            if g.garble > 0 {
+                g.garble -= 1;
+                NOISE.to_vec()
+            } else {
+                r
+            }
+        });
+        match reply {
             Some(mut r) => {
                 let n = r.len().min(buf.len());
                 buf[..n].copy_from_slice(&r[..n]);

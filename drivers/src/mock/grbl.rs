@@ -17,7 +17,8 @@
 //! - soft limits (`$20=1`): a move beyond the travel gives `ALARM:2` in place of its `ok`, which comes after
 //!   the next soft reset, before the banner;
 //! - soft reset (`ALARM:3` when moving), the banner and `[MSG:]` lines, 1.1 status reports;
-//! - faults on demand: an alarm, an error, a reboot or the port closing at line N, slow acknowledgements.
+//! - faults on demand: an alarm, an error, a reboot, the port closing, the replies stopping or garbled into line
+//!   noise at line N; slow acknowledgements.
 //!
 //! It records every laser-on segment with its power, in work coordinates (mm).
 //!
@@ -79,7 +80,19 @@ pub struct Faults {
     pub close_at_line: Option<usize>,
     /// The controller reboots (laser off, planner lost, banner) when it receives this line.
     pub reset_at_line: Option<usize>,
+    /// From this line on the controller sends nothing at all (no `ok`, no status report, as when a USB-serial
+    /// bridge's output dies); it still takes in and runs what it receives, this line included.
+    pub stall_at_line: Option<usize>,
+    /// This line's `ok` arrives garbled into line noise (bytes that are no GRBL message, as from a noisy cable);
+    /// the line itself is executed.
+    pub garble_ok_at_line: Option<usize>,
+    /// From this line on every line the controller sends arrives garbled into noise (a broken cable, a wrong
+    /// baud rate); the controller itself goes on working.
+    pub noise_from_line: Option<usize>,
 }
+
+/// What a garbled line turns into: high bytes, a NUL and an escape around the remains of the text.
+const NOISE: &[u8] = &[0xfe, 0x9c, b'o', 0x00, 0x1b, b'#', 0xff, b'\r', b'\n'];
 
 impl MockConfig {
     /// Grbl 1.1h defaults for a 400 × 300 mm laser: laser mode on, `$30=1000`, soft limits and homing on, MPos
@@ -270,6 +283,12 @@ struct Sim {
     closed: bool,
     hung_up: bool,
     last_tick: Instant,
+    /// Output is thrown away (a stall).
+    mute: bool,
+    /// The next `ok` is garbled.
+    garble_ok: bool,
+    /// Every line sent is garbled.
+    noise: bool,
 }
 
 const BANNER: &str = "Grbl 1.1h ['$' for help]";
@@ -312,6 +331,9 @@ impl Sim {
             closed: false,
             hung_up: false,
             last_tick: now,
+            mute: false,
+            garble_ok: false,
+            noise: false,
             cfg,
         };
         if sim.cfg.boot_noise {
@@ -337,8 +359,17 @@ impl Sim {
     fn say(&mut self, text: &str, now: Instant) {
         let release = now + self.cfg.ack_delay;
         let release = self.out.back().map_or(release, |(t, _)| release.max(*t));
-        let mut bytes = text.as_bytes().to_vec();
-        bytes.extend_from_slice(b"\r\n");
+        let garbled = self.noise || (self.garble_ok && text == "ok");
+        if self.garble_ok && text == "ok" {
+            self.garble_ok = false;
+        }
+        let bytes = if garbled {
+            NOISE.to_vec()
+        } else {
+            let mut bytes = text.as_bytes().to_vec();
+            bytes.extend_from_slice(b"\r\n");
+            bytes
+        };
         self.out.push_back((release, bytes));
     }
 
@@ -723,6 +754,15 @@ impl Sim {
             self.reboot(now);
             return;
         }
+        if f.stall_at_line == Some(n) {
+            self.mute = true;
+        }
+        if f.garble_ok_at_line == Some(n) {
+            self.garble_ok = true;
+        }
+        if f.noise_from_line == Some(n) {
+            self.noise = true;
+        }
         if let Some((_, code)) = f.error_at_line.filter(|(l, _)| *l == n) {
             self.say(&format!("error:{code}"), now);
             return;
@@ -928,6 +968,10 @@ impl Sim {
 
     fn take_due(&mut self, now: Instant) -> Vec<u8> {
         let mut out = Vec::new();
+        if self.mute {
+            self.out.retain(|(t, _)| *t > now);
+            return out;
+        }
         while let Some((t, _)) = self.out.front() {
             if *t > now {
                 break;
@@ -1458,6 +1502,11 @@ impl MockGrbl {
     /// Changes the acknowledgement delay from now on.
     pub fn set_ack_delay(&self, delay: Duration) {
         self.sim().cfg.ack_delay = delay;
+    }
+
+    /// Stops every reply from now on (see [`Faults::stall_at_line`]).
+    pub fn stall_replies(&self) {
+        self.sim().mute = true;
     }
 
     /// Closes the simulator's end of the port now (a cable pulled).
