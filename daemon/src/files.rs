@@ -30,18 +30,34 @@ impl Files {
     }
 
     /// Stores an upload under its SHA-256 (once per content) and returns the hash.
+    ///
+    /// The file is written to a temporary name and renamed into place, so a `kill -9` leaves it whole or absent,
+    /// but it is not flushed to disk here: two `fsync`s per upload (file and directory) were most of a
+    /// submission's time under load, on the request path. The job that names it is committed to SQLite
+    /// (synchronous = FULL) and the kernel writes the file back within seconds; if a power cut comes first, the
+    /// file may be short or empty, which [`Files::upload`] detects by its hash (the job then fails saying so) and
+    /// a new submission of the same mesh rewrites.
     pub fn put_upload(&self, bytes: &[u8]) -> std::io::Result<String> {
         let sha = sha256_hex(bytes);
         let path = self.upload_path(&sha);
-        if !path.exists() {
-            self.write_atomically(&path, bytes)?;
+        let whole = std::fs::metadata(&path).is_ok_and(|m| m.len() == bytes.len() as u64);
+        if !whole {
+            self.write_atomically(&path, bytes, false)?;
         }
         Ok(sha)
     }
 
-    /// The bytes of an upload.
+    /// The bytes of an upload, checked against their hash.
     pub fn upload(&self, sha256: &str) -> std::io::Result<Vec<u8>> {
-        std::fs::read(self.upload_path(&safe(sha256)?))
+        let bytes = std::fs::read(self.upload_path(&safe(sha256)?))?;
+        if sha256_hex(&bytes) != sha256.to_ascii_lowercase() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                "the stored upload is damaged (its content does not match its hash, as after a power cut): \
+                 submit the mesh again",
+            ));
+        }
+        Ok(bytes)
     }
 
     /// Stores a pattern document under its SHA-256 and returns the hash.
@@ -49,7 +65,7 @@ impl Files {
         let sha = sha256_hex(json.as_bytes());
         let path = self.pattern_path(&sha);
         if !path.exists() {
-            self.write_atomically(&path, json.as_bytes())?;
+            self.write_atomically(&path, json.as_bytes(), true)?;
         }
         Ok(sha)
     }
@@ -59,18 +75,23 @@ impl Files {
         std::fs::read_to_string(self.pattern_path(&safe(sha256)?))
     }
 
-    /// Writes to a temporary file, flushes it to disk, renames it into place and syncs the directory, so the
-    /// file is either whole or absent after a crash.
-    fn write_atomically(&self, path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    /// Writes to a temporary file and renames it into place, so the file is either whole or absent after a
+    /// crash of the process. With `durable`, the file is flushed to disk before the rename and the directory
+    /// after it, so that holds after a power cut too.
+    fn write_atomically(&self, path: &Path, bytes: &[u8], durable: bool) -> std::io::Result<()> {
         let tmp = tempfile_in(&self.root.join("tmp"))?;
         {
             let mut f = std::fs::File::create(&tmp)?;
             f.write_all(bytes)?;
-            f.sync_all()?;
+            if durable {
+                f.sync_all()?;
+            }
         }
         std::fs::rename(&tmp, path)?;
-        if let Some(dir) = path.parent() {
-            std::fs::File::open(dir)?.sync_all()?;
+        if durable {
+            if let Some(dir) = path.parent() {
+                std::fs::File::open(dir)?.sync_all()?;
+            }
         }
         Ok(())
     }
@@ -120,6 +141,20 @@ mod tests {
             std::fs::read_dir(dir.path().join("tmp")).unwrap().count(),
             0
         );
+    }
+
+    #[test]
+    fn a_damaged_upload_is_refused_on_reading_and_rewritten_by_a_new_submission() {
+        let dir = tempfile::tempdir().unwrap();
+        let files = Files::open(dir.path()).unwrap();
+        let sha = files.put_upload(b"v 0 0 0\nv 1 0 0\n").unwrap();
+        // What a power cut can leave of a file not yet written back: a short one.
+        std::fs::write(dir.path().join("uploads").join(&sha), b"v 0 0").unwrap();
+        let err = files.upload(&sha).unwrap_err();
+        assert_eq!(err.kind(), std::io::ErrorKind::InvalidData);
+        assert!(err.to_string().contains("submit the mesh again"), "{err}");
+        assert_eq!(files.put_upload(b"v 0 0 0\nv 1 0 0\n").unwrap(), sha);
+        assert_eq!(files.upload(&sha).unwrap(), b"v 0 0 0\nv 1 0 0\n");
     }
 
     #[test]

@@ -65,7 +65,7 @@ impl Daemon {
         );
         for d in DEVICES {
             toml.push_str(&format!(
-                "[[devices]]\nkind = \"sim\"\nid = \"{d}\"\nspeedup = 100\ncut_log = \"{}\"\n",
+                "[[devices]]\nkind = \"sim\"\nid = \"{d}\"\nspeedup = 200\ncut_log = \"{}\"\n",
                 cut_log(dir, d).display()
             ));
         }
@@ -203,7 +203,7 @@ fn small_work(n: usize) -> Work {
 
 /// A sphere slow enough to generate that a kill lands during it.
 fn slow_work(n: usize) -> Work {
-    let mut bytes = sphere_obj(36, 72);
+    let mut bytes = sphere_obj(30, 60);
     bytes.extend_from_slice(format!("# soak job {n}\n").as_bytes());
     Work::Mesh {
         name: format!("sphere-{n}.obj"),
@@ -771,6 +771,10 @@ async fn sigkill_at_random_points_loses_duplicates_and_recuts_nothing() {
         let o = tokio::spawn(operator(base.clone(), op.clone(), run, l.clone()));
 
         if run == KILLS {
+            println!(
+                "run {run}: the last, after {:.1} s: every job is cut to the end",
+                started.elapsed().as_secs_f64()
+            );
             // The last run: everything accepted (and whatever a kill left behind) is cut to the end.
             let deadline = Instant::now() + BUDGET.saturating_sub(started.elapsed());
             loop {

@@ -7,7 +7,9 @@ use sqlx::sqlite::{
     SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteRow, SqliteSynchronous,
 };
 use sqlx::{Row, Sqlite, SqlitePool, Transaction};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
 static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
@@ -15,7 +17,55 @@ static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations");
 /// The SQLite implementation of [`Store`].
 #[derive(Debug, Clone)]
 pub struct SqliteStore {
+    /// Connections for reads (WAL lets them run beside the writer).
     pool: SqlitePool,
+    /// The one connection every write goes through, so writers queue in order inside the daemon instead of
+    /// meeting SQLite's lock and its busy handler, which sleeps in steps of up to 100 ms.
+    writer: SqlitePool,
+    /// Flushes the WAL to disk after commits, one `fsync` for all commits waiting at the time.
+    wal: Arc<WalSync>,
+}
+
+/// Group commit for the write-ahead log.
+///
+/// The connections run with `synchronous = NORMAL`, so a commit does not flush the WAL itself; each write then
+/// waits in [`WalSync::flush`] until an `fsync` of the WAL file that started after its commit has finished. That
+/// is as durable as `synchronous = FULL` (a write is on disk before it is answered), but concurrent writers share
+/// one `fsync` instead of queueing one each behind the write lock: under 20 concurrent submissions these
+/// `fsync`s, one after the other, were most of a submission's latency.
+#[derive(Debug)]
+struct WalSync {
+    /// The `-wal` file.
+    path: PathBuf,
+    /// Commits that asked for a flush so far.
+    asked: AtomicU64,
+    /// Held while flushing; the number of commits known to be on disk.
+    flushed: tokio::sync::Mutex<u64>,
+}
+
+impl WalSync {
+    /// Returns once every commit made before this call is on disk.
+    async fn flush(&self) -> Result<(), StoreError> {
+        let ticket = self.asked.fetch_add(1, Ordering::SeqCst) + 1;
+        let mut flushed = self.flushed.lock().await;
+        if *flushed >= ticket {
+            return Ok(());
+        }
+        // Every commit that has asked so far finished before this fsync starts.
+        let upto = self.asked.load(Ordering::SeqCst);
+        let path = self.path.clone();
+        let synced = tokio::task::spawn_blocking(move || match std::fs::File::open(&path) {
+            Ok(f) => f.sync_data(),
+            // No WAL: the last connection closed and checkpointed it into the database, synced.
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            Err(e) => Err(e),
+        })
+        .await
+        .map_err(|e| StoreError::Database(sqlx::Error::Io(std::io::Error::other(e.to_string()))))?;
+        synced.map_err(|e| StoreError::Database(sqlx::Error::Io(e)))?;
+        *flushed = upto;
+        Ok(())
+    }
 }
 
 const JOB_COLUMNS: &str = "id, state, owner, created_at, updated_at, mesh_file, mesh_sha256, mesh_bytes, settings, \
@@ -32,21 +82,38 @@ impl SqliteStore {
             .filename(path)
             .create_if_missing(true)
             .journal_mode(SqliteJournalMode::Wal)
-            .synchronous(SqliteSynchronous::Full)
+            .synchronous(SqliteSynchronous::Normal)
             .foreign_keys(true)
             .busy_timeout(Duration::from_secs(10));
+        let writer = SqlitePoolOptions::new()
+            .max_connections(1)
+            .connect_with(options.clone())
+            .await?;
+        MIGRATOR.run(&writer).await?;
         let pool = SqlitePoolOptions::new()
             .max_connections(4)
             .connect_with(options)
             .await?;
-        MIGRATOR.run(&pool).await?;
-        Ok(SqliteStore { pool })
+        let mut wal = path.as_os_str().to_owned();
+        wal.push("-wal");
+        let wal = Arc::new(WalSync {
+            path: PathBuf::from(wal),
+            asked: AtomicU64::new(0),
+            flushed: tokio::sync::Mutex::new(0),
+        });
+        Ok(SqliteStore { pool, writer, wal })
     }
 
     /// A write transaction that takes the lock at once (`BEGIN IMMEDIATE`), so a read inside it never has to be
     /// upgraded (which WAL refuses without waiting when another writer got in first).
     async fn write(&self) -> Result<Transaction<'static, Sqlite>, sqlx::Error> {
-        self.pool.begin_with("BEGIN IMMEDIATE").await
+        self.writer.begin_with("BEGIN IMMEDIATE").await
+    }
+
+    /// Commits a write transaction and waits until it is on disk.
+    async fn commit(&self, tx: Transaction<'static, Sqlite>) -> Result<(), StoreError> {
+        tx.commit().await?;
+        self.wal.flush().await
     }
 
     async fn append(tx: &mut Transaction<'_, Sqlite>, e: &NewEvent) -> Result<Event, StoreError> {
@@ -286,7 +353,7 @@ impl Store for SqliteStore {
         .bind(now())
         .fetch_one(&mut *tx)
         .await?;
-        tx.commit().await?;
+        self.commit(tx).await?;
         person_from_row(&row)
     }
 
@@ -295,8 +362,9 @@ impl Store for SqliteStore {
             sqlx::query("UPDATE people SET revoked_at = ? WHERE name = ? AND revoked_at IS NULL")
                 .bind(now())
                 .bind(name)
-                .execute(&self.pool)
+                .execute(&self.writer)
                 .await?;
+        self.wal.flush().await?;
         Ok(done.rows_affected() == 1)
     }
 
@@ -362,7 +430,7 @@ impl Store for SqliteStore {
         let stored = Self::job_in(&mut tx, id)
             .await?
             .ok_or(StoreError::NoJob(id))?;
-        tx.commit().await?;
+        self.commit(tx).await?;
         Ok((stored, event))
     }
 
@@ -461,7 +529,7 @@ impl Store for SqliteStore {
         let job = Self::job_in(&mut tx, id)
             .await?
             .ok_or(StoreError::NoJob(id))?;
-        tx.commit().await?;
+        self.commit(tx).await?;
         Ok((job, event))
     }
 
@@ -502,8 +570,9 @@ impl Store for SqliteStore {
             .bind(progress)
             .bind(paused as i64)
             .bind(id)
-            .execute(&self.pool)
+            .execute(&self.writer)
             .await?;
+        self.wal.flush().await?;
         Ok(())
     }
 
@@ -543,7 +612,7 @@ impl Store for SqliteStore {
             },
         )
         .await?;
-        tx.commit().await?;
+        self.commit(tx).await?;
         Ok(event)
     }
 
@@ -614,7 +683,7 @@ impl Store for SqliteStore {
     async fn record(&self, event: NewEvent) -> Result<Event, StoreError> {
         let mut tx = self.write().await?;
         let e = Self::append(&mut tx, &event).await?;
-        tx.commit().await?;
+        self.commit(tx).await?;
         Ok(e)
     }
 
@@ -660,8 +729,9 @@ impl Store for SqliteStore {
         .bind(d.current_job)
         .bind(&d.last_error)
         .bind(now())
-        .execute(&self.pool)
+        .execute(&self.writer)
         .await?;
+        self.wal.flush().await?;
         Ok(())
     }
 }
