@@ -2,7 +2,7 @@
 
 mod devices;
 mod error;
-mod events;
+pub(crate) mod events;
 mod jobs;
 mod openapi;
 mod system;
@@ -65,7 +65,7 @@ pub fn router(app: State) -> Router {
         )
         .route("/jobs/{id}", get(jobs::show).delete(jobs::delete))
         .route("/jobs/{id}/events", get(jobs::history))
-        .route("/jobs/{id}/cut", post(jobs::cut))
+        .route("/jobs/{id}/cut", post(jobs::cut).delete(jobs::unqueue))
         .route("/jobs/{id}/pause", post(jobs::pause))
         .route("/jobs/{id}/resume", post(jobs::resume))
         .route("/jobs/{id}/cancel", post(jobs::cancel))
@@ -81,6 +81,7 @@ pub fn router(app: State) -> Router {
         .route("/healthz", get(system::healthz))
         .route("/metrics", get(system::metrics))
         .nest("/api/v1", v1)
+        .merge(crate::dashboard::router(&app))
         .fallback(system::not_found)
         .with_state(app)
 }
