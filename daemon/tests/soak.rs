@@ -347,19 +347,51 @@ async fn operator(base: String, token: String, run: usize, l: Shared) {
         else {
             continue;
         };
-        let mut idle: Vec<String> = devices["devices"]
+        // A request that met a busy device waits in its queue (202, not cutting): the head of an idle device's
+        // queue goes first, as an operator would take it; other idle devices take the oldest waiting job.
+        let mut idle: Vec<String> = Vec::new();
+        let mut picks: Vec<(String, i64)> = Vec::new();
+        for d in devices["devices"].as_array().unwrap() {
+            if d["state"] != "idle" {
+                continue;
+            }
+            let id = d["id"].as_str().unwrap().to_string();
+            match d["queue"]
+                .as_array()
+                .and_then(|q| q.first())
+                .and_then(|j| j.as_i64())
+            {
+                Some(head) => picks.push((id, head)),
+                None => idle.push(id),
+            }
+        }
+        let queued: BTreeSet<i64> = devices["devices"]
             .as_array()
             .unwrap()
             .iter()
-            .filter(|d| d["state"] == "idle")
-            .map(|d| d["id"].as_str().unwrap().to_string())
+            .flat_map(|d| d["queue"].as_array().cloned().unwrap_or_default())
+            .filter_map(|j| j.as_i64())
             .collect();
         for job in jobs["jobs"].as_array().unwrap() {
-            if !(job["state"] == "ready" || job["state"] == "interrupted") {
+            let id = job["id"].as_i64().unwrap();
+            if !(job["state"] == "ready" || job["state"] == "interrupted") || queued.contains(&id) {
                 continue;
             }
             let Some(device) = idle.pop() else { break };
-            let id = job["id"].as_i64().unwrap();
+            picks.push((device, id));
+        }
+        for (device, id) in picks {
+            let Some(job) = jobs["jobs"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|j| j["id"] == id)
+            else {
+                continue;
+            };
+            if !(job["state"] == "ready" || job["state"] == "interrupted") {
+                continue;
+            }
             let pages = job["pages"].as_i64().unwrap_or(1);
             let page = job["pages_cut"].as_i64().unwrap_or(0).min(pages - 1);
             let slot = {
@@ -744,7 +776,8 @@ async fn sigkill_at_random_points_loses_duplicates_and_recuts_nothing() {
                 if j.state == "cutting" {
                     recovered_cutting += 1;
                     let h = history(&base, &op, j.id).await;
-                    let last = h.last().unwrap();
+                    // The last state change (later events without one, e.g. queue notes, do not count).
+                    let last = h.iter().rev().find(|e| !e.3.is_empty()).unwrap();
                     assert!(
                         last.0 > last_event
                             && (last.1.as_str(), last.2.as_str(), last.3.as_str())

@@ -852,7 +852,7 @@ impl Store for SqliteStore {
     async fn enqueue_cut(&self, ask: CutAsk) -> Result<(QueuedCut, Event), StoreError> {
         let mut tx = self.write().await?;
         let done = Self::enqueue_in(&mut tx, ask).await?;
-        tx.commit().await?;
+        self.commit(tx).await?;
         Ok(done)
     }
 
@@ -879,7 +879,7 @@ impl Store for SqliteStore {
             },
         )
         .await?;
-        tx.commit().await?;
+        self.commit(tx).await?;
         Ok(Some(event))
     }
 
