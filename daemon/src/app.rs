@@ -135,6 +135,38 @@ impl App {
         Ok(job)
     }
 
+    /// Stores an uploaded mesh (by content hash, shared with the other daemons of a workshop) and queues a job
+    /// to make its pattern. The API and the dashboard both submit through here.
+    pub async fn submit_mesh(
+        &self,
+        person: &Person,
+        file: String,
+        bytes: Vec<u8>,
+        settings: &foldmold_core::settings::Settings,
+    ) -> Result<Job, Error> {
+        let size = bytes.len() as i64;
+        let files = self.files.clone();
+        let (sha, bytes) =
+            tokio::task::spawn_blocking(move || files.put_upload(&bytes).map(|sha| (sha, bytes)))
+                .await
+                .map_err(|e| Error::Internal(e.to_string()))??;
+        self.share(&sha, &bytes).await?;
+        let settings =
+            serde_json::to_value(settings).map_err(|e| Error::Internal(e.to_string()))?;
+        self.submit(NewJob {
+            state: JobState::Queued,
+            owner: person.name.clone(),
+            mesh: Some(crate::model::MeshRef {
+                file,
+                sha256: sha,
+                bytes: size,
+            }),
+            settings,
+            pattern: None,
+        })
+        .await
+    }
+
     /// Checks the person's queued-jobs limit.
     pub async fn check_job_limit(&self, person: &Person) -> Result<(), Error> {
         let open = self.store.open_jobs_of(&person.name).await?;

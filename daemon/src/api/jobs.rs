@@ -5,7 +5,7 @@ use super::{Caller, State};
 use crate::app::{require, CutRequest};
 use crate::error::Error;
 use crate::export::Format;
-use crate::model::{Event, Job, JobState, MeshRef, Role};
+use crate::model::{Event, Job, JobState, Role};
 use crate::store::{JobFilter, NewJob, PatternRef};
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Multipart, Path, Query, Request};
@@ -293,27 +293,7 @@ pub async fn submit(
     }
     let settings = Settings::from_json(if text.trim().is_empty() { "{}" } else { &text })
         .map_err(|e| Error::invalid(&e.field, e.to_string()))?;
-    let size = bytes.len() as i64;
-    let files = app.files.clone();
-    let (sha, bytes) =
-        tokio::task::spawn_blocking(move || files.put_upload(&bytes).map(|sha| (sha, bytes)))
-            .await
-            .map_err(|e| Error::Internal(e.to_string()))??;
-    app.share(&sha, &bytes).await?;
-    let settings = serde_json::to_value(&settings).map_err(|e| Error::Internal(e.to_string()))?;
-    let job = app
-        .submit(NewJob {
-            state: JobState::Queued,
-            owner: person.name.clone(),
-            mesh: Some(MeshRef {
-                file,
-                sha256: sha,
-                bytes: size,
-            }),
-            settings,
-            pattern: None,
-        })
-        .await?;
+    let job = app.submit_mesh(&person, file, bytes, &settings).await?;
     Ok(accepted(job))
 }
 
@@ -389,7 +369,7 @@ const MAX_NAME_CHARS: usize = 120;
 /// directories, Unix or Windows style), without control characters (NUL included), at most
 /// [`MAX_NAME_CHARS`] characters with its extension kept. Empty when nothing usable is left. The name is only
 /// ever data (uploads are stored by content hash), but it is shown in lists and messages.
-fn base_name(name: &str) -> String {
+pub(crate) fn base_name(name: &str) -> String {
     let last = name.rsplit(['/', '\\']).next().unwrap_or("");
     let clean: String = last.chars().filter(|c| !c.is_control()).collect();
     let clean = clean.trim();

@@ -9,6 +9,7 @@ mod system;
 mod tokens;
 
 pub use error::ErrorBody;
+pub(crate) use jobs::base_name;
 pub use tokens::check_name;
 
 use crate::app::App;

@@ -5,8 +5,7 @@ use super::page::{html_response, Page, PageError, Section};
 use super::session::{SameOrigin, Viewer};
 use crate::api::State;
 use crate::error::Error;
-use crate::model::{JobState, MeshRef, Person};
-use crate::store::NewJob;
+use crate::model::Person;
 use axum::extract::{FromRequest, Multipart, Request};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Redirect, Response};
@@ -215,13 +214,7 @@ async fn take(
         if name == "mesh" {
             let file = field
                 .file_name()
-                .map(|f| {
-                    f.rsplit(['/', '\\'])
-                        .next()
-                        .unwrap_or("")
-                        .trim()
-                        .to_string()
-                })
+                .map(crate::api::base_name)
                 .unwrap_or_default();
             let mut field = field;
             let mut bytes = Vec::new();
@@ -303,24 +296,6 @@ async fn take(
             format!("{file:?} is not an OBJ, STL or PLY file (by its extension)"),
         ));
     }
-    let size = bytes.len() as i64;
-    let files = app.files.clone();
-    let sha = tokio::task::spawn_blocking(move || files.put_upload(&bytes))
-        .await
-        .map_err(|e| Error::Internal(e.to_string()))??;
-    let settings = serde_json::to_value(&settings).map_err(|e| Error::Internal(e.to_string()))?;
-    let job = app
-        .submit(NewJob {
-            state: JobState::Queued,
-            owner: person.name.clone(),
-            mesh: Some(MeshRef {
-                file,
-                sha256: sha,
-                bytes: size,
-            }),
-            settings,
-            pattern: None,
-        })
-        .await?;
+    let job = app.submit_mesh(person, file, bytes, &settings).await?;
     Ok(job.id)
 }
