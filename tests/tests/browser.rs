@@ -227,14 +227,23 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     // The maker logs in and submits a mesh through the form. Someone else's slow jobs hold the one generation
     // worker first, so the maker's job is still waiting when the queue opens.
     log_in(&c, &d.base, &ana).await;
-    for _ in 0..3 {
-        let r = bo
-            .submit_mesh(
-                "blocker.obj",
-                box_obj(40.0, 40.0, 40.0),
-                r#"{"subdivide": 4, "fit_size": 150, "sheet": "a4"}"#,
-            )
-            .await;
+    // The first blocker is a 25,600-face sphere, so the worker stays busy for seconds even on a fast machine.
+    let sphere = foldmold_core::primitives::uv_sphere(50.0, 160, 80)
+        .to_obj("blocker")
+        .into_bytes();
+    let blockers = [
+        (sphere, r#"{"fit_size": 150}"#),
+        (
+            box_obj(40.0, 40.0, 40.0),
+            r#"{"subdivide": 4, "fit_size": 150, "sheet": "a4"}"#,
+        ),
+        (
+            box_obj(40.0, 40.0, 40.0),
+            r#"{"subdivide": 4, "fit_size": 150, "sheet": "a4"}"#,
+        ),
+    ];
+    for (mesh, settings) in blockers {
+        let r = bo.submit_mesh("blocker.obj", mesh, settings).await;
         assert_eq!(r.status, 202, "{:?}", r.json);
     }
     c.goto(&format!("{}/submit", d.base))
