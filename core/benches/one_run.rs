@@ -3,14 +3,22 @@
 //! `valgrind --tool=callgrind`).
 //!
 //! Runs `foldmold_core::generate` once with the settings of `bench/compare-blender.sh` (A4, 5 mm margin, fitted
-//! to 150 mm), without ribs and compensation unless asked, and prints the report's counts and seconds.
+//! to 150 mm), without ribs and compensation unless asked, and prints the report's counts and seconds. With
+//! `--json OUT` it also writes the pattern, to check that a speed change changed no output (`cmp`).
 
 use foldmold_core::settings::Settings;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let Some(path) = args.iter().find(|a| !a.starts_with("--")) else {
-        eprintln!("usage: one_run MESH [--ribs] [--compensate]");
+    let json_out = args
+        .iter()
+        .position(|a| a == "--json")
+        .and_then(|i| args.get(i + 1));
+    let Some(path) = args
+        .iter()
+        .find(|a| !a.starts_with("--") && Some(*a) != json_out)
+    else {
+        eprintln!("usage: one_run MESH [--ribs] [--compensate] [--json OUT]");
         std::process::exit(2);
     };
     let settings = Settings {
@@ -40,4 +48,7 @@ fn main() {
         r.layout_s * 1e3,
         r.unfold_attempts
     );
+    if let Some(out) = json_out {
+        std::fs::write(out, made.pattern.to_json()).unwrap_or_else(|e| panic!("{out}: {e}"));
+    }
 }

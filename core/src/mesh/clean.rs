@@ -4,7 +4,8 @@ use super::{newell, ImportOptions, Mesh, MeshError, MeshFace, RawMesh};
 use crate::pattern::Warning;
 use crate::settings::OpenFaces;
 use glam::{DVec2, DVec3};
-use std::collections::{BTreeMap, HashMap, HashSet};
+use crate::fast_hash::FastSet;
+use std::collections::HashMap;
 
 pub(super) fn clean(
     file: &str,
@@ -90,7 +91,7 @@ pub(super) fn clean(
     let min_area = diag * diag * 1e-12;
     let plane_tol = diag * 1e-5;
     let mut faces = Vec::with_capacity(raw.faces.len());
-    let mut seen = HashSet::new();
+    let mut seen: FastSet<Vec<u32>> = FastSet::default();
     let (mut degenerate, mut duplicate, mut split) = (Vec::new(), 0usize, 0usize);
     for (source, f) in raw.faces.iter().enumerate() {
         let mut verts: Vec<u32> = f.verts.iter().map(|&v| input_vertex[v]).collect();
@@ -99,16 +100,15 @@ pub(super) fn clean(
             verts.pop();
         }
         let pts: Vec<DVec3> = verts.iter().map(|&v| positions[v as usize]).collect();
-        let distinct: HashSet<u32> = verts.iter().copied().collect();
-        if verts.len() < 3
-            || distinct.len() != verts.len()
-            || newell(&pts).length() * 0.5 <= min_area
-        {
+        // The corners sorted: a repeated corner sits next to its twin, and the sorted list names the face
+        // whatever its winding or starting corner, for the duplicate test.
+        let mut key = verts.clone();
+        key.sort_unstable();
+        let repeats = key.windows(2).any(|w| w[0] == w[1]);
+        if verts.len() < 3 || repeats || newell(&pts).length() * 0.5 <= min_area {
             degenerate.push(source);
             continue;
         }
-        let mut key = verts.clone();
-        key.sort_unstable();
         if !seen.insert(key) {
             duplicate += 1;
             continue;
@@ -341,32 +341,43 @@ pub(crate) fn edge_key(a: u32, b: u32) -> (u32, u32) {
     }
 }
 
-/// For every undirected edge, the faces using it and whether each runs it from the lower to the higher vertex.
-pub(crate) fn edge_faces(mesh: &Mesh) -> BTreeMap<(u32, u32), Vec<(u32, bool)>> {
-    let mut map: BTreeMap<(u32, u32), Vec<(u32, bool)>> = BTreeMap::new();
-    for (fi, f) in mesh.faces.iter().enumerate() {
-        let n = f.verts.len();
-        for i in 0..n {
-            let (a, b) = (f.verts[i], f.verts[(i + 1) % n]);
-            map.entry(edge_key(a, b))
-                .or_default()
-                .push((fi as u32, a < b));
+/// Every use of an undirected edge by a face: the edge's key, the face, and whether the face runs the edge from
+/// the lower to the higher vertex. Sorted by key, then face, so the uses of one edge sit together.
+pub(crate) struct EdgeUses(Vec<((u32, u32), u32, bool)>);
+
+impl EdgeUses {
+    pub(crate) fn of(mesh: &Mesh) -> EdgeUses {
+        let mut uses = Vec::with_capacity(mesh.faces.len() * 3);
+        for (fi, f) in mesh.faces.iter().enumerate() {
+            let n = f.verts.len();
+            for i in 0..n {
+                let (a, b) = (f.verts[i], f.verts[(i + 1) % n]);
+                uses.push((edge_key(a, b), fi as u32, a < b));
+            }
         }
+        uses.sort_unstable();
+        EdgeUses(uses)
     }
-    map
+
+    /// Each edge with its uses, in key order.
+    pub(crate) fn edges(&self) -> impl Iterator<Item = ((u32, u32), &[((u32, u32), u32, bool)])> {
+        self.0.chunk_by(|a, b| a.0 == b.0).map(|uses| (uses[0].0, uses))
+    }
 }
 
 /// Orients every component consistently, outside outward; records edges that cannot be made consistent.
 fn orient(mesh: &mut Mesh, warnings: &mut Vec<Warning>) {
-    let edges = edge_faces(mesh);
+    let edges = EdgeUses::of(mesh);
     let nf = mesh.faces.len();
-    let mut adj: Vec<Vec<(u32, (u32, u32))>> = vec![Vec::new(); nf];
+    // Per face, its neighbours across manifold edges: (neighbour, edge, whether this face runs the edge from
+    // the lower vertex, whether the neighbour does).
+    let mut adj: Vec<Vec<(u32, (u32, u32), bool, bool)>> = vec![Vec::new(); nf];
     let mut non_manifold = 0usize;
-    for (k, list) in &edges {
-        if list.len() == 2 {
-            adj[list[0].0 as usize].push((list[1].0, *k));
-            adj[list[1].0 as usize].push((list[0].0, *k));
-        } else if list.len() > 2 {
+    for (k, uses) in edges.edges() {
+        if let [(_, f, f_up), (_, g, g_up)] = *uses {
+            adj[f as usize].push((g, k, f_up, g_up));
+            adj[g as usize].push((f, k, g_up, f_up));
+        } else if uses.len() > 2 {
             non_manifold += 1;
         }
     }
@@ -382,26 +393,19 @@ fn orient(mesh: &mut Mesh, warnings: &mut Vec<Warning>) {
         component[start] = components;
         let mut stack = vec![start];
         while let Some(f) = stack.pop() {
-            for &(g, key) in &adj[f] {
-                let dir = |face: usize, flip: bool| -> bool {
-                    let fw = edges[&key]
-                        .iter()
-                        .find(|e| e.0 as usize == face)
-                        .map(|e| e.1)
-                        .unwrap_or(true);
-                    fw != flip
-                };
-                let df = dir(f, flipped[f]);
+            for &(g, key, f_up, g_up) in &adj[f] {
+                // Whether the face, as it will be wound, runs the shared edge from its lower vertex.
+                let df = f_up != flipped[f];
                 let g = g as usize;
                 if component[g] == u32::MAX {
                     component[g] = components;
                     // Neighbours must run the shared edge in opposite directions.
-                    flipped[g] = dir(g, false) == df;
+                    flipped[g] = g_up == df;
                     if flipped[g] {
                         fixed += 1;
                     }
                     stack.push(g);
-                } else if dir(g, flipped[g]) == df && f < g {
+                } else if (g_up != flipped[g]) == df && f < g {
                     conflicts.push([key.0, key.1]);
                 }
             }
@@ -479,15 +483,15 @@ fn open_top(mesh: &mut Mesh, warnings: &mut Vec<Warning>, plane_tol: f64) -> Res
     let up: Vec<bool> = (0..mesh.faces.len())
         .map(|f| mesh.normal(f).z > (1f64.to_radians()).cos())
         .collect();
-    let edges = edge_faces(mesh);
+    let edges = EdgeUses::of(mesh);
     let mut region = vec![u32::MAX; mesh.faces.len()];
     let mut best: Option<(f64, u32)> = None;
     let mut next = 0u32;
     let mut adj: Vec<Vec<u32>> = vec![Vec::new(); mesh.faces.len()];
-    for list in edges.values() {
-        if list.len() == 2 {
-            adj[list[0].0 as usize].push(list[1].0);
-            adj[list[1].0 as usize].push(list[0].0);
+    for (_, uses) in edges.edges() {
+        if let [(_, f, _), (_, g, _)] = *uses {
+            adj[f as usize].push(g);
+            adj[g as usize].push(f);
         }
     }
     for start in 0..mesh.faces.len() {
