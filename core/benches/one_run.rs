@@ -8,6 +8,10 @@
 
 use foldmold_core::settings::Settings;
 
+/// The `foldmold` binary's allocator, so the numbers are the CLI's and the daemon's.
+#[global_allocator]
+static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let json_out = args

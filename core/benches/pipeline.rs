@@ -19,6 +19,10 @@ use foldmold_core::settings::Settings;
 use std::hint::black_box;
 use std::time::Duration;
 
+/// The `foldmold` binary's allocator, so the numbers are the CLI's and the daemon's.
+#[global_allocator]
+static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// The meshes: (family, nominal faces, mesh).
 fn meshes() -> Vec<(&'static str, usize, Polyhedron)> {
     let max: usize = std::env::var("FOLDMOLD_BENCH_MAX_FACES")

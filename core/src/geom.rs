@@ -160,7 +160,8 @@ impl Aabb {
 /// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
 pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
     let mut pts: Vec<DVec2> = points.to_vec();
-    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    // The order is total (no two different points compare equal), so an unstable sort gives the one order.
+    pts.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
     pts.dedup();
     if pts.len() < 3 {
         return pts;
@@ -193,6 +194,9 @@ pub fn extent_at(hull: &[DVec2], angle: f64) -> DVec2 {
     Aabb::of(hull.iter().map(|p| r.apply(*p))).size()
 }
 
+/// The step of the fine fan of candidate angles: 2°.
+const FAN_STEP: f64 = std::f64::consts::FRAC_PI_2 / 45.0;
+
 /// Candidate orientations for a hull: every hull edge laid along the x axis (the minimum-area box has a side on
 /// a hull edge), plus a fine fan of angles.
 pub fn candidate_angles(hull: &[DVec2]) -> Vec<f64> {
@@ -203,7 +207,7 @@ pub fn candidate_angles(hull: &[DVec2]) -> Vec<f64> {
             (-d.y.atan2(d.x)).rem_euclid(std::f64::consts::FRAC_PI_2)
         })
         .collect();
-    out.extend((0..45).map(|k| k as f64 * std::f64::consts::FRAC_PI_2 / 45.0));
+    out.extend((0..45).map(|k| k as f64 * FAN_STEP));
     out.sort_by(f64::total_cmp);
     out.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
     out
@@ -242,6 +246,13 @@ pub fn fitting_angle(hull: &[DVec2], w: f64, h: f64) -> Option<f64> {
         if excess < best.0 {
             best = (excess, a);
         }
+    }
+    // Refining looks within one fan step of the best angle, and turning a hull by `d` radians changes its
+    // extents (so the excess) by at most its diameter × `d`: when even that cannot bring the excess to zero,
+    // there is nothing to refine (the common case of a join that makes an island far too large).
+    let diameter = Aabb::of(hull.iter().copied()).size().length();
+    if best.0 > diameter * FAN_STEP * 1.01 + 1e-9 {
+        return None;
     }
     let (excess, angle) = refine(hull, w, h, best);
     (excess <= 0.0).then_some(angle)
@@ -315,8 +326,7 @@ fn excess_at(hull: &[DVec2], w: f64, h: f64, angle: f64) -> f64 {
 
 /// Refines the best of the candidate angles between the fan's neighbours (golden-section search).
 fn refine(hull: &[DVec2], w: f64, h: f64, mut best: (f64, f64)) -> (f64, f64) {
-    let step = std::f64::consts::FRAC_PI_2 / 45.0;
-    let (mut lo, mut hi) = (best.1 - step, best.1 + step);
+    let (mut lo, mut hi) = (best.1 - FAN_STEP, best.1 + FAN_STEP);
     let g = 0.618_033_988_749_895;
     for _ in 0..40 {
         let (a, b) = (hi - g * (hi - lo), lo + g * (hi - lo));

@@ -298,9 +298,10 @@ fn rasterize(poly: &[DVec2], cell: f64) -> Bitmap {
         for pair in xs.chunks(2) {
             if let [x0, x1] = pair {
                 let from = (x0 - 0.5).ceil().max(0.0) as usize;
-                let to = ((x1 - 0.5).floor().max(-1.0) + 1.0) as usize;
-                for x in from..to.min(w) {
-                    bm.set(x, y);
+                let to = (((x1 - 0.5).floor().max(-1.0) + 1.0) as usize).min(w);
+                if from < to {
+                    let words = bm.words;
+                    fill(&mut bm.bits[y * words..(y + 1) * words], from, to - 1);
                 }
             }
         }

@@ -4,6 +4,11 @@ use clap::{Parser, Subcommand};
 
 mod cli;
 
+/// mimalloc instead of the system allocator: making a pattern allocates many small, short-lived vectors, and
+/// glibc's malloc and free were 12 % of the instructions of a 5,000-face run (bench/README.md).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// Paper molds from 3D models: unfold a mesh into a cut-ready pattern, cut it, or run the workshop daemon.
 #[derive(Parser)]
 #[command(name = "foldmold", version, about)]
