@@ -161,30 +161,39 @@ impl Aabb {
 pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
     let mut pts: Vec<DVec2> = points.to_vec();
     // The order is total (no two different points compare equal), so an unstable sort gives the one order.
-    pts.sort_unstable_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    pts.sort_unstable_by(lex);
+    hull_of_sorted(&mut pts)
+}
+
+/// Points by x, then y.
+fn lex(a: &DVec2, b: &DVec2) -> std::cmp::Ordering {
+    a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y))
+}
+
+/// Andrew's monotone chain over points sorted by [`lex`] (duplicates are dropped here).
+fn hull_of_sorted(pts: &mut Vec<DVec2>) -> Vec<DVec2> {
     pts.dedup();
     if pts.len() < 3 {
-        return pts;
+        return std::mem::take(pts);
     }
     let mut hull: Vec<DVec2> = Vec::with_capacity(pts.len() * 2);
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &DVec2>> = if pass == 0 {
-            Box::new(pts.iter())
-        } else {
-            Box::new(pts.iter().rev())
-        };
-        for &p in iter {
-            while hull.len() >= start + 2
-                && (hull[hull.len() - 1] - hull[hull.len() - 2]).perp_dot(p - hull[hull.len() - 2])
-                    <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(p);
+    let chain = |p: DVec2, hull: &mut Vec<DVec2>, start: usize| {
+        while hull.len() >= start + 2
+            && (hull[hull.len() - 1] - hull[hull.len() - 2]).perp_dot(p - hull[hull.len() - 2]) <= 0.0
+        {
+            hull.pop();
         }
-        hull.pop();
+        hull.push(p);
+    };
+    for &p in pts.iter() {
+        chain(p, &mut hull, 0);
     }
+    hull.pop();
+    let start = hull.len();
+    for &p in pts.iter().rev() {
+        chain(p, &mut hull, start);
+    }
+    hull.pop();
     hull
 }
 
@@ -234,6 +243,9 @@ pub fn fit_excess(hull: &[DVec2], w: f64, h: f64) -> (f64, f64) {
 /// with rotating calipers (linear in the hull's size, not quadratic: islands near the sheet's size have hulls of
 /// a thousand corners and more).
 pub fn fitting_angle(hull: &[DVec2], w: f64, h: f64) -> Option<f64> {
+    if !may_fit(hull, w, h) {
+        return None;
+    }
     let angles = candidate_angles(hull);
     let mut best = (f64::INFINITY, 0.0);
     let mut calipers = Calipers::new(hull);
@@ -256,6 +268,31 @@ pub fn fitting_angle(hull: &[DVec2], w: f64, h: f64) -> Option<f64> {
     }
     let (excess, angle) = refine(hull, w, h, best);
     (excess <= 0.0).then_some(angle)
+}
+
+/// Quick necessary conditions for a convex hull to fit in `w × h` in some rotation, each linear in the hull and
+/// without trigonometry: its area at most the box's, and its extent along each of four directions (a lower
+/// bound of its diameter) at most the box's diagonal. A relative margin keeps rounding from ruling out a fit.
+fn may_fit(hull: &[DVec2], w: f64, h: f64) -> bool {
+    let slack = 1.0 + 1e-9;
+    if signed_area2(hull).abs() * 0.5 > w * h * slack {
+        return false;
+    }
+    let s = std::f64::consts::FRAC_1_SQRT_2;
+    let dirs = [
+        DVec2::X,
+        DVec2::Y,
+        DVec2::new(s, s),
+        DVec2::new(s, -s),
+    ];
+    let diagonal = (w * w + h * h).sqrt() * slack;
+    dirs.iter().all(|d| {
+        let (lo, hi) = hull.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            let x = p.dot(*d);
+            (lo.min(x), hi.max(x))
+        });
+        hi - lo <= diagonal
+    })
 }
 
 /// The extents of a convex counter-clockwise hull at angles asked in ascending order: four support corners
