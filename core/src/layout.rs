@@ -73,18 +73,6 @@ impl Bitmap {
             self.bits[y * self.words + x / 64] |= 1 << (x % 64);
         }
     }
-    /// 64 bits of row `y` starting at column `x` (bits past the end are 0).
-    fn window(&self, x: usize, y: usize) -> u64 {
-        let row = &self.bits[y * self.words..(y + 1) * self.words];
-        let (i, s) = (x / 64, x % 64);
-        let lo = row.get(i).copied().unwrap_or(0) >> s;
-        let hi = if s == 0 {
-            0
-        } else {
-            row.get(i + 1).copied().unwrap_or(0) << (64 - s)
-        };
-        lo | hi
-    }
     /// Whether `piece` placed with its cell (0, 0) at (`ox`, `oy`) hits anything set. On a hit, returns the
     /// smallest `ox` further right that could be free (the colliding runs of set cells no longer overlap), and
     /// moves the colliding row to `first_row` so the next test starts there.
@@ -95,16 +83,24 @@ impl Bitmap {
         oy: usize,
         first_row: &mut usize,
     ) -> Option<usize> {
-        let start = *first_row % piece.h.max(1);
-        for i in 0..piece.h {
-            let y = (start + i) % piece.h;
+        let h = piece.h;
+        let start = if *first_row < h { *first_row } else { 0 };
+        let (word, shift) = (ox / 64, (ox % 64) as u32);
+        for i in 0..h {
+            let y = if start + i < h { start + i } else { start + i - h };
             let prow = &piece.bits[y * piece.words..(y + 1) * piece.words];
+            let srow = &self.row(oy + y)[word.min(self.words)..];
             for (k, &pw) in prow.iter().enumerate() {
-                let hit = if pw == 0 {
-                    0
-                } else {
-                    self.window(ox + k * 64, oy + y) & pw
+                if pw == 0 {
+                    continue;
+                }
+                // 64 cells of the sheet row from column ox + 64 k (cells past the row's end are free).
+                let lo = srow.get(k).map_or(0, |w| w >> shift);
+                let hi = match (shift, srow.get(k + 1)) {
+                    (0, _) | (_, None) => 0,
+                    (s, Some(w)) => w << (64 - s),
                 };
+                let hit = (lo | hi) & pw;
                 if hit != 0 {
                     *first_row = y;
                     let c = k * 64 + hit.trailing_zeros() as usize;
