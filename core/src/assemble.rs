@@ -397,8 +397,9 @@ fn shape_options(settings: &Settings, mesh: &Mesh, tiles: &TileSet) -> Result<Sh
 }
 
 /// The mesh that is unfolded: the imported one at the chosen face resolution, offset for the material.
-struct Prepared {
-    mesh: Mesh,
+struct Prepared<'a> {
+    /// The mesh to unfold: the imported one itself when nothing changed it.
+    mesh: std::borrow::Cow<'a, Mesh>,
     /// Materials used, the main one first, then by name.
     materials: Vec<Material>,
     /// Per face of `mesh`, its index into `materials`.
@@ -412,11 +413,12 @@ struct Prepared {
 }
 
 /// Face resolution (simplify or subdivide), then cavity compensation (see `mesh::compensate`).
-fn prepare_mesh(
-    imported: &Mesh,
+fn prepare_mesh<'a>(
+    imported: &'a Mesh,
     settings: &Settings,
     warnings: &mut Vec<Warning>,
-) -> Result<Prepared, Error> {
+) -> Result<Prepared<'a>, Error> {
+    use std::borrow::Cow;
     let target = match (settings.faces, settings.facet_size) {
         (Some(n), _) => Some(n),
         (None, Some(s)) => Some(resolution::faces_for_facet_size(imported, s)),
@@ -446,14 +448,14 @@ fn prepare_mesh(
             }
             simplified_from = Some(imported.faces.len());
             deviation = Some(resolution::deviation(&m, imported));
-            m
+            Cow::Owned(m)
         }
         _ if settings.subdivide > 0 => {
             simplified_from = Some(imported.faces.len());
             deviation = Some(0.0);
-            resolution::subdivide(imported, settings.subdivide)
+            Cow::Owned(resolution::subdivide(imported, settings.subdivide))
         }
-        _ => imported.clone(),
+        _ => Cow::Borrowed(imported),
     };
     // Materials: per face by its group; the main material first.
     let main = settings.material()?;
@@ -514,8 +516,8 @@ fn prepare_mesh(
         .map(|&m| materials[m].offset(materials[m].wax_coat))
         .collect();
     let model_volume = compensate::volume(&mesh);
-    let (mesh, offset) = if settings.no_compensation {
-        (mesh, 0.0)
+    let (mesh, offset, pattern_volume) = if settings.no_compensation {
+        (mesh, 0.0, model_volume)
     } else {
         let (m, c) = compensate::compensate(&mesh, &physical);
         if c.flipped > 0 {
@@ -529,9 +531,9 @@ fn prepare_mesh(
                 ),
             }));
         }
-        (m, settings.offset_for(&materials[0]))
+        let volume = compensate::volume(&m);
+        (Cow::Owned(m), settings.offset_for(&materials[0]), volume)
     };
-    let pattern_volume = compensate::volume(&mesh);
     // The cavity: the pattern's surface less half the paper and the wax, inward.
     let inward: Vec<f64> = mesh
         .faces
