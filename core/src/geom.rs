@@ -179,7 +179,8 @@ fn hull_of_sorted(pts: &mut Vec<DVec2>) -> Vec<DVec2> {
     let mut hull: Vec<DVec2> = Vec::with_capacity(pts.len() * 2);
     let chain = |p: DVec2, hull: &mut Vec<DVec2>, start: usize| {
         while hull.len() >= start + 2
-            && (hull[hull.len() - 1] - hull[hull.len() - 2]).perp_dot(p - hull[hull.len() - 2]) <= 0.0
+            && (hull[hull.len() - 1] - hull[hull.len() - 2]).perp_dot(p - hull[hull.len() - 2])
+                <= 0.0
         {
             hull.pop();
         }
@@ -279,18 +280,15 @@ fn may_fit(hull: &[DVec2], w: f64, h: f64) -> bool {
         return false;
     }
     let s = std::f64::consts::FRAC_1_SQRT_2;
-    let dirs = [
-        DVec2::X,
-        DVec2::Y,
-        DVec2::new(s, s),
-        DVec2::new(s, -s),
-    ];
+    let dirs = [DVec2::X, DVec2::Y, DVec2::new(s, s), DVec2::new(s, -s)];
     let diagonal = (w * w + h * h).sqrt() * slack;
     dirs.iter().all(|d| {
-        let (lo, hi) = hull.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-            let x = p.dot(*d);
-            (lo.min(x), hi.max(x))
-        });
+        let (lo, hi) = hull
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                let x = p.dot(*d);
+                (lo.min(x), hi.max(x))
+            });
         hi - lo <= diagonal
     })
 }
@@ -392,6 +390,30 @@ mod tests {
             DVec2::new(x + s, y + s),
             DVec2::new(x, y + s),
         ]
+    }
+
+    #[test]
+    fn a_strip_that_fits_only_aslant_is_found_and_one_longer_than_the_diagonal_is_not() {
+        let strip = |len: f64| {
+            convex_hull(&[
+                DVec2::new(0.0, 0.0),
+                DVec2::new(len, 0.0),
+                DVec2::new(len, 2.0),
+                DVec2::new(0.0, 2.0),
+            ])
+        };
+        // 105 mm does not fit a 100 × 50 box straight, but does at about 20°.
+        let fits = strip(105.0);
+        let angle = fitting_angle(&fits, 100.0, 50.0).expect("fits aslant");
+        let e = extent_at(&fits, angle);
+        assert!(
+            (e.x <= 100.0 && e.y <= 50.0) || (e.y <= 100.0 && e.x <= 50.0),
+            "{e:?}"
+        );
+        assert!(fit_excess(&fits, 100.0, 50.0).0 <= 0.0);
+        // 115 mm is longer than the box's diagonal (111.8 mm).
+        assert_eq!(fitting_angle(&strip(115.0), 100.0, 50.0), None);
+        assert!(fit_excess(&strip(115.0), 100.0, 50.0).0 > 0.0);
     }
 
     #[test]

@@ -87,7 +87,11 @@ impl Bitmap {
         let start = if *first_row < h { *first_row } else { 0 };
         let (word, shift) = (ox / 64, (ox % 64) as u32);
         for i in 0..h {
-            let y = if start + i < h { start + i } else { start + i - h };
+            let y = if start + i < h {
+                start + i
+            } else {
+                start + i - h
+            };
             let prow = &piece.bits[y * piece.words..(y + 1) * piece.words];
             let srow = &self.row(oy + y)[word.min(self.words)..];
             for (k, &pw) in prow.iter().enumerate() {

@@ -1,10 +1,10 @@
 //! From a parsed file to a clean [`Mesh`]: scale, weld, drop bad faces, split, orient, report.
 
 use super::{newell, ImportOptions, Mesh, MeshError, MeshFace, RawMesh};
+use crate::fast_hash::FastSet;
 use crate::pattern::Warning;
 use crate::settings::OpenFaces;
 use glam::{DVec2, DVec3};
-use crate::fast_hash::FastSet;
 use std::collections::HashMap;
 
 pub(super) fn clean(
@@ -361,7 +361,9 @@ impl EdgeUses {
 
     /// Each edge with its uses, in key order.
     pub(crate) fn edges(&self) -> impl Iterator<Item = ((u32, u32), &[((u32, u32), u32, bool)])> {
-        self.0.chunk_by(|a, b| a.0 == b.0).map(|uses| (uses[0].0, uses))
+        self.0
+            .chunk_by(|a, b| a.0 == b.0)
+            .map(|uses| (uses[0].0, uses))
     }
 }
 
