@@ -271,6 +271,22 @@ pub fn fitting_angle(hull: &[DVec2], w: f64, h: f64) -> Option<f64> {
     (excess <= 0.0).then_some(angle)
 }
 
+/// The candidate angle (see [`candidate_angles`]) at which a convex counter-clockwise hull's box has the least
+/// area: the first of them on a tie. Linear in the hull's size for each angle's extents (rotating calipers)
+/// instead of a pass over the hull per angle.
+pub fn min_area_angle(hull: &[DVec2]) -> f64 {
+    let mut calipers = Calipers::new(hull);
+    let mut best: Option<(f64, f64)> = None;
+    for a in candidate_angles(hull) {
+        let e = calipers.extent_at(a);
+        let area = e.x * e.y;
+        if best.is_none_or(|(b, _)| area.total_cmp(&b).is_lt()) {
+            best = Some((area, a));
+        }
+    }
+    best.map_or(0.0, |(_, a)| a)
+}
+
 /// Quick necessary conditions for a convex hull to fit in `w × h` in some rotation, each linear in the hull and
 /// without trigonometry: its area at most the box's, and its extent along each of four directions (a lower
 /// bound of its diameter) at most the box's diagonal. A relative margin keeps rounding from ruling out a fit.

@@ -5,7 +5,7 @@
 //! fits. Occupancy is a bitmap of cells; a piece covers every cell its true outline touches (conservative), and
 //! placed pieces are grown by the spacing, so true shapes nest while never coming closer than `spacing`.
 
-use crate::geom::{candidate_angles, convex_hull, extent_at, fit_excess, Aabb, Rigid};
+use crate::geom::{convex_hull, extent_at, fit_excess, min_area_angle, Aabb, Rigid};
 use crate::shape::Shape;
 use glam::DVec2;
 
@@ -443,13 +443,7 @@ fn best_spot(
 /// The orientations of an outline that fit the usable sheet.
 fn orientations(outline: &[DVec2], usable: DVec2, cell: f64) -> Vec<Oriented> {
     let hull = convex_hull(outline);
-    let base = candidate_angles(&hull)
-        .into_iter()
-        .min_by(|&a, &b| {
-            let (ea, eb) = (extent_at(&hull, a), extent_at(&hull, b));
-            (ea.x * ea.y).total_cmp(&(eb.x * eb.y))
-        })
-        .unwrap_or(0.0);
+    let base = min_area_angle(&hull);
     let mut angles: Vec<f64> = (0..4)
         .map(|k| base + k as f64 * std::f64::consts::FRAC_PI_2)
         .collect();

@@ -202,12 +202,19 @@ impl Mesh {
 
     /// The (Newell) normal of a face, of length twice... normalised.
     pub fn normal(&self, face: usize) -> DVec3 {
-        newell(&self.corners(face).collect::<Vec<_>>()).normalize_or_zero()
+        self.newell(face).normalize_or_zero()
     }
 
     /// The area of a face in mm².
     pub fn face_area(&self, face: usize) -> f64 {
-        newell(&self.corners(face).collect::<Vec<_>>()).length() * 0.5
+        self.newell(face).length() * 0.5
+    }
+
+    /// [`newell`] of a face's corners, read in place.
+    fn newell(&self, face: usize) -> DVec3 {
+        let verts = &self.faces[face].verts;
+        let at = |i: usize| self.positions[verts[i % verts.len()] as usize];
+        (0..verts.len()).map(|i| newell_term(at(i), at(i + 1))).sum()
     }
 
     /// The total surface area in mm².
@@ -229,15 +236,17 @@ impl Mesh {
 
 /// Newell's normal of a polygon: its direction is the normal, its length twice the area.
 pub fn newell(points: &[DVec3]) -> DVec3 {
-    let mut n = DVec3::ZERO;
-    for i in 0..points.len() {
-        let a = points[i];
-        let b = points[(i + 1) % points.len()];
-        n += DVec3::new(
-            (a.y - b.y) * (a.z + b.z),
-            (a.z - b.z) * (a.x + b.x),
-            (a.x - b.x) * (a.y + b.y),
-        );
-    }
-    n
+    let n = points.len();
+    (0..n)
+        .map(|i| newell_term(points[i], points[(i + 1) % n]))
+        .sum()
+}
+
+/// One edge's term of [`newell`].
+fn newell_term(a: DVec3, b: DVec3) -> DVec3 {
+    DVec3::new(
+        (a.y - b.y) * (a.z + b.z),
+        (a.z - b.z) * (a.x + b.x),
+        (a.x - b.x) * (a.y + b.y),
+    )
 }
