@@ -247,6 +247,46 @@ fn fill(row: &mut [u64], x0: usize, x1: usize) {
     row[i1] |= hi;
 }
 
+/// The first and last cell index touched by the closed interval `[lo, hi]` of cell coordinates (a bound on a
+/// cell border touches the cell before it too), clamped to `0..len`.
+fn cell_span(lo: f64, hi: f64, len: usize) -> (usize, usize) {
+    let first = if lo.fract() == 0.0 {
+        lo - 1.0
+    } else {
+        lo.floor()
+    };
+    let last = (hi.floor().max(0.0) as usize).min(len.saturating_sub(1));
+    ((first.max(0.0) as usize).min(last), last)
+}
+
+/// Sets every cell the segment from `a` to `c` (cell coordinates) touches: column by column, the cells between
+/// the segment's lowest and highest point within the column.
+fn mark_segment(bm: &mut Bitmap, a: DVec2, c: DVec2) {
+    let (l, r) = if a.x <= c.x { (a, c) } else { (c, a) };
+    let y_at = |x: f64| {
+        if r.x == l.x {
+            l.y
+        } else {
+            l.y + (r.y - l.y) * ((x - l.x) / (r.x - l.x))
+        }
+    };
+    let (first_col, last_col) = cell_span(l.x, r.x, bm.w);
+    for col in first_col..=last_col {
+        // The part of the segment over this column (the column's closed strip [col, col + 1]).
+        let (x0, x1) = (l.x.max(col as f64), r.x.min(col as f64 + 1.0));
+        let (y0, y1) = if r.x == l.x {
+            (l.y.min(r.y), l.y.max(r.y))
+        } else {
+            let (p, q) = (y_at(x0), y_at(x1));
+            (p.min(q), p.max(q))
+        };
+        let (first_row, last_row) = cell_span(y0, y1, bm.h);
+        for row in first_row..=last_row {
+            bm.set(col, row);
+        }
+    }
+}
+
 /// The cells a polygon touches, with the polygon's box corner at cell (0, 0).
 fn rasterize(poly: &[DVec2], cell: f64) -> Bitmap {
     let b = Aabb::of(poly.iter().copied());
@@ -255,22 +295,11 @@ fn rasterize(poly: &[DVec2], cell: f64) -> Bitmap {
     let h = (size.y / cell).floor() as usize + 1;
     let mut bm = Bitmap::new(w, h);
     let to = |p: DVec2| (p - b.min) / cell;
-    // Boundary: every cell a segment passes through (sampled finer than a cell, plus both ends).
+    // Boundary: every cell a segment touches (a point on a cell border touches the cells on both sides).
     let n = poly.len();
     for i in 0..n {
         let (a, c) = (to(poly[i]), to(poly[(i + 1) % n]));
-        let steps = ((c - a).abs().max_element() * 4.0).ceil() as usize + 1;
-        for s in 0..=steps {
-            let p = a + (c - a) * (s as f64 / steps as f64);
-            bm.set(p.x.max(0.0) as usize, p.y.max(0.0) as usize);
-            // A point on a cell border touches both cells.
-            if p.x.fract() == 0.0 && p.x >= 1.0 {
-                bm.set(p.x as usize - 1, p.y.max(0.0) as usize);
-            }
-            if p.y.fract() == 0.0 && p.y >= 1.0 {
-                bm.set(p.x.max(0.0) as usize, p.y as usize - 1);
-            }
-        }
+        mark_segment(&mut bm, a, c);
     }
     // Interior: cells whose centre is inside (scanlines over the edges spanning each row).
     let pts: Vec<DVec2> = poly.iter().map(|p| to(*p)).collect();
@@ -511,6 +540,38 @@ mod tests {
             neighbours: vec![],
             tabs: vec![],
             edge_labels: vec![],
+        }
+    }
+
+    #[test]
+    fn every_cell_the_outline_passes_through_is_covered() {
+        // A sliver and a star with edges at awkward angles, cutting cell corners; 0.7 mm cells.
+        let star: Vec<DVec2> = (0..14)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 14.0 + 0.1;
+                let r = if i % 2 == 0 { 9.3 } else { 3.1 };
+                DVec2::new(r * a.cos(), r * a.sin())
+            })
+            .collect();
+        let sliver = vec![
+            DVec2::new(0.0, 0.0),
+            DVec2::new(13.37, 2.1),
+            DVec2::new(0.2, 0.45),
+        ];
+        let cell = 0.7;
+        for poly in [star, sliver] {
+            let bm = rasterize(&poly, cell);
+            let b = Aabb::of(poly.iter().copied());
+            let n = poly.len();
+            for i in 0..n {
+                let (p, q) = (poly[i], poly[(i + 1) % n]);
+                for s in 0..=2000 {
+                    let c = (p + (q - p) * (s as f64 / 2000.0) - b.min) / cell;
+                    let (x, y) = (c.x.floor() as usize, c.y.floor() as usize);
+                    let set = bm.bits[y * bm.words + x / 64] >> (x % 64) & 1 == 1;
+                    assert!(set, "cell ({x}, {y}) on edge {i} is not covered");
+                }
+            }
         }
     }
 

@@ -341,9 +341,12 @@ pub(crate) fn edge_key(a: u32, b: u32) -> (u32, u32) {
     }
 }
 
-/// Every use of an undirected edge by a face: the edge's key, the face, and whether the face runs the edge from
-/// the lower to the higher vertex. Sorted by key, then face, so the uses of one edge sit together.
-pub(crate) struct EdgeUses(Vec<((u32, u32), u32, bool)>);
+/// One face's use of an undirected edge: the edge's key, the face, and whether the face runs the edge from the
+/// lower to the higher vertex.
+type EdgeUse = ((u32, u32), u32, bool);
+
+/// Every use of an undirected edge by a face, sorted by key, then face, so the uses of one edge sit together.
+pub(crate) struct EdgeUses(Vec<EdgeUse>);
 
 impl EdgeUses {
     pub(crate) fn of(mesh: &Mesh) -> EdgeUses {
@@ -360,7 +363,7 @@ impl EdgeUses {
     }
 
     /// Each edge with its uses, in key order.
-    pub(crate) fn edges(&self) -> impl Iterator<Item = ((u32, u32), &[((u32, u32), u32, bool)])> {
+    pub(crate) fn edges(&self) -> impl Iterator<Item = ((u32, u32), &[EdgeUse])> {
         self.0
             .chunk_by(|a, b| a.0 == b.0)
             .map(|uses| (uses[0].0, uses))
@@ -373,7 +376,8 @@ fn orient(mesh: &mut Mesh, warnings: &mut Vec<Warning>) {
     let nf = mesh.faces.len();
     // Per face, its neighbours across manifold edges: (neighbour, edge, whether this face runs the edge from
     // the lower vertex, whether the neighbour does).
-    let mut adj: Vec<Vec<(u32, (u32, u32), bool, bool)>> = vec![Vec::new(); nf];
+    type Neighbour = (u32, (u32, u32), bool, bool);
+    let mut adj: Vec<Vec<Neighbour>> = vec![Vec::new(); nf];
     let mut non_manifold = 0usize;
     for (k, uses) in edges.edges() {
         if let [(_, f, f_up), (_, g, g_up)] = *uses {

@@ -214,7 +214,9 @@ impl Mesh {
     fn newell(&self, face: usize) -> DVec3 {
         let verts = &self.faces[face].verts;
         let at = |i: usize| self.positions[verts[i % verts.len()] as usize];
-        (0..verts.len()).map(|i| newell_term(at(i), at(i + 1))).sum()
+        (0..verts.len())
+            .map(|i| newell_term(at(i), at(i + 1)))
+            .sum()
     }
 
     /// The total surface area in mm².
