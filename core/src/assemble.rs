@@ -531,8 +531,8 @@ fn prepare_mesh<'a>(
                 ),
             }));
         }
-        let volume = compensate::volume(&m);
-        (Cow::Owned(m), settings.offset_for(&materials[0]), volume)
+        // The compensated surface's volume (what `compensate` calls the cavity: the volume it encloses).
+        (Cow::Owned(m), settings.offset_for(&materials[0]), c.cavity_volume)
     };
     // The cavity: the pattern's surface less half the paper and the wax, inward.
     let inward: Vec<f64> = mesh
@@ -543,7 +543,7 @@ fn prepare_mesh<'a>(
             -materials[m].offset(materials[m].wax_coat)
         })
         .collect();
-    let cavity_volume = compensate::volume(&compensate::compensate(&mesh, &inward).0);
+    let cavity_volume = compensate::offset_volume(&mesh, &inward);
     let face_material = mesh
         .faces
         .iter()

@@ -42,6 +42,65 @@ pub struct Compensation {
 /// Offsets every face outward by `offsets[face]` mm and refits the vertices; the mesh keeps its vertex
 /// indices (and so `input_vertex` and `conflict_edges`).
 pub fn compensate(mesh: &Mesh, offsets: &[f64]) -> (Mesh, Compensation) {
+    let (positions, fallbacks) = offset_positions(mesh, offsets);
+    let mut faces = Vec::with_capacity(mesh.faces.len());
+    let mut split_faces = 0;
+    for f in &mesh.faces {
+        if f.verts.len() > 3 && !planar(&positions, &f.verts) {
+            split_faces += 1;
+            for i in 1..f.verts.len() - 1 {
+                faces.push(MeshFace {
+                    verts: vec![f.verts[0], f.verts[i], f.verts[i + 1]],
+                    ..f.clone()
+                });
+            }
+        } else {
+            faces.push(f.clone());
+        }
+    }
+    let flipped = (0..mesh.faces.len())
+        .filter(|&f| {
+            let n0 = mesh.normal(f);
+            let pts: Vec<DVec3> = mesh.faces[f]
+                .verts
+                .iter()
+                .map(|&v| positions[v as usize])
+                .collect();
+            n0 != DVec3::ZERO && super::newell(&pts).dot(n0) <= 0.0
+        })
+        .count();
+    let model_volume = volume(mesh);
+    let out = Mesh {
+        file: mesh.file.clone(),
+        positions,
+        faces,
+        groups: mesh.groups.clone(),
+        materials: mesh.materials.clone(),
+        input_vertex: mesh.input_vertex.clone(),
+        input_faces: mesh.input_faces,
+        scale: mesh.scale,
+        conflict_edges: mesh.conflict_edges.clone(),
+    };
+    let report = Compensation {
+        model_volume,
+        cavity_volume: volume(&out),
+        max_offset: offsets.iter().fold(0.0f64, |m, d| m.max(*d)),
+        split_faces,
+        fallbacks,
+        flipped,
+    };
+    (out, report)
+}
+
+/// The volume the surface would enclose offset by `offsets[face]` mm (see [`compensate`]), without making the
+/// offset mesh: the same number as `volume(&compensate(mesh, offsets).0)` (the triangles a split polygon
+/// becomes are the fan [`volume`] sums over anyway).
+pub fn offset_volume(mesh: &Mesh, offsets: &[f64]) -> f64 {
+    volume_at(mesh, &offset_positions(mesh, offsets).0)
+}
+
+/// The vertices refitted to the faces' planes moved by `offsets`, and how many fell back to the mean normal.
+fn offset_positions(mesh: &Mesh, offsets: &[f64]) -> (Vec<DVec3>, usize) {
     let n = mesh.positions.len();
     let mut a = vec![DMat3::ZERO; n];
     let mut b = vec![DVec3::ZERO; n];
@@ -79,46 +138,7 @@ pub fn compensate(mesh: &Mesh, offsets: &[f64]) -> (Mesh, Compensation) {
         };
         positions[v] += delta;
     }
-    let mut faces = Vec::with_capacity(mesh.faces.len());
-    let mut split_faces = 0;
-    for f in &mesh.faces {
-        if f.verts.len() > 3 && !planar(&positions, &f.verts) {
-            split_faces += 1;
-            for i in 1..f.verts.len() - 1 {
-                faces.push(MeshFace {
-                    verts: vec![f.verts[0], f.verts[i], f.verts[i + 1]],
-                    ..f.clone()
-                });
-            }
-        } else {
-            faces.push(f.clone());
-        }
-    }
-    let flipped = (0..mesh.faces.len())
-        .filter(|&f| {
-            let n0 = mesh.normal(f);
-            let pts: Vec<DVec3> = mesh.faces[f]
-                .verts
-                .iter()
-                .map(|&v| positions[v as usize])
-                .collect();
-            n0 != DVec3::ZERO && super::newell(&pts).dot(n0) <= 0.0
-        })
-        .count();
-    let out = Mesh {
-        positions,
-        faces,
-        ..mesh.clone()
-    };
-    let report = Compensation {
-        model_volume: volume(mesh),
-        cavity_volume: volume(&out),
-        max_offset: offsets.iter().fold(0.0f64, |m, d| m.max(*d)),
-        split_faces,
-        fallbacks,
-        flipped,
-    };
-    (out, report)
+    (positions, fallbacks)
 }
 
 /// The minimum-norm least-squares solution of `a x = b` for a symmetric positive semi-definite `a`: directions
@@ -187,7 +207,12 @@ fn planar(positions: &[DVec3], verts: &[u32]) -> bool {
 /// The volume a mesh encloses, mm³: the divergence theorem over its faces, with every open border loop closed
 /// by a fan around the loop's centroid (a cup's opening gets a lid). Positive when faces wind outward.
 pub fn volume(mesh: &Mesh) -> f64 {
-    let p = &mesh.positions;
+    volume_at(mesh, &mesh.positions)
+}
+
+/// [`volume`] of the mesh's faces with the vertices at `positions`.
+fn volume_at(mesh: &Mesh, positions: &[DVec3]) -> f64 {
+    let p = positions;
     let mut vol = 0.0;
     let mut directed: FastMap<(u32, u32), usize> = FastMap::default();
     for f in &mesh.faces {
