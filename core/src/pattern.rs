@@ -346,9 +346,25 @@ impl Pattern {
     }
 
     /// Writes the pattern as pretty JSON.
+    ///
+    /// The text is exactly the bytes [`Pattern::write_json`] streams, so a file written either way is the same.
     pub fn to_json(&self) -> String {
-        // Serialising plain data with string keys cannot fail.
-        serde_json::to_string_pretty(self).unwrap_or_default()
+        let mut bytes = Vec::with_capacity(128);
+        // Serialising plain data with string keys into memory cannot fail, and serde_json writes only UTF-8.
+        if self.write_json(&mut bytes).is_err() {
+            return String::new();
+        }
+        String::from_utf8(bytes).unwrap_or_default()
+    }
+
+    /// Streams the pattern as pretty JSON into `w`, the same bytes as [`Pattern::to_json`], without building the
+    /// whole text in memory first (a 100,000-face pattern is over 130 MB of JSON).
+    ///
+    /// `w` gets many small writes: give it a [`std::io::BufWriter`] over a file or socket. The writer is not
+    /// flushed here. The error is the writer's own I/O error (disk full, broken pipe, ...); serialising the
+    /// pattern's plain data cannot fail otherwise.
+    pub fn write_json<W: std::io::Write>(&self, w: W) -> std::io::Result<()> {
+        serde_json::to_writer_pretty(w, self).map_err(std::io::Error::from)
     }
 
     /// Paths on one page, in cutting order.
@@ -377,4 +393,48 @@ pub fn path_length(path: &Path) -> f64 {
 
 fn dist(a: Point2, b: Point2) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::primitives::uv_sphere;
+    use crate::settings::Settings;
+
+    #[test]
+    fn streamed_json_is_byte_for_byte_the_json_text() {
+        let obj = uv_sphere(40.0, 16, 10).to_obj("sphere");
+        let made = crate::generate("sphere.obj", obj.as_bytes(), &Settings::default()).unwrap();
+        let text = made.pattern.to_json();
+        let mut streamed = Vec::new();
+        made.pattern.write_json(&mut streamed).unwrap();
+        assert_eq!(streamed, text.as_bytes());
+        assert!(text.starts_with("{\n  \"schema\": \"foldmold.pattern/1\","));
+        assert_eq!(
+            text,
+            serde_json::to_string_pretty(&made.pattern).unwrap(),
+            "the text is serde_json's pretty form, as before"
+        );
+        assert_eq!(Pattern::from_json(&text).unwrap(), made.pattern);
+    }
+
+    #[test]
+    fn a_failing_writer_gives_its_own_io_error() {
+        struct Full;
+        impl std::io::Write for Full {
+            fn write(&mut self, _: &[u8]) -> std::io::Result<usize> {
+                Err(std::io::Error::new(
+                    std::io::ErrorKind::StorageFull,
+                    "disk full",
+                ))
+            }
+            fn flush(&mut self) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        let obj = crate::primitives::cube(20.0).to_obj("cube");
+        let made = crate::generate("cube.obj", obj.as_bytes(), &Settings::default()).unwrap();
+        let err = made.pattern.write_json(Full).unwrap_err();
+        assert_eq!(err.kind(), std::io::ErrorKind::StorageFull);
+    }
 }

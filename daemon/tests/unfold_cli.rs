@@ -143,3 +143,38 @@ fn broken_inputs_fail_with_a_message_and_no_panic() {
         .unwrap();
     assert!(String::from_utf8_lossy(&run.stderr).contains(".json, .svg, .pdf or .png"));
 }
+
+#[test]
+fn a_file_that_cannot_be_written_is_named_with_what_to_do_and_nothing_is_left_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    // A folder where the file should go: the pattern is written to the temporary file, the rename fails.
+    let taken = dir.path().join("taken.json");
+    std::fs::create_dir(&taken).unwrap();
+    // A file where a folder should be: the temporary file cannot even be created.
+    let not_a_folder = dir.path().join("plain");
+    std::fs::write(&not_a_folder, b"x").unwrap();
+    for out in [taken.clone(), not_a_folder.join("p.json")] {
+        let run = foldmold()
+            .arg("unfold")
+            .arg(example("cup.obj"))
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(1), "{}: {stderr}", out.display());
+        assert!(
+            stderr.contains(&format!("cannot write {}", out.display()))
+                && stderr.contains("that you may write in it")
+                && !stderr.contains("panicked"),
+            "{stderr}"
+        );
+    }
+    let mut left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["plain", "taken.json"], "no temporary file is left");
+    assert_eq!(std::fs::read_dir(&taken).unwrap().count(), 0);
+}

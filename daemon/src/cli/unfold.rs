@@ -4,6 +4,8 @@ use anyhow::{bail, Context};
 use foldmold_core::export;
 use foldmold_core::material::Materials;
 use foldmold_core::settings::{Grouping, OpenFaces, Settings, Units};
+use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -407,14 +409,14 @@ pub fn output_kind(path: &Path) -> anyhow::Result<OutputKind> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let settings = args.settings()?;
     let kind = output_kind(&args.output)?;
-    let bytes =
-        std::fs::read(&args.mesh).with_context(|| format!("reading {}", args.mesh.display()))?;
     let name = args
         .mesh
         .file_name()
         .and_then(|n| n.to_str())
         .unwrap_or("mesh")
         .to_string();
+    let bytes =
+        std::fs::read(&args.mesh).with_context(|| format!("reading {}", args.mesh.display()))?;
     let spinner = progress(&format!("unfolding {name}"));
     let start = Instant::now();
     let tiles = match &args.tiles {
@@ -423,16 +425,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let generated = foldmold_core::generate_with_tiles(&name, &bytes, &settings, &tiles);
     spinner.finish_and_clear();
+    // Nothing after needs the file's bytes.
+    drop(bytes);
     let generated =
         generated.with_context(|| format!("cannot make a pattern of {}", args.mesh.display()))?;
     let pattern = &generated.pattern;
-    let data = match kind {
-        OutputKind::Json => pattern.to_json().into_bytes(),
-        OutputKind::Svg => export::svg::document(pattern).into_bytes(),
-        OutputKind::Pdf => export::pdf::document(pattern),
-        OutputKind::Png => export::png::render(pattern, args.dpi)?,
-    };
-    write_atomically(&args.output, &data)?;
+    // JSON is streamed into the file (a 100,000-face pattern is over 130 MB of text); the other exporters give
+    // their document whole, which is written as it is, without another copy.
+    match kind {
+        OutputKind::Json => write_atomically(&args.output, |w| pattern.write_json(w))?,
+        OutputKind::Svg => {
+            let svg = export::svg::document(pattern);
+            write_atomically(&args.output, |w| w.write_all(svg.as_bytes()))?
+        }
+        OutputKind::Pdf => {
+            let pdf = export::pdf::document(pattern);
+            write_atomically(&args.output, |w| w.write_all(&pdf))?
+        }
+        OutputKind::Png => {
+            let png = export::png::render(pattern, args.dpi)?;
+            write_atomically(&args.output, |w| w.write_all(&png))?
+        }
+    }
     let r = &generated.report;
     eprintln!(
         "{name}: {} faces → {} islands on {} sheet(s) ({}), utilisation {:.0} %",
@@ -492,8 +506,13 @@ fn progress(message: &str) -> indicatif::ProgressBar {
     bar
 }
 
-/// Writes a file through a temporary file in the same folder, so a reader never sees half a file.
-pub fn write_atomically(path: &Path, data: &[u8]) -> anyhow::Result<()> {
+/// Writes a file through a temporary file in the same folder, so a reader never sees half a file: `write` gets a
+/// buffered writer over the temporary file, which is renamed over `path` once everything is written. On any
+/// error the temporary file is removed, `path` is left as it was, and the error names `path` and says what to do.
+pub fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> anyhow::Result<()> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -502,7 +521,21 @@ pub fn write_atomically(path: &Path, data: &[u8]) -> anyhow::Result<()> {
         ".{}.tmp",
         path.file_name().and_then(|n| n.to_str()).unwrap_or("out")
     ));
-    std::fs::write(&tmp, data).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
+    let cannot = |e: std::io::Error| {
+        anyhow::anyhow!(
+            "cannot write {}: {e}; check that the folder {} exists, that you may write in it and that the disk \
+             has room, or give another -o",
+            path.display(),
+            dir.display()
+        )
+    };
+    let file = File::create(&tmp).map_err(cannot)?;
+    let mut out = BufWriter::with_capacity(1 << 16, file);
+    let written = write(&mut out).and_then(|()| out.flush());
+    drop(out);
+    if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path)) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(cannot(e));
+    }
     Ok(())
 }
