@@ -503,6 +503,8 @@ impl App {
         let outcome = handle.await;
         let seconds = started.elapsed().as_secs_f64();
         let cancel_by = device.status().cancel_by.clone();
+        // The link failed or the driver crashed: the cutter must be opened again before it is used.
+        let link_lost = matches!(outcome, Ok(Err(CutError::Link(_))) | Err(_));
         let (to, update, message, device_error) = match outcome {
             Ok(Ok(report)) => {
                 self.metrics.cut(seconds);
@@ -600,6 +602,12 @@ impl App {
         // The device is free before the job's end is recorded (so whoever sees the job end sees the device free),
         // and nobody can start a cut on it until both are done.
         let turn = device.turn.lock().await;
+        if link_lost && device.config.is_some() {
+            // The port behind the cutter is dead (unplugged, closed, not reading): close it, so that a reset
+            // opens the port again rather than showing a dead link idle. Done before the device is released,
+            // so a reset never sees the error with the dead cutter still in place.
+            *device.cutter.lock().unwrap_or_else(|p| p.into_inner()) = None;
+        }
         release(&device, device_error.clone());
         if let Err(e) = self
             .transition(
@@ -778,7 +786,8 @@ impl App {
         Ok(event)
     }
 
-    /// Clears a device's error, reopening it when it was offline (operator).
+    /// Clears a device's error, reopening it when it was offline or its link failed (operator). A configured
+    /// device that cannot be opened is shown `offline` with the reason.
     pub async fn reset_device(
         &self,
         person: &Person,
@@ -810,7 +819,12 @@ impl App {
                         *device.cutter.lock().unwrap_or_else(|p| p.into_inner()) = Some(cutter);
                     }
                     Err(reason) => {
-                        device.status().last_error = Some(reason.clone());
+                        let reason = format!(
+                            "{reason}. Check that the device is plugged in and switched on, then reset it again"
+                        );
+                        let mut status = device.status();
+                        status.state = DeviceState::Offline;
+                        status.last_error = Some(reason.clone());
                         message = format!("still offline: {reason}");
                     }
                 }

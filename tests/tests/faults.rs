@@ -491,3 +491,169 @@ async fn cameo_replies_garbled_into_noise_end_the_job_as_nonsense() {
     rig.check_the_rest("cameo", other, "status reply").await;
     rig.stop().await;
 }
+
+/// A configured GRBL laser (`[[devices]] kind = "grbl"`) on a serial port named by a stable link, as udev's
+/// `/dev/serial/by-id/...`: the mock controller sits behind a pty, and "plugging it in" points the link at it.
+struct ConfiguredLaser {
+    dir: tempfile::TempDir,
+    port: std::path::PathBuf,
+    mock: Option<MockGrbl>,
+}
+
+impl ConfiguredLaser {
+    fn new() -> ConfiguredLaser {
+        let dir = tempfile::tempdir().unwrap();
+        let port = dir.path().join("ttyLASER");
+        ConfiguredLaser {
+            dir,
+            port,
+            mock: None,
+        }
+    }
+
+    /// A controller plugged in; it closes its port (the cable pulled) when it receives G-code line `close_at`.
+    fn plug_in(&mut self, close_at: Option<usize>) {
+        let mock = MockGrbl::pty(grbl::MockConfig {
+            motion_speedup: 40.0,
+            faults: Faults {
+                close_at_line: close_at,
+                ..Faults::default()
+            },
+            ..grbl::MockConfig::default()
+        })
+        .unwrap();
+        let _ = std::fs::remove_file(&self.port);
+        std::os::unix::fs::symlink(mock.port_name().unwrap(), &self.port).unwrap();
+        self.mock = Some(mock);
+    }
+
+    /// The controller gone: its port no longer exists.
+    fn unplug(&mut self) {
+        std::fs::remove_file(&self.port).unwrap();
+        self.mock = None;
+    }
+
+    fn mock(&self) -> &MockGrbl {
+        self.mock.as_ref().unwrap()
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_configured_grbl_unplugged_mid_cut_stays_offline_until_plugged_in_then_resets_and_cuts() {
+    let mut laser = ConfiguredLaser::new();
+    laser.plug_in(Some(FAULT_LINE));
+    let data = tempfile::tempdir().unwrap();
+    let mut config = Config::from_toml(&format!(
+        "[[devices]]\nkind = \"grbl\"\nid = \"laser\"\nport = {:?}\n",
+        laser.port.to_str().unwrap()
+    ))
+    .unwrap();
+    config.data_dir = data.path().to_path_buf();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let base = format!("http://{}", listener.local_addr().unwrap());
+    let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+    let task = tokio::spawn(foldmold_daemon::serve(listener, config, async move {
+        let _ = rx.await;
+    }));
+    wait_healthy(&base).await;
+    let op = Api::new(
+        &base,
+        Some(&make_token(data.path(), "olga", Role::Operator).await),
+    );
+    let maker = Api::new(
+        &base,
+        Some(&make_token(data.path(), "ana", Role::Maker).await),
+    );
+    let device = |reply: &foldmold_tests::Reply| {
+        (
+            reply.json["state"].as_str().unwrap_or("").to_string(),
+            reply.json["last_error"].as_str().unwrap_or("").to_string(),
+        )
+    };
+    assert_eq!(
+        device(&op.get("/api/v1/devices/laser").await),
+        ("idle".to_string(), String::new()),
+        "the configured laser was opened at start"
+    );
+    let submitted = maker.submit_pattern(grid_pattern(5, 18.0)).await;
+    assert_eq!(submitted.status, 202, "{:?}", submitted.json);
+    let id = submitted.json["id"].as_i64().unwrap();
+    let cut = |op: &Api| {
+        let op = op.clone();
+        async move {
+            op.post(
+                &format!("/api/v1/jobs/{id}/cut"),
+                json!({"device": "laser", "material_loaded": true}),
+            )
+            .await
+        }
+    };
+    assert_eq!(cut(&op).await.status, 202);
+
+    // The cable is pulled mid-cut: the job is interrupted saying so, the device shows the error.
+    let since = Instant::now();
+    let job = op
+        .wait_job(id, "the unplugged cut to end", |j| j["state"] != "cutting")
+        .await;
+    assert!(since.elapsed() < BOUND, "ended after {:?}", since.elapsed());
+    assert_eq!(job["state"], "interrupted", "{job}");
+    let e = error_of(&job);
+    assert!(e.contains("vanished") && e.contains("the material"), "{e}");
+    assert!(!laser.mock().burns().is_empty(), "the fault came mid-cut");
+    let (state, error) = device(&op.get("/api/v1/devices/laser").await);
+    assert_eq!(state, "error");
+    assert!(error.contains("vanished"), "{error}");
+
+    // Reset while it is still unplugged: the port is opened again, which fails, so the laser is offline with a
+    // message saying to plug it in, never idle on a dead link; a cut is refused.
+    laser.unplug();
+    let reset = op.post("/api/v1/devices/laser/reset", json!({})).await;
+    assert_eq!(reset.status, 200, "{:?}", reset.json);
+    let (state, error) = device(&reset);
+    assert_eq!(state, "offline", "{:?}", reset.json);
+    assert!(
+        error.contains("ttyLASER")
+            && error.contains("plugged in")
+            && error.contains("reset it again"),
+        "{error}"
+    );
+    assert_eq!(
+        device(&op.get("/api/v1/devices/laser").await),
+        (state, error),
+        "still shown offline"
+    );
+    let refused = cut(&op).await;
+    assert_eq!(refused.status, 503, "{:?}", refused.json);
+    assert!(
+        refused.json["message"]
+            .as_str()
+            .is_some_and(|m| m.contains("offline")),
+        "{:?}",
+        refused.json
+    );
+
+    // Plugged in again (a controller that works) and reset: idle, and the interrupted job cuts to the end.
+    laser.plug_in(None);
+    let reset = op.post("/api/v1/devices/laser/reset", json!({})).await;
+    assert_eq!(
+        (reset.status, device(&reset)),
+        (200, ("idle".to_string(), String::new())),
+        "{:?}",
+        reset.json
+    );
+    assert_eq!(cut(&op).await.status, 202);
+    let done = op.wait_state(id, "done").await;
+    assert_eq!(done["pages_cut"], 1);
+    let mock = laser.mock();
+    assert!(
+        mock.lines_received() > FAULT_LINE,
+        "the whole page went to the new controller: {} lines",
+        mock.lines_received()
+    );
+    assert!(mock.wait_still(Duration::from_secs(10)));
+    assert!(!mock.laser_firing());
+    assert_eq!(device(&op.get("/api/v1/devices/laser").await).0, "idle");
+    let _ = tx.send(());
+    let _ = tokio::time::timeout(Duration::from_secs(40), task).await;
+    drop(laser.dir);
+}
