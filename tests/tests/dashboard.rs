@@ -6,6 +6,10 @@ use foldmold_tests::{box_obj, squares_pattern, Options, TestDaemon};
 use serde_json::json;
 use std::time::Duration;
 
+mod common {
+    pub mod browser_upload;
+}
+
 /// A client that follows no redirects and sends the dashboard's cookie, as a browser would.
 struct Browserish {
     http: reqwest::Client,
@@ -677,5 +681,77 @@ async fn an_operator_pauses_resumes_and_cancels_a_cut_from_the_forms() {
             "the history says {what:?}: {history}"
         );
     }
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_maker_over_the_job_limit_sending_a_large_mesh_gets_the_429_page_and_nothing_is_stored() {
+    let d = TestDaemon::start(Options {
+        toml: "[limits]\nmax_queued_jobs = 1\n".into(),
+        ..Options::default()
+    })
+    .await;
+    let ana = d.token("ana", Role::Maker).await;
+    // One ready job: Ana is at her limit.
+    ready_job(&d, &ana).await;
+    // Within the 64 MiB upload limit, and far more than the sockets buffer: answered unread, the browser would
+    // still be sending when the connection closes and see it reset instead of the page.
+    let big = box_obj(40.0, 40.0, 40.0)
+        .into_iter()
+        .chain(std::iter::repeat_n(b'#', 24 << 20))
+        .collect::<Vec<u8>>();
+    let form = reqwest::multipart::Form::new()
+        .part(
+            "mesh",
+            reqwest::multipart::Part::bytes(big).file_name("big.obj"),
+        )
+        .text("sheet", "a4")
+        .text("material", "cardstock")
+        .text("joint", "pin")
+        .text("ribs_x", "0")
+        .text("ribs_y", "0")
+        .text("ribs_z", "0")
+        .text("fit_size", "");
+    let b = Browserish::with_token(&d.base, &ana);
+    let resp = b
+        .req(reqwest::Method::POST, "/submit")
+        .header("origin", &b.origin)
+        .multipart(form)
+        .send()
+        .await
+        .expect("the answer arrives, not a broken connection");
+    assert_eq!(resp.status(), 429);
+    let body = resp.text().await.unwrap();
+    assert!(
+        body.contains("Not submitted (form)")
+            && body.contains("ana has 1 jobs queued or ready, the limit is 1"),
+        "{body}"
+    );
+    assert!(
+        body.contains("action=\"/submit\""),
+        "the form is shown again"
+    );
+    // The same form sent as a browser sends it, the whole body before reading the answer.
+    let sent = common::browser_upload::post_form(
+        &d.base,
+        "/submit",
+        &[
+            format!("Cookie: foldmold_token={ana}"),
+            format!("Origin: {}", d.base),
+        ],
+        "big.obj",
+        vec![b'#'; 24 << 20],
+        &[("sheet", "a4"), ("material", "cardstock")],
+    )
+    .await
+    .expect("the browser reads the answer, not a reset connection");
+    assert_eq!(sent.status, 429, "{}", sent.body);
+    assert!(sent.body.contains("the limit is 1"), "{}", sent.body);
+    let jobs = d.client(&ana).get("/api/v1/jobs").await;
+    assert_eq!(jobs.json["total"], 1, "no job was added: {:?}", jobs.json);
+    let uploads = std::fs::read_dir(d.dir.path().join("uploads"))
+        .unwrap()
+        .count();
+    assert_eq!(uploads, 0, "the mesh was not stored");
     let _ = d.stop().await;
 }

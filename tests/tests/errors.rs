@@ -4,6 +4,10 @@ use foldmold_daemon::model::Role;
 use foldmold_tests::{box_obj, squares_pattern, Options, TestDaemon};
 use serde_json::json;
 
+mod common {
+    pub mod browser_upload;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_submissions_name_what_is_wrong() {
     let toml = "[limits]\nmax_queued_jobs = 3\n[limits.people.ana]\nmax_upload_mib = 1\n";
@@ -832,6 +836,50 @@ async fn a_makers_token_on_each_operator_endpoint_gets_403_and_changes_nothing()
         op.get("/api/v1/me").await.status,
         200,
         "olga's token still works"
+    );
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn over_the_job_limit_a_large_upload_is_answered_429_and_not_stored() {
+    let d = TestDaemon::start(Options {
+        toml: "[limits]\nmax_queued_jobs = 1\n".into(),
+        ..Options::default()
+    })
+    .await;
+    let token = d.token("ana", Role::Maker).await;
+    let ana = d.client(&token);
+    assert_eq!(
+        ana.submit_pattern(squares_pattern(1, 30.0)).await.status,
+        202
+    );
+    // Within the upload limit, and far more than the sockets buffer, so the answer must wait for the body.
+    let big = box_obj(10.0, 10.0, 10.0)
+        .into_iter()
+        .chain(std::iter::repeat_n(b'#', 24 << 20))
+        .collect::<Vec<u8>>();
+    let r = ana.submit_mesh("big.obj", big, "{}").await;
+    assert_eq!((r.status, r.code()), (429, "too_many_jobs"), "{:?}", r.json);
+    // Sent as a browser sends it, the whole body before reading the answer.
+    let sent = common::browser_upload::post_form(
+        &d.base,
+        "/api/v1/jobs",
+        &[format!("Authorization: Bearer {token}")],
+        "big.obj",
+        vec![b'#'; 24 << 20],
+        &[("settings", "{}")],
+    )
+    .await
+    .expect("the client reads the answer, not a reset connection");
+    assert_eq!(sent.status, 429, "{}", sent.body);
+    assert!(sent.body.contains("too_many_jobs"), "{}", sent.body);
+    assert_eq!(ana.get("/api/v1/jobs").await.json["total"], 1);
+    assert_eq!(
+        std::fs::read_dir(d.dir.path().join("uploads"))
+            .unwrap()
+            .count(),
+        0,
+        "the mesh was not stored"
     );
     let _ = d.stop().await;
 }

@@ -1,7 +1,7 @@
 //! `/api/v1/jobs`: submit, list, show, download, cut, pause, resume, cancel, delete.
 
 use super::error::parse_json;
-use super::{Caller, State};
+use super::{upload, Caller, State};
 use crate::app::{require, CutRequest};
 use crate::error::Error;
 use crate::export::Format;
@@ -90,22 +90,7 @@ pub async fn submit(
             person.name
         ))
     };
-    let declared = request
-        .headers()
-        .get(header::CONTENT_LENGTH)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.parse::<u64>().ok());
-    if declared.is_some_and(|n| n > limit.saturating_add(64 << 10)) {
-        // Read what the client is still sending (up to the general limit) so it gets this answer rather
-        // than a broken connection.
-        drain(
-            request.into_body(),
-            app.config.limits.largest_upload_bytes(),
-        )
-        .await;
-        return Err(too_large());
-    }
-    app.check_job_limit(&person).await?;
+    let request = upload::admit(&app, &person, request, limit, too_large).await?;
 
     if content_type.starts_with("application/json") {
         let bytes = Bytes::from_request(request, &app).await.map_err(|e| {
@@ -158,6 +143,42 @@ pub async fn submit(
     let mut multipart = Multipart::from_request(request, &app)
         .await
         .map_err(|e| Error::BadRequest(e.body_text()))?;
+    let form = mesh_form(&mut multipart, limit, &too_large).await;
+    if form.is_err() {
+        // Let the client finish sending, so it reads the answer.
+        upload::drain_parts(&mut multipart).await;
+    }
+    let ((file, bytes), settings_text) = form?;
+    let text = settings_text.unwrap_or_else(|| "{}".into());
+    match serde_json::from_str::<serde_json::Value>(&text) {
+        Ok(serde_json::Value::Object(_)) => {}
+        Ok(_) if text.trim().is_empty() => {}
+        Ok(_) => {
+            return Err(Error::invalid(
+                "settings",
+                "the settings part must be a JSON object, e.g. {\"fit_size\": 150}",
+            ))
+        }
+        Err(_) if text.trim().is_empty() => {}
+        Err(e) => {
+            return Err(Error::invalid(
+                "settings",
+                format!("the settings part is not JSON: {e}"),
+            ))
+        }
+    }
+    let settings = Settings::from_json(if text.trim().is_empty() { "{}" } else { &text })
+        .map_err(|e| Error::invalid(&e.field, e.to_string()))?;
+    let job = app.submit_mesh(&person, file, bytes, &settings).await?;
+    Ok(accepted(job))
+}
+
+/// Reads the `mesh` and `settings` parts of a submission, together within the person's upload `limit`.
+async fn mesh_form(
+    multipart: &mut Multipart,
+    limit: u64,
+    too_large: &(dyn Fn() -> Error + Sync),
+) -> Result<((String, Vec<u8>), Option<String>), Error> {
     let mut mesh: Option<(String, Vec<u8>)> = None;
     let mut settings_text: Option<String> = None;
     loop {
@@ -192,34 +213,14 @@ pub async fn submit(
                         format!("{file:?} is not an OBJ, STL or PLY file (by its extension)"),
                     ));
                 }
-                let mut bytes = Vec::new();
-                let mut field = field;
-                let used = settings_text.as_ref().map_or(0, String::len);
-                loop {
-                    match field.chunk().await {
-                        Ok(Some(chunk)) => {
-                            if (used + bytes.len() + chunk.len()) as u64 > limit {
-                                // Let the client finish sending, so it reads the answer.
-                                while let Ok(Some(_)) = field.chunk().await {}
-                                while let Ok(Some(mut f)) = multipart.next_field().await {
-                                    while let Ok(Some(_)) = f.chunk().await {}
-                                }
-                                return Err(too_large());
-                            }
-                            bytes.extend_from_slice(&chunk);
-                        }
-                        Ok(None) => break,
-                        Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
-                            return Err(too_large())
-                        }
-                        Err(e) => {
-                            return Err(Error::BadRequest(format!(
-                                "the mesh part is broken: {}",
-                                e.body_text()
-                            )))
-                        }
-                    }
-                }
+                let used = settings_text.as_ref().map_or(0, String::len) as u64;
+                let bytes = upload::read_part(
+                    field,
+                    limit.saturating_sub(used),
+                    "the mesh part",
+                    too_large,
+                )
+                .await?;
                 if bytes.is_empty() {
                     return Err(Error::invalid("mesh", format!("{file} is empty")));
                 }
@@ -227,33 +228,14 @@ pub async fn submit(
             }
             "settings" => {
                 // The settings count towards the person's upload limit with the mesh.
-                let mut bytes = Vec::new();
-                let mut field = field;
-                let used = mesh.as_ref().map_or(0, |(_, m)| m.len());
-                loop {
-                    match field.chunk().await {
-                        Ok(Some(chunk)) => {
-                            if (used + bytes.len() + chunk.len()) as u64 > limit {
-                                while let Ok(Some(_)) = field.chunk().await {}
-                                while let Ok(Some(mut f)) = multipart.next_field().await {
-                                    while let Ok(Some(_)) = f.chunk().await {}
-                                }
-                                return Err(too_large());
-                            }
-                            bytes.extend_from_slice(&chunk);
-                        }
-                        Ok(None) => break,
-                        Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
-                            return Err(too_large())
-                        }
-                        Err(e) => {
-                            return Err(Error::BadRequest(format!(
-                                "the settings part is broken: {}",
-                                e.body_text()
-                            )))
-                        }
-                    }
-                }
+                let used = mesh.as_ref().map_or(0, |(_, m)| m.len()) as u64;
+                let bytes = upload::read_part(
+                    field,
+                    limit.saturating_sub(used),
+                    "the settings part",
+                    too_large,
+                )
+                .await?;
                 let text = String::from_utf8(bytes).map_err(|_| {
                     Error::invalid("settings", "the settings part is not UTF-8 text")
                 })?;
@@ -267,34 +249,13 @@ pub async fn submit(
             }
         }
     }
-    let (file, bytes) = mesh.ok_or_else(|| {
+    let mesh = mesh.ok_or_else(|| {
         Error::invalid(
             "mesh",
             "the `mesh` part (the OBJ, STL or PLY file) is missing",
         )
     })?;
-    let text = settings_text.unwrap_or_else(|| "{}".into());
-    match serde_json::from_str::<serde_json::Value>(&text) {
-        Ok(serde_json::Value::Object(_)) => {}
-        Ok(_) if text.trim().is_empty() => {}
-        Ok(_) => {
-            return Err(Error::invalid(
-                "settings",
-                "the settings part must be a JSON object, e.g. {\"fit_size\": 150}",
-            ))
-        }
-        Err(_) if text.trim().is_empty() => {}
-        Err(e) => {
-            return Err(Error::invalid(
-                "settings",
-                format!("the settings part is not JSON: {e}"),
-            ))
-        }
-    }
-    let settings = Settings::from_json(if text.trim().is_empty() { "{}" } else { &text })
-        .map_err(|e| Error::invalid(&e.field, e.to_string()))?;
-    let job = app.submit_mesh(&person, file, bytes, &settings).await?;
-    Ok(accepted(job))
+    Ok((mesh, settings_text))
 }
 
 /// The most pages a submitted pattern may have.
@@ -653,19 +614,6 @@ pub async fn cancel(
 ) -> Result<Response, Error> {
     let job = app.cancel(&caller.0, job_id(&id)?).await?;
     Ok((StatusCode::ACCEPTED, Json(job)).into_response())
-}
-
-/// Reads and drops a request body, up to `max` bytes.
-async fn drain(body: axum::body::Body, max: u64) {
-    use futures::StreamExt;
-    let mut stream = body.into_data_stream();
-    let mut seen = 0u64;
-    while let Some(Ok(chunk)) = stream.next().await {
-        seen += chunk.len() as u64;
-        if seen > max {
-            break;
-        }
-    }
 }
 
 #[cfg(test)]

@@ -7,6 +7,7 @@ mod jobs;
 mod openapi;
 mod system;
 mod tokens;
+pub(crate) mod upload;
 
 pub use error::ErrorBody;
 pub(crate) use jobs::base_name;

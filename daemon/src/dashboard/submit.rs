@@ -3,7 +3,7 @@
 
 use super::page::{html_response, Page, PageError, Section};
 use super::session::{SameOrigin, Viewer};
-use crate::api::State;
+use crate::api::{upload, State};
 use crate::error::Error;
 use crate::model::Person;
 use axum::extract::{FromRequest, Multipart, Request};
@@ -185,7 +185,6 @@ async fn take(
     request: Request,
     choices: &mut Choices,
 ) -> Result<i64, Error> {
-    app.check_job_limit(person).await?;
     let limit = app.config.limits.upload_bytes_of(&person.name);
     let too_large = || {
         Error::TooLarge(format!(
@@ -194,72 +193,18 @@ async fn take(
             person.name
         ))
     };
+    // Over the job limit (or declared too large), the upload is read and dropped unstored, then refused, as
+    // the API does: a browser still sending would otherwise see a broken connection instead of the page.
+    let request = upload::admit(app, person, request, limit, too_large).await?;
     let mut multipart = Multipart::from_request(request, app)
         .await
         .map_err(|e| Error::BadRequest(e.body_text()))?;
-    let mut mesh: Option<(String, Vec<u8>)> = None;
-    loop {
-        let field = match multipart.next_field().await {
-            Ok(Some(f)) => f,
-            Ok(None) => break,
-            Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => return Err(too_large()),
-            Err(e) => {
-                return Err(Error::BadRequest(format!(
-                    "the form is broken: {}",
-                    e.body_text()
-                )))
-            }
-        };
-        let name = field.name().unwrap_or("").to_string();
-        if name == "mesh" {
-            let file = field
-                .file_name()
-                .map(crate::api::base_name)
-                .unwrap_or_default();
-            let mut field = field;
-            let mut bytes = Vec::new();
-            loop {
-                match field.chunk().await {
-                    Ok(Some(chunk)) => {
-                        if (bytes.len() + chunk.len()) as u64 > limit {
-                            while let Ok(Some(_)) = field.chunk().await {}
-                            return Err(too_large());
-                        }
-                        bytes.extend_from_slice(&chunk);
-                    }
-                    Ok(None) => break,
-                    Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => {
-                        return Err(too_large())
-                    }
-                    Err(e) => {
-                        return Err(Error::BadRequest(format!(
-                            "the mesh upload is broken: {}",
-                            e.body_text()
-                        )))
-                    }
-                }
-            }
-            mesh = Some((file, bytes));
-            continue;
-        }
-        let text = field.text().await.map_err(|e| {
-            Error::BadRequest(format!(
-                "the form field {name:?} is broken: {}",
-                e.body_text()
-            ))
-        })?;
-        let text = text.trim().chars().take(200).collect::<String>();
-        match name.as_str() {
-            "sheet" => choices.sheet = text,
-            "material" => choices.material = text,
-            "joint" => choices.joint = text,
-            "fit_size" => choices.fit_size = text,
-            "ribs_x" => choices.ribs[0] = text,
-            "ribs_y" => choices.ribs[1] = text,
-            "ribs_z" => choices.ribs[2] = text,
-            _ => {}
-        }
+    let form = read_form(&mut multipart, limit, &too_large, choices).await;
+    if form.is_err() {
+        // Let the browser finish sending, so it shows the answer.
+        upload::drain_parts(&mut multipart).await;
     }
+    let mesh = form?;
     let ribs = parse_ribs(&choices.ribs)?;
     let mut settings = json!({
         "sheet": choices.sheet,
@@ -298,4 +243,55 @@ async fn take(
     }
     let job = app.submit_mesh(person, file, bytes, &settings).await?;
     Ok(job.id)
+}
+
+/// Reads the form's fields into `choices` and its mesh part, within the person's upload `limit`.
+async fn read_form(
+    multipart: &mut Multipart,
+    limit: u64,
+    too_large: &(dyn Fn() -> Error + Sync),
+    choices: &mut Choices,
+) -> Result<Option<(String, Vec<u8>)>, Error> {
+    let mut mesh: Option<(String, Vec<u8>)> = None;
+    loop {
+        let field = match multipart.next_field().await {
+            Ok(Some(f)) => f,
+            Ok(None) => break,
+            Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => return Err(too_large()),
+            Err(e) => {
+                return Err(Error::BadRequest(format!(
+                    "the form is broken: {}",
+                    e.body_text()
+                )))
+            }
+        };
+        let name = field.name().unwrap_or("").to_string();
+        if name == "mesh" {
+            let file = field
+                .file_name()
+                .map(crate::api::base_name)
+                .unwrap_or_default();
+            let bytes = upload::read_part(field, limit, "the mesh upload", too_large).await?;
+            mesh = Some((file, bytes));
+            continue;
+        }
+        let text = field.text().await.map_err(|e| {
+            Error::BadRequest(format!(
+                "the form field {name:?} is broken: {}",
+                e.body_text()
+            ))
+        })?;
+        let text = text.trim().chars().take(200).collect::<String>();
+        match name.as_str() {
+            "sheet" => choices.sheet = text,
+            "material" => choices.material = text,
+            "joint" => choices.joint = text,
+            "fit_size" => choices.fit_size = text,
+            "ribs_x" => choices.ribs[0] = text,
+            "ribs_y" => choices.ribs[1] = text,
+            "ribs_z" => choices.ribs[2] = text,
+            _ => {}
+        }
+    }
+    Ok(mesh)
 }
