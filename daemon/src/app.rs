@@ -895,8 +895,9 @@ impl App {
             let settings: foldmold_core::settings::Settings = serde_json::from_value(settings)
                 .map_err(|e| format!("the stored settings are unreadable: {e}"))?;
             let made = crate::generate::generate(&mesh.file, &bytes, &settings)?;
+            // Streamed into its file: the document's text is never held whole.
             let sha = files
-                .put_pattern(&made.pattern.to_json())
+                .write_pattern(|w| made.pattern.write_json(w))
                 .map_err(|e| format!("could not save the pattern: {e}"))?;
             Ok::<_, String>((made, sha))
         });

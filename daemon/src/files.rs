@@ -70,6 +70,48 @@ impl Files {
         Ok(sha)
     }
 
+    /// Streams a pattern document into place under its SHA-256 and returns the hash, without holding its text
+    /// (a 100,000-face pattern is over 130 MB of JSON): `write` writes the document into a buffered writer over a
+    /// temporary file, hashed on the way. The result is the file [`Files::put_pattern`] stores for the same text,
+    /// flushed to disk before it is renamed into place as there; on an error nothing is left behind.
+    pub fn write_pattern(
+        &self,
+        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+    ) -> std::io::Result<String> {
+        let tmp = tempfile_in(&self.root.join("tmp"))?;
+        let stored = self.stream_into_place(&tmp, write);
+        if stored.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        stored
+    }
+
+    fn stream_into_place(
+        &self,
+        tmp: &Path,
+        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+    ) -> std::io::Result<String> {
+        let mut out = Hashing {
+            inner: std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(tmp)?),
+            hash: Sha256::new(),
+        };
+        write(&mut out)?;
+        let file = out.inner.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        drop(file);
+        let sha = hex::encode(out.hash.finalize());
+        let path = self.pattern_path(&sha);
+        if path.exists() {
+            std::fs::remove_file(tmp)?;
+            return Ok(sha);
+        }
+        std::fs::rename(tmp, &path)?;
+        if let Some(dir) = path.parent() {
+            std::fs::File::open(dir)?.sync_all()?;
+        }
+        Ok(sha)
+    }
+
     /// The text of a stored pattern.
     pub fn pattern(&self, sha256: &str) -> std::io::Result<String> {
         std::fs::read_to_string(self.pattern_path(&safe(sha256)?))
@@ -94,6 +136,23 @@ impl Files {
             }
         }
         Ok(())
+    }
+}
+
+/// A writer that hashes what it passes on.
+struct Hashing<W> {
+    inner: W,
+    hash: Sha256,
+}
+
+impl<W: Write> Write for Hashing<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hash.update(&buf[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
     }
 }
 
@@ -155,6 +214,56 @@ mod tests {
         assert!(err.to_string().contains("submit the mesh again"), "{err}");
         assert_eq!(files.put_upload(b"v 0 0 0\nv 1 0 0\n").unwrap(), sha);
         assert_eq!(files.upload(&sha).unwrap(), b"v 0 0 0\nv 1 0 0\n");
+    }
+
+    #[test]
+    fn a_streamed_pattern_is_stored_as_its_text_would_be_and_a_failed_one_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let files = Files::open(dir.path()).unwrap();
+        let text = "{\n  \"schema\": \"foldmold.pattern/1\"\n}";
+        let streamed = files
+            .write_pattern(|w| {
+                // In pieces, as a serializer writes.
+                for piece in text.as_bytes().chunks(3) {
+                    w.write_all(piece)?;
+                }
+                Ok(())
+            })
+            .unwrap();
+        assert_eq!(streamed, sha256_hex(text.as_bytes()));
+        assert_eq!(files.pattern(&streamed).unwrap(), text);
+        // The same document again, streamed or whole: one file.
+        assert_eq!(
+            files
+                .write_pattern(|w| w.write_all(text.as_bytes()))
+                .unwrap(),
+            streamed
+        );
+        assert_eq!(files.put_pattern(text).unwrap(), streamed);
+        assert_eq!(
+            std::fs::read_dir(dir.path().join("patterns"))
+                .unwrap()
+                .count(),
+            1
+        );
+        let err = files
+            .write_pattern(|w| {
+                w.write_all(b"{ half a docu")?;
+                Err(std::io::Error::other("disk full"))
+            })
+            .unwrap_err();
+        assert_eq!(err.to_string(), "disk full");
+        assert_eq!(
+            std::fs::read_dir(dir.path().join("tmp")).unwrap().count(),
+            0,
+            "no temporary file is left"
+        );
+        assert_eq!(
+            std::fs::read_dir(dir.path().join("patterns"))
+                .unwrap()
+                .count(),
+            1
+        );
     }
 
     #[test]
