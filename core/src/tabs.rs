@@ -155,14 +155,21 @@ pub fn polygons_overlap(a: &[DVec2], b: &[DVec2]) -> bool {
 
 /// [`polygons_overlap`] of polygons already shrunk.
 fn shrunk_overlap(a: &[DVec2], b: &[DVec2]) -> bool {
-    let (na, nb) = (a.len(), b.len());
-    for i in 0..na {
-        let (p, q) = (a[i], a[(i + 1) % na]);
-        let pq = Aabb::of([p, q]);
-        for j in 0..nb {
-            let (r, s) = (b[j], b[(j + 1) % nb]);
+    let (ba, bb) = (Aabb::of(a.iter().copied()), Aabb::of(b.iter().copied()));
+    // Only the segments of each polygon that reach into the other's box can cross the other.
+    let near = |poly: &[DVec2], other: &Aabb| -> Vec<(DVec2, DVec2, Aabb)> {
+        let n = poly.len();
+        (0..n)
+            .map(|i| (poly[i], poly[(i + 1) % n]))
+            .map(|(p, q)| (p, q, Aabb::of([p, q])))
+            .filter(|(_, _, b)| !b.apart(other))
+            .collect()
+    };
+    let (sa, sb) = (near(a, &bb), near(b, &ba));
+    for &(p, q, pq) in &sa {
+        for &(r, s, rs) in &sb {
             // Segments whose boxes are apart cannot cross: the exact signs only for the others.
-            if pq.apart(&Aabb::of([r, s])) {
+            if pq.apart(&rs) {
                 continue;
             }
             let (o1, o2, o3, o4) = (
@@ -177,7 +184,6 @@ fn shrunk_overlap(a: &[DVec2], b: &[DVec2]) -> bool {
         }
     }
     // A point outside a polygon's box is not inside it.
-    let (ba, bb) = (Aabb::of(a.iter().copied()), Aabb::of(b.iter().copied()));
     let within = |p: &DVec2, b: &Aabb| b.min.cmple(*p).all() && b.max.cmpge(*p).all();
     a.iter().any(|p| within(p, &bb) && strictly_inside(*p, b))
         || b.iter().any(|p| within(p, &ba) && strictly_inside(*p, a))
