@@ -159,18 +159,29 @@ impl Aabb {
 
 /// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
 pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
-    let mut pts: Vec<DVec2> = points.to_vec();
-    // The order is total (no two different points compare equal), so an unstable sort gives the one order.
-    pts.sort_unstable_by(lex);
+    // By x, then y, in `f64::total_cmp`'s order, sorting integer keys with that order (twice as fast as
+    // comparing the floats). The order is total, so an unstable sort gives the one order.
+    let mut keys: Vec<(i64, i64)> = points.iter().map(|p| (total_key(p.x), total_key(p.y))).collect();
+    keys.sort_unstable();
+    let mut pts: Vec<DVec2> = keys
+        .into_iter()
+        .map(|(x, y)| DVec2::new(from_total_key(x), from_total_key(y)))
+        .collect();
     hull_of_sorted(&mut pts)
 }
 
-/// Points by x, then y.
-fn lex(a: &DVec2, b: &DVec2) -> std::cmp::Ordering {
-    a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y))
+/// An integer that orders like `f64::total_cmp` (the same bit trick).
+fn total_key(x: f64) -> i64 {
+    let bits = x.to_bits() as i64;
+    bits ^ (((bits >> 63) as u64) >> 1) as i64
 }
 
-/// Andrew's monotone chain over points sorted by [`lex`] (duplicates are dropped here).
+/// The float of a [`total_key`] (the trick undoes itself).
+fn from_total_key(key: i64) -> f64 {
+    f64::from_bits((key ^ (((key >> 63) as u64) >> 1) as i64) as u64)
+}
+
+/// Andrew's monotone chain over points sorted by x, then y (duplicates are dropped here).
 fn hull_of_sorted(pts: &mut Vec<DVec2>) -> Vec<DVec2> {
     pts.dedup();
     if pts.len() < 3 {
@@ -218,7 +229,7 @@ pub fn candidate_angles(hull: &[DVec2]) -> Vec<f64> {
         })
         .collect();
     out.extend((0..45).map(|k| k as f64 * FAN_STEP));
-    out.sort_by(f64::total_cmp);
+    out.sort_unstable_by(f64::total_cmp);
     out.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
     out
 }

@@ -323,7 +323,7 @@ fn rasterize(poly: &[DVec2], cell: f64) -> Bitmap {
                 xs.push(a.x + (yc - a.y) / (c.y - a.y) * (c.x - a.x));
             }
         }
-        xs.sort_by(f64::total_cmp);
+        xs.sort_unstable_by(f64::total_cmp);
         for pair in xs.chunks(2) {
             if let [x0, x1] = pair {
                 let from = (x0 - 0.5).ceil().max(0.0) as usize;

@@ -651,7 +651,7 @@ fn island_shape(
                 .max_element()
         })
         .collect();
-    sizes.sort_by(f64::total_cmp);
+    sizes.sort_unstable_by(f64::total_cmp);
     let median = sizes.get(sizes.len() / 2).copied().unwrap_or(1.0);
     let mut obstacles = Obstacles::new(median.max(options.tab_height).max(0.5));
     for c in &isl.corners {

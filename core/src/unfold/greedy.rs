@@ -252,7 +252,7 @@ fn cell_size(flat: &[Vec<DVec2>]) -> f64 {
         .iter()
         .map(|p| Aabb::of(p.iter().copied()).size().max_element())
         .collect();
-    sizes.sort_by(f64::total_cmp);
+    sizes.sort_unstable_by(f64::total_cmp);
     sizes.get(sizes.len() / 2).copied().unwrap_or(1.0).max(1e-6) * 1.5
 }
 
