@@ -887,7 +887,7 @@ impl App {
             ),
             None => None,
         };
-        let work = tokio::task::spawn_blocking(move || {
+        let work = crate::generate::in_background(move || {
             // The permit is held by the thread, so a job past its time limit still counts until it ends.
             let _permit = permit;
             let mesh = mesh.ok_or("the job has no mesh")?;
@@ -907,7 +907,7 @@ impl App {
                  larger limits.generation_seconds",
                 limit.as_secs()
             )),
-            Ok(Err(join)) => Err(format!("making the pattern crashed (a bug in FoldMold, please report it): {join}")),
+            Ok(Err(crash)) => Err(format!("making the pattern crashed (a bug in FoldMold, please report it): {crash}")),
             Ok(Ok(r)) => r,
         };
         let seconds = started.elapsed().as_secs_f64();

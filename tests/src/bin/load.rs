@@ -10,6 +10,10 @@
 //! multipart upload as a browser sends it. Before the clients start, a large sphere is submitted so that
 //! generation runs during the whole measurement (and every small job is generated after it).
 
+/// The `foldmold` binary's allocator: the daemon here is the one `foldmold serve` runs.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use foldmold_daemon::model::Role;
 use foldmold_daemon::Config;
 use std::time::{Duration, Instant};
