@@ -532,7 +532,11 @@ fn prepare_mesh<'a>(
             }));
         }
         // The compensated surface's volume (what `compensate` calls the cavity: the volume it encloses).
-        (Cow::Owned(m), settings.offset_for(&materials[0]), c.cavity_volume)
+        (
+            Cow::Owned(m),
+            settings.offset_for(&materials[0]),
+            c.cavity_volume,
+        )
     };
     // The cavity: the pattern's surface less half the paper and the wax, inward.
     let inward: Vec<f64> = mesh

@@ -161,7 +161,10 @@ impl Aabb {
 pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
     // By x, then y, in `f64::total_cmp`'s order, sorting integer keys with that order (twice as fast as
     // comparing the floats). The order is total, so an unstable sort gives the one order.
-    let mut keys: Vec<(i64, i64)> = points.iter().map(|p| (total_key(p.x), total_key(p.y))).collect();
+    let mut keys: Vec<(i64, i64)> = points
+        .iter()
+        .map(|p| (total_key(p.x), total_key(p.y)))
+        .collect();
     keys.sort_unstable();
     let mut pts: Vec<DVec2> = keys
         .into_iter()

@@ -163,6 +163,9 @@ impl App {
             }),
             settings,
             pattern: None,
+            // Checked again as the job is stored: the early check before the upload cannot see
+            // submissions running at the same time.
+            open_limit: Some(self.config.limits.queued_jobs_of(&person.name)),
         })
         .await
     }

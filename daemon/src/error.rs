@@ -61,6 +61,7 @@ impl From<StoreError> for Error {
             StoreError::NoJob(id) => Error::NotFound(format!("there is no job {id}")),
             StoreError::Conflict { .. } => Error::Conflict(e.to_string()),
             StoreError::PersonExists(_) => Error::Conflict(e.to_string()),
+            StoreError::TooManyJobs { .. } => Error::TooMany(e.to_string()),
             other => Error::Internal(other.to_string()),
         }
     }

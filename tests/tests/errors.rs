@@ -883,3 +883,43 @@ async fn over_the_job_limit_a_large_upload_is_answered_429_and_not_stored() {
     );
     let _ = d.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn many_submissions_at_once_never_pass_the_job_limit() {
+    let d = TestDaemon::start(Options {
+        toml: "[limits]\nmax_queued_jobs = 3\n".into(),
+        ..Options::default()
+    })
+    .await;
+    let token = d.token("ana", Role::Maker).await;
+    // Twelve at once, meshes and patterns mixed: each passes the early check before any is stored.
+    let sends = (0..12).map(|i| {
+        let ana = d.client(&token);
+        async move {
+            if i % 2 == 0 {
+                ana.submit_mesh(
+                    &format!("box{i}.obj"),
+                    box_obj(10.0 + i as f64, 10.0, 10.0),
+                    "{}",
+                )
+                .await
+            } else {
+                ana.submit_pattern(squares_pattern(1, 30.0)).await
+            }
+        }
+    });
+    let answers = futures::future::join_all(sends).await;
+    let accepted = answers.iter().filter(|r| r.status == 202).count();
+    let refused = answers
+        .iter()
+        .filter(|r| (r.status, r.code()) == (429, "too_many_jobs"))
+        .count();
+    assert_eq!(
+        (accepted, refused),
+        (3, 9),
+        "{:?}",
+        answers.iter().map(|r| r.status).collect::<Vec<_>>()
+    );
+    assert_eq!(d.client(&token).get("/api/v1/jobs").await.json["total"], 3);
+    let _ = d.stop().await;
+}

@@ -131,6 +131,7 @@ pub async fn submit(
                     pages: pattern.pages as i64,
                     warnings,
                 }),
+                open_limit: Some(app.config.limits.queued_jobs_of(&person.name)),
             })
             .await?;
         return Ok(accepted(job));

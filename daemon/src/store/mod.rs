@@ -43,6 +43,16 @@ pub enum StoreError {
     /// A person of that name already has a live token.
     #[error("{0} already has a token; revoke it first")]
     PersonExists(String),
+    /// The owner already has as many open jobs as [`NewJob::open_limit`] allows.
+    #[error("{owner} has {open} jobs queued or ready, the limit is {limit}: wait for some to be cut or cancel some")]
+    TooManyJobs {
+        /// Who submitted.
+        owner: String,
+        /// Their open jobs.
+        open: i64,
+        /// The limit.
+        limit: u32,
+    },
     /// A stored row that cannot be read back.
     #[error("corrupt record: {0}")]
     Corrupt(String),
@@ -72,6 +82,9 @@ pub struct NewJob {
     pub settings: serde_json::Value,
     /// For a given pattern: its hash, pages and warnings.
     pub pattern: Option<PatternRef>,
+    /// Refuse the job (with [`StoreError::TooManyJobs`]) when the owner already has this many jobs queued,
+    /// generating or ready: counted and inserted in one transaction, so concurrent submissions cannot pass it.
+    pub open_limit: Option<u32>,
 }
 
 /// A stored pattern file and what the job shows of it.

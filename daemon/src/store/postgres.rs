@@ -22,6 +22,10 @@ use sqlx::{PgPool, Postgres, Row, Transaction};
 use std::str::FromStr;
 use std::time::Duration;
 
+/// An owner's jobs queued, generating or ready (what the job limit counts).
+const OPEN_JOBS_OF: &str =
+    "SELECT COUNT(*) FROM jobs WHERE owner = $1 AND state IN ('queued', 'generating', 'ready')";
+
 static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/postgres");
 
 /// The key of the advisory lock that orders event ids.
@@ -550,6 +554,25 @@ impl Store for PgStore {
 
     async fn insert_job(&self, job: NewJob) -> Result<(Job, Event), StoreError> {
         let mut tx = self.pool.begin().await?;
+        if let Some(limit) = job.open_limit {
+            // One owner's inserts wait for each other (across every daemon of the workshop) until this
+            // transaction ends, so the count stays true until the job is in.
+            sqlx::query("SELECT pg_advisory_xact_lock(hashtext('foldmold-jobs-of:' || $1))")
+                .bind(&job.owner)
+                .execute(&mut *tx)
+                .await?;
+            let open: i64 = sqlx::query_scalar(OPEN_JOBS_OF)
+                .bind(&job.owner)
+                .fetch_one(&mut *tx)
+                .await?;
+            if open >= i64::from(limit) {
+                return Err(StoreError::TooManyJobs {
+                    owner: job.owner,
+                    open,
+                    limit,
+                });
+            }
+        }
         let at = now();
         let (pattern_sha, pages, warnings) = match &job.pattern {
             Some(p) => (
@@ -736,12 +759,10 @@ impl Store for PgStore {
     }
 
     async fn open_jobs_of(&self, owner: &str) -> Result<i64, StoreError> {
-        Ok(sqlx::query_scalar(
-            "SELECT COUNT(*) FROM jobs WHERE owner = $1 AND state IN ('queued', 'generating', 'ready')",
-        )
-        .bind(owner)
-        .fetch_one(&self.pool)
-        .await?)
+        Ok(sqlx::query_scalar(OPEN_JOBS_OF)
+            .bind(owner)
+            .fetch_one(&self.pool)
+            .await?)
     }
 
     async fn count_by_state(&self) -> Result<Vec<(JobState, i64)>, StoreError> {

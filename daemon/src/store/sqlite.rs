@@ -14,6 +14,10 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
+/// An owner's jobs queued, generating or ready (what the job limit counts).
+const OPEN_JOBS_OF: &str =
+    "SELECT COUNT(*) FROM jobs WHERE owner = ? AND state IN ('queued', 'generating', 'ready')";
+
 static MIGRATOR: sqlx::migrate::Migrator = sqlx::migrate!("./migrations/sqlite");
 
 /// The SQLite implementation of [`Store`].
@@ -499,6 +503,20 @@ impl Store for SqliteStore {
 
     async fn insert_job(&self, job: NewJob) -> Result<(Job, Event), StoreError> {
         let mut tx = self.write().await?;
+        if let Some(limit) = job.open_limit {
+            // The one writer connection serialises this count with every other insert.
+            let open: i64 = sqlx::query_scalar(OPEN_JOBS_OF)
+                .bind(&job.owner)
+                .fetch_one(&mut *tx)
+                .await?;
+            if open >= i64::from(limit) {
+                return Err(StoreError::TooManyJobs {
+                    owner: job.owner,
+                    open,
+                    limit,
+                });
+            }
+        }
         let at = now();
         let (pattern_sha, pages, warnings) = match &job.pattern {
             Some(p) => (
@@ -745,7 +763,7 @@ impl Store for SqliteStore {
     }
 
     async fn open_jobs_of(&self, owner: &str) -> Result<i64, StoreError> {
-        Ok(sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE owner = ? AND state IN ('queued', 'generating', 'ready')")
+        Ok(sqlx::query_scalar(OPEN_JOBS_OF)
             .bind(owner)
             .fetch_one(&self.pool)
             .await?)

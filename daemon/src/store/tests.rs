@@ -71,6 +71,7 @@ on_both!(
     devices_are_saved_and_updated,
     cut_queues_keep_their_order_per_device,
     an_interrupted_cut_waits_first_for_its_device_after_a_restart,
+    concurrent_submissions_never_pass_the_job_limit,
 );
 
 fn new_job(owner: &str) -> NewJob {
@@ -80,6 +81,7 @@ fn new_job(owner: &str) -> NewJob {
         mesh: None,
         settings: serde_json::json!({"fit_size": 150}),
         pattern: None,
+        open_limit: None,
     }
 }
 
@@ -94,6 +96,7 @@ fn ready_job(owner: &str, pages: i64) -> NewJob {
             pages,
             warnings: vec![serde_json::json!({"code": "thin", "message": "a thin strip"})],
         }),
+        open_limit: None,
     }
 }
 
@@ -575,3 +578,35 @@ async fn an_interrupted_cut_waits_first_for_its_device_after_a_restart(t: TestSt
 }
 
 mod workshop;
+
+async fn concurrent_submissions_never_pass_the_job_limit(t: TestStore) {
+    let s = t.s();
+    // Another maker's jobs do not count; a cut one frees a place.
+    s.insert_job(new_job("bo")).await.unwrap();
+    let limited = || NewJob {
+        open_limit: Some(3),
+        ..new_job("ana")
+    };
+    let tries: Vec<_> = (0..12).map(|_| s.insert_job(limited())).collect();
+    let results = futures::future::join_all(tries).await;
+    let stored = results.iter().filter(|r| r.is_ok()).count();
+    assert_eq!(stored, 3, "{results:?}");
+    for r in results.iter().filter(|r| r.is_err()) {
+        match r {
+            Err(StoreError::TooManyJobs { owner, open, limit }) => {
+                assert_eq!((owner.as_str(), *open, *limit), ("ana", 3, 3));
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+    assert_eq!(s.open_jobs_of("ana").await.unwrap(), 3);
+    assert_eq!(s.open_jobs_of("bo").await.unwrap(), 1);
+    t.exec("UPDATE jobs SET state = 'done' WHERE owner = 'ana' AND id = (SELECT MIN(id) FROM jobs WHERE owner = 'ana')")
+        .await
+        .unwrap();
+    s.insert_job(limited()).await.unwrap();
+    assert!(matches!(
+        s.insert_job(limited()).await,
+        Err(StoreError::TooManyJobs { .. })
+    ));
+}

@@ -20,6 +20,7 @@ fn queued(owner: &str) -> NewJob {
         mesh: None,
         settings: serde_json::json!({}),
         pattern: None,
+        open_limit: None,
     }
 }
 
