@@ -600,8 +600,6 @@ fn a_pattern_declaring_usize_max_pages_is_checked_page_by_used_page() {
 }
 
 #[test]
-#[ignore = "open bug in core/src/ribs (not this test's files): rib Z1a's outline crosses itself at the µm scale; \
-            found by fuzz/unfold, see bench/README.md (Fuzzing)"]
 fn fuzzed_mesh_with_an_open_top_gives_ribs_whose_outlines_do_not_cross() {
     // fuzz/findings/unfold/crash-05fe81a1…: a cube whose top corner is pulled out, with degenerate faces.
     let obj =

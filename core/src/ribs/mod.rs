@@ -13,6 +13,7 @@
 //! meet. Rib parts are labelled `X1a`, `X1b`, ... and packed onto their own pages after the islands.
 
 pub mod region;
+pub mod simple;
 pub mod slice;
 pub mod split;
 
@@ -417,8 +418,9 @@ fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
     let (a, b) = give_scraps(a, b);
     let (b, a) = give_scraps(b, a);
     let mut parts = Vec::new();
+    let mut dropped = 0;
     for half in [a, b] {
-        let mut shapes = half;
+        let mut shapes = simple_shapes(half, &mut dropped);
         shapes.sort_by(|x, y| {
             region::area(&vec![y.clone()]).total_cmp(&region::area(&vec![x.clone()]))
         });
@@ -429,6 +431,16 @@ fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
                 contours: shape,
             });
         }
+    }
+    if dropped > 0 {
+        warnings.push(Warning::new(
+            "rib-degenerate",
+            format!(
+                "rib {}: {dropped} piece(s) thinner than {:.1} mm (too thin to cut) were left out; move the rib or make the border wider (rib_border)",
+                rib.name,
+                2.0 * OPEN_MM
+            ),
+        ));
     }
     for part in &parts {
         let shrunk = region::offset(&vec![part.contours.clone()], -MIN_LIGAMENT_MM / 2.0);
@@ -444,6 +456,40 @@ fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
         }
     }
     rib.parts = parts;
+}
+
+/// Radius of the closing and opening that mend a shape that pinches, mm: cracks and necks thinner than twice
+/// this go.
+const OPEN_MM: f64 = 0.1;
+
+/// The shapes of a half as simple polygons that keep [`simple::CLEARANCE_MM`] from themselves and each other.
+/// Specks and spikes below [`simple::MAX_LOBE_MM`] are cut off; a shape that pinches (a crack or neck of no
+/// width, a hole touching its outline) is closed and opened by [`OPEN_MM`] (grown by it, shrunk by twice it,
+/// grown again), which fills such cracks and parts it at such necks; what still is not simple, or vanishes,
+/// is counted in `dropped`.
+fn simple_shapes(half: Region, dropped: &mut usize) -> Region {
+    let mut out = Vec::with_capacity(half.len());
+    for shape in half {
+        match simple::shape(&shape) {
+            Ok(s) => out.push(s),
+            Err(simple::Degenerate::Vanished) => *dropped += 1,
+            Err(simple::Degenerate::Pinched) => {
+                // Closed (cracks of no width filled) and opened (spikes and necks of no width cut).
+                let grown = region::offset(&vec![shape], OPEN_MM);
+                let opened = region::offset(&region::offset(&grown, -2.0 * OPEN_MM), OPEN_MM);
+                if opened.is_empty() {
+                    *dropped += 1;
+                }
+                for s in opened {
+                    match simple::shape(&s) {
+                        Ok(s) => out.push(s),
+                        Err(_) => *dropped += 1,
+                    }
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Parts of `from` smaller than this go to the other half when they touch it, mm².
@@ -624,4 +670,59 @@ pub fn attach(
     }
     pattern.pages = first + pages;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_shape_with_a_crack_of_no_width_is_mended_not_dropped() {
+        // A 20 mm square with a cut 5 mm deep and 0.01 µm wide into its bottom edge.
+        let c = vec![
+            [0.0, 0.0],
+            [10.0, 0.0],
+            [10.0, 5.0],
+            [10.000_01, 0.0],
+            [20.0, 0.0],
+            [20.0, 20.0],
+            [0.0, 20.0],
+        ];
+        assert_eq!(
+            simple::shape(std::slice::from_ref(&c)),
+            Err(simple::Degenerate::Pinched)
+        );
+        let mut dropped = 0;
+        let out = simple_shapes(vec![vec![c]], &mut dropped);
+        assert_eq!((out.len(), dropped), (1, 0));
+        assert!(simple::shape(&out[0]).is_ok());
+        // Only the corners are rounded (by 0.1 mm).
+        assert!(
+            (region::area(&out) - 400.0).abs() < 0.05,
+            "{}",
+            region::area(&out)
+        );
+    }
+
+    #[test]
+    fn a_shape_pinched_to_a_point_is_parted_into_two() {
+        // Two 10 mm squares whose corners meet within 0.1 µm, as one contour.
+        let c = vec![
+            [0.0, 0.0],
+            [10.0, 0.0],
+            [10.0, 10.0],
+            [20.0, 10.0],
+            [20.0, 20.0],
+            [10.0, 20.0],
+            [10.000_1, 10.0],
+            [0.0, 10.0],
+        ];
+        let mut dropped = 0;
+        let out = simple_shapes(vec![vec![c]], &mut dropped);
+        assert_eq!((out.len(), dropped), (2, 0));
+        for s in &out {
+            assert!((region::area(&vec![s.clone()]) - 100.0).abs() < 0.1);
+            assert!(simple::shape(s).is_ok());
+        }
+    }
 }

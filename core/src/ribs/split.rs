@@ -9,6 +9,8 @@ pub const SLIDE_TOLERANCE_MM: f64 = 0.05;
 const TONGUE_MIN_SEGMENT_MM: f64 = 12.0;
 /// Material left around a notch, mm.
 const TONGUE_RIM_MM: f64 = 3.0;
+/// How far a tongue's quad reaches over the split line into its own half, mm (less than the rim).
+const TONGUE_OVERLAP_MM: f64 = 1.0;
 
 /// Where a rib is split: the halves slide apart along `dir` (half `a` towards `+dir`), the split line is
 /// `p · dir = at`.
@@ -302,8 +304,16 @@ pub fn halves(full: &Region, holes: &Region, s: &Split, reach: f64) -> (Region, 
             if !inside(&room) || !inside(&root) {
                 continue;
             }
-            let end = s.at + sign * depth;
-            let tongue = quad(s, s.at.min(end), s.at.max(end), wm - half, wm + half);
+            // The tongue reaches back over the split line into its own half, so that its edge and the split
+            // line (the same line, computed apart) leave no sliver between them.
+            let (root_end, end) = (s.at - sign * TONGUE_OVERLAP_MM, s.at + sign * depth);
+            let tongue = quad(
+                s,
+                root_end.min(end),
+                root_end.max(end),
+                wm - half,
+                wm + half,
+            );
             key = if owner_a {
                 region::union(&key, &tongue)
             } else {
