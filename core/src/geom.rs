@@ -159,18 +159,29 @@ impl Aabb {
 
 /// Convex hull, counter-clockwise, without collinear points (Andrew's monotone chain).
 pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
-    let mut pts: Vec<DVec2> = points.to_vec();
-    // The order is total (no two different points compare equal), so an unstable sort gives the one order.
-    pts.sort_unstable_by(lex);
+    // By x, then y, in `f64::total_cmp`'s order, sorting integer keys with that order (twice as fast as
+    // comparing the floats). The order is total, so an unstable sort gives the one order.
+    let mut keys: Vec<(i64, i64)> = points.iter().map(|p| (total_key(p.x), total_key(p.y))).collect();
+    keys.sort_unstable();
+    let mut pts: Vec<DVec2> = keys
+        .into_iter()
+        .map(|(x, y)| DVec2::new(from_total_key(x), from_total_key(y)))
+        .collect();
     hull_of_sorted(&mut pts)
 }
 
-/// Points by x, then y.
-fn lex(a: &DVec2, b: &DVec2) -> std::cmp::Ordering {
-    a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y))
+/// An integer that orders like `f64::total_cmp` (the same bit trick).
+fn total_key(x: f64) -> i64 {
+    let bits = x.to_bits() as i64;
+    bits ^ (((bits >> 63) as u64) >> 1) as i64
 }
 
-/// Andrew's monotone chain over points sorted by [`lex`] (duplicates are dropped here).
+/// The float of a [`total_key`] (the trick undoes itself).
+fn from_total_key(key: i64) -> f64 {
+    f64::from_bits((key ^ (((key >> 63) as u64) >> 1) as i64) as u64)
+}
+
+/// Andrew's monotone chain over points sorted by x, then y (duplicates are dropped here).
 fn hull_of_sorted(pts: &mut Vec<DVec2>) -> Vec<DVec2> {
     pts.dedup();
     if pts.len() < 3 {
@@ -218,7 +229,7 @@ pub fn candidate_angles(hull: &[DVec2]) -> Vec<f64> {
         })
         .collect();
     out.extend((0..45).map(|k| k as f64 * FAN_STEP));
-    out.sort_by(f64::total_cmp);
+    out.sort_unstable_by(f64::total_cmp);
     out.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
     out
 }
@@ -269,6 +280,22 @@ pub fn fitting_angle(hull: &[DVec2], w: f64, h: f64) -> Option<f64> {
     }
     let (excess, angle) = refine(hull, w, h, best);
     (excess <= 0.0).then_some(angle)
+}
+
+/// The candidate angle (see [`candidate_angles`]) at which a convex counter-clockwise hull's box has the least
+/// area: the first of them on a tie. Linear in the hull's size for each angle's extents (rotating calipers)
+/// instead of a pass over the hull per angle.
+pub fn min_area_angle(hull: &[DVec2]) -> f64 {
+    let mut calipers = Calipers::new(hull);
+    let mut best: Option<(f64, f64)> = None;
+    for a in candidate_angles(hull) {
+        let e = calipers.extent_at(a);
+        let area = e.x * e.y;
+        if best.is_none_or(|(b, _)| area.total_cmp(&b).is_lt()) {
+            best = Some((area, a));
+        }
+    }
+    best.map_or(0.0, |(_, a)| a)
 }
 
 /// Quick necessary conditions for a convex hull to fit in `w × h` in some rotation, each linear in the hull and
