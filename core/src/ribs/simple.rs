@@ -300,6 +300,28 @@ mod tests {
     }
 
     #[test]
+    fn a_tiny_loop_where_an_edge_crosses_back_is_cut_at_the_crossing() {
+        // Along the top edge, a 10 µm loop whose third edge crosses the first.
+        let c = vec![
+            [0.0, 0.0],
+            [10.0, 0.0],
+            [10.0, 10.0],
+            [5.0, 10.0],
+            [5.01, 10.01],
+            [5.01, 9.99],
+            [0.0, 10.0],
+        ];
+        let out = contour(&c).unwrap().unwrap();
+        assert!(find_flaw(&out).is_none());
+        assert!(out.iter().all(|p| p[1] <= 10.0 + 1e-12), "{out:?}");
+        assert!(out
+            .iter()
+            .any(|p| (p[0] - 5.01).abs() < 1e-9 && (p[1] - 10.0).abs() < 1e-9));
+        // The square less the input's 10 µm deep wedge down to (0, 10).
+        assert!((area2(&out) / 2.0 - (100.0 - 0.005 * 5.01)).abs() < 1e-6);
+    }
+
+    #[test]
     fn points_a_fraction_of_a_micron_apart_become_one() {
         let mut c = square(0.0, 0.0, 10.0);
         c.insert(2, [10.0, 10.0 - 3e-4]);
