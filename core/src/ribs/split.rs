@@ -9,6 +9,13 @@ pub const SLIDE_TOLERANCE_MM: f64 = 0.05;
 const TONGUE_MIN_SEGMENT_MM: f64 = 12.0;
 /// Material left around a notch, mm.
 const TONGUE_RIM_MM: f64 = 3.0;
+/// Where the split line is not straight, how far outside the obstacles' columns the halves part, mm.
+const COLUMN_STEP_MM: f64 = 1.0;
+/// How far the strip that moves a column's edge out reaches into the column, mm.
+const COLUMN_INSET_MM: f64 = 0.05;
+/// A split line this near an obstacle's outermost point (along `dir`) leaves the column's edge where it is:
+/// the wedge it leaves is thinner than the rounding, mm.
+const CUSP_MIN_MM: f64 = 0.05;
 /// How far a tongue's quad reaches over the split line into its own half, mm (less than the rim).
 const TONGUE_OVERLAP_MM: f64 = 1.0;
 
@@ -230,9 +237,34 @@ fn side_a(s: &Split, holes: &Region, reach: f64) -> Region {
         return half_a;
     }
     let len = 4.0 * reach;
-    let beyond = sweep(holes, s.dir, len);
-    let before = sweep(holes, [-s.dir[0], -s.dir[1]], len);
-    region::difference(&region::union(&half_a, &beyond), &before)
+    let mut with = region::union(&half_a, &sweep(holes, s.dir, len));
+    let mut without = sweep(holes, [-s.dir[0], -s.dir[1]], len);
+    // At the obstacles' outermost points across `dir` the columns' edges touch the obstacles: leaving them
+    // there, the halves would part along a line tangent to an obstacle, which gives one half a wedge of no
+    // angle between the line and the obstacle. Instead the halves part on a line `COLUMN_STEP_MM` further
+    // out, reached from the obstacle's outermost point at a right angle: no obstacle lies in those columns, so
+    // both halves still slide free.
+    let n = perp(s.dir);
+    let points = || holes.iter().flatten().flatten().copied();
+    let first = |better: fn(f64, f64) -> bool| {
+        points().reduce(|m, p| if better(dot(p, n), dot(m, n)) { p } else { m })
+    };
+    for (p, out) in [(first(|a, b| a < b), -1.0), (first(|a, b| a > b), 1.0)] {
+        let Some(p) = p else { continue };
+        let (tp, wp) = (dot(p, s.dir), dot(p, n));
+        if (s.at - tp).abs() < CUSP_MIN_MM {
+            continue;
+        }
+        let (w0, w1) = (wp + out * COLUMN_STEP_MM, wp - out * COLUMN_INSET_MM);
+        // The strip reaches over the split line into the half it joins (no sliver between two lines that
+        // should be one) and a little into the obstacle's column (all obstacle or sweep there).
+        if s.at > tp {
+            with = region::union(&with, &quad(s, tp, s.at + 1.0, w0.min(w1), w0.max(w1)));
+        } else {
+            without = region::union(&without, &quad(s, s.at - 1.0, tp, w0.min(w1), w0.max(w1)));
+        }
+    }
+    region::difference(&with, &without)
 }
 
 /// The two sides of the split as regions (`a`'s first), `reach` mm each way.
@@ -272,7 +304,10 @@ pub fn halves(full: &Region, holes: &Region, s: &Split, reach: f64) -> (Region, 
             if wmin > wmax || s.straight {
                 [(w0, w1), (0.0, 0.0)]
             } else {
-                [(w0, w1.min(wmin)), (w0.max(wmax), w1)]
+                [
+                    (w0, w1.min(wmin - COLUMN_STEP_MM)),
+                    (w0.max(wmax + COLUMN_STEP_MM), w1),
+                ]
             }
         })
         .filter(|(w0, w1)| w1 > w0)
@@ -327,4 +362,56 @@ pub fn halves(full: &Region, holes: &Region, s: &Split, reach: f64) -> (Region, 
         region::intersection(full, &key),
         region::difference(full, &key),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The sharpest corner of a region's contours, on the material's side, degrees.
+    fn sharpest_corner(r: &Region) -> f64 {
+        let mut least = 360.0f64;
+        for c in r.iter().flatten() {
+            let n = c.len();
+            for i in 0..n {
+                let (a, b, q) = (c[(i + n - 1) % n], c[i], c[(i + 1) % n]);
+                let (u, v) = ([b[0] - a[0], b[1] - a[1]], [q[0] - b[0], q[1] - b[1]]);
+                let turn = (u[0] * v[1] - u[1] * v[0]).atan2(dot(u, v));
+                least = least.min(180.0 - turn.to_degrees());
+            }
+        }
+        least
+    }
+
+    #[test]
+    fn halves_parting_at_an_obstacle_meet_it_at_a_right_angle_not_in_a_wedge() {
+        // A round obstacle of radius 5 in a 40 mm rib, parted across x with the split line 3 mm beyond the
+        // obstacle's middle: in the obstacle's columns the halves part at it, outside them at x = 3.
+        let circle: Vec<P2> = (0..64)
+            .map(|k| {
+                let a = -(k as f64) / 64.0 * std::f64::consts::TAU;
+                [5.0 * a.cos(), 5.0 * a.sin()]
+            })
+            .collect();
+        let holes: Region = vec![vec![circle.clone()]];
+        let rect = region::polygon(&[[-20.0, -20.0], [20.0, -20.0], [20.0, 20.0], [-20.0, 20.0]]);
+        let full = region::difference(&rect, &region::polygon(&circle));
+        let s = Split {
+            dir: [1.0, 0.0],
+            at: 3.0,
+            margin: 0.0,
+            straight: false,
+        };
+        let (a, b) = halves(&full, &holes, &s, 40.0);
+        // The halves make up the rib.
+        assert!((region::area(&a) + region::area(&b) - region::area(&full)).abs() < 0.01);
+        // The obstacle's sides, y = ±5, are where the columns' edges touch it: no half has a wedge there.
+        for half in [&a, &b] {
+            assert!(sharpest_corner(half) > 60.0, "{}", sharpest_corner(half));
+        }
+        // Half a is what lies beyond x = 3, and in the obstacle's columns beyond it; b the rest.
+        assert!(region::contains(&a, [4.0, -10.0]) && region::contains(&b, [2.0, -10.0]));
+        assert!(region::contains(&a, [2.0, 4.8]) && region::contains(&b, [-2.0, 4.8]));
+        assert!(!region::contains(&a, [-8.0, 0.0]) && region::contains(&b, [-8.0, 0.0]));
+    }
 }
