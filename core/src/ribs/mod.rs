@@ -10,7 +10,9 @@
 //! from below and from above, the way their slots engage), Z ribs in the direction with the most room. The
 //! halves meet on a straight line, or, where the mold is in the way of every straight line (a flared pot), at
 //! the mold in its columns and on the line outside them; they carry matching tongues and notches where they
-//! meet. Rib parts are labelled `X1a`, `X1b`, ... and packed onto their own pages after the islands.
+//! meet. Every part is made a simple polygon with room to spare for the rounding of page coordinates
+//! ([`simple`]); a part too thin to cut is left out with a `rib-degenerate` warning. Rib parts are labelled
+//! `X1a`, `X1b`, ... and packed onto their own pages after the islands.
 
 pub mod region;
 pub mod simple;
