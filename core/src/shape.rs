@@ -89,6 +89,51 @@ pub struct TabMark {
     pub label: String,
 }
 
+/// The least width of a slit in an outline: where two tabs touch along their tapers (at a right-angled corner
+/// both tapers lie on one line), the outline goes out to the corner and straight back. Kept exactly collinear,
+/// the pattern's 0.1 µm rounding can make such a slit cross itself; opened this much it cannot, and no cutter
+/// sees the difference.
+pub const SLIT_GAP_MM: f64 = 0.002;
+
+/// Opens every slit of a closed outline (a corner where the outline turns straight back) to [`SLIT_GAP_MM`]:
+/// the shorter arm's far end moves across, to the side where the outline goes on from it.
+fn open_slits(ring: &mut [DVec2]) {
+    let n = ring.len();
+    if n < 4 {
+        return;
+    }
+    for i in 0..n {
+        let at = |k: isize| (i as isize + k).rem_euclid(n as isize) as usize;
+        let (a, b, c) = (ring[at(-1)], ring[i], ring[at(1)]);
+        if (b - a).dot(c - b) >= 0.0 {
+            continue;
+        }
+        // The shorter arm's end moves; the longer arm is the line it keeps clear of.
+        let (from, moving, next, k) = if c.distance(b) <= a.distance(b) {
+            (a, c, ring[at(2)], at(1))
+        } else {
+            (c, a, ring[at(-2)], at(-1))
+        };
+        let normal = (b - from).normalize_or_zero().perp();
+        if normal == DVec2::ZERO || moving.distance(b) <= SLIT_GAP_MM {
+            continue;
+        }
+        let off = (moving - from).dot(normal);
+        if off.abs() >= SLIT_GAP_MM {
+            continue;
+        }
+        let beyond = (next - from).dot(normal);
+        let side = if beyond != 0.0 {
+            beyond.signum()
+        } else if off != 0.0 {
+            off.signum()
+        } else {
+            1.0
+        };
+        ring[k] = moving + normal * (side * SLIT_GAP_MM - off);
+    }
+}
+
 /// Piece names: A, B, ..., Z, AA, AB, ...
 pub fn piece_name(mut i: usize) -> String {
     let mut s = Vec::new();
@@ -754,6 +799,7 @@ fn island_shape(
             }
             k += count;
         }
+        open_slits(&mut ring);
         rings.push(ring);
     }
     if shortened > 0 {
@@ -1081,4 +1127,34 @@ fn labels(shape: &Shape) -> Vec<Vec<DVec2>> {
 fn round(v: f64, digits: i32) -> f64 {
     let k = 10f64.powi(digits);
     (v * k).round() / k
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_slit_is_opened_by_the_gap_towards_where_the_outline_goes_on() {
+        let v = DVec2::new;
+        // Out along y = 0 to (10, 0), straight back to (6, 0), then on below the line.
+        let mut ring = vec![
+            v(0.0, 0.0),
+            v(10.0, 0.0),
+            v(6.0, 0.0),
+            v(3.0, -5.0),
+            v(0.0, -5.0),
+        ];
+        open_slits(&mut ring);
+        assert_eq!(ring[1], v(10.0, 0.0), "the slit's end stays");
+        assert!(
+            (ring[2] - v(6.0, -SLIT_GAP_MM)).length() < 1e-12,
+            "{:?}",
+            ring[2]
+        );
+        // A corner that does not turn back is left alone.
+        let mut square = vec![v(0.0, 0.0), v(1.0, 0.0), v(1.0, 1.0), v(0.0, 1.0)];
+        let before = square.clone();
+        open_slits(&mut square);
+        assert_eq!(square, before);
+    }
 }
