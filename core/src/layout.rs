@@ -137,6 +137,19 @@ impl Bitmap {
         }
         (i * 64 + word.trailing_zeros() as usize).min(self.w)
     }
+    /// The first column `c >= x` of row `y` with cells `c..c + len` all free, if any.
+    fn free_from(&self, x: usize, y: usize, len: usize) -> Option<usize> {
+        let mut start = self.next(x, y, false);
+        while start + len <= self.w {
+            let end = self.next(start, y, true);
+            if end - start >= len {
+                return Some(start);
+            }
+            start = self.next(end, y, false);
+        }
+        None
+    }
+
     /// The last free column before `x` in row `y`, if any.
     fn prev_free(&self, x: usize, y: usize) -> Option<usize> {
         let j = x.checked_sub(1)?;
@@ -347,6 +360,9 @@ struct Oriented {
     cells: usize,
     /// A few rows of the mask with their longest runs: a sheet row with a shorter free run cannot take them.
     probes: Vec<(usize, usize)>,
+    /// The mask's longest run of set cells: its row, first column and length. A place where that run does not
+    /// land on free cells is skipped without testing the rest of the mask.
+    widest: (usize, usize, usize),
 }
 
 /// Packs shapes onto sheets in the given order; returns each shape's placement and the number of pages.
@@ -451,8 +467,17 @@ fn best_spot(
             {
                 continue;
             }
+            let (wy, wx, wlen) = o.widest;
             let mut ox = 0;
-            while ox <= max_x {
+            loop {
+                // The first place from here where the mask's longest run lands on free cells.
+                match sheet.free_from(ox + wx, oy + wy, wlen) {
+                    Some(x) => ox = x - wx,
+                    None => break,
+                }
+                if ox > max_x {
+                    break;
+                }
                 match sheet.collides(&o.mask, ox, oy, &mut first_row) {
                     Some(next) => ox = next,
                     None => {
@@ -506,6 +531,10 @@ fn orientations(outline: &[DVec2], usable: DVec2, cell: f64) -> Vec<Oriented> {
         let last = mask.h - 1;
         let mut probes = vec![(widest, spans[widest]), (0, spans[0]), (last, spans[last])];
         probes.dedup();
+        let run = mask
+            .set_runs(widest)
+            .find(|(s, e)| e - s == spans[widest])
+            .map_or(0, |(s, _)| s);
         out.push(Oriented {
             rot,
             min: b.min,
@@ -513,6 +542,7 @@ fn orientations(outline: &[DVec2], usable: DVec2, cell: f64) -> Vec<Oriented> {
             mask,
             cells,
             probes,
+            widest: (widest, run, spans[widest]),
         });
     }
     out.retain(|o| o.size.x <= usable.x && o.size.y <= usable.y);
