@@ -469,12 +469,9 @@ fn best_spot(
             }
             let (wy, wx, wlen) = o.widest;
             let mut ox = 0;
-            loop {
-                // The first place from here where the mask's longest run lands on free cells.
-                match sheet.free_from(ox + wx, oy + wy, wlen) {
-                    Some(x) => ox = x - wx,
-                    None => break,
-                }
+            // Each time, the first place from here where the mask's longest run lands on free cells.
+            while let Some(x) = sheet.free_from(ox + wx, oy + wy, wlen) {
+                ox = x - wx;
                 if ox > max_x {
                     break;
                 }
