@@ -87,6 +87,20 @@ pub struct NewJob {
     pub open_limit: Option<u32>,
 }
 
+impl NewJob {
+    /// Refuses the job when its owner, who has `open` open jobs, is at its [`NewJob::open_limit`].
+    pub(crate) fn within_limit(&self, open: i64) -> Result<(), StoreError> {
+        match self.open_limit {
+            Some(limit) if open >= i64::from(limit) => Err(StoreError::TooManyJobs {
+                owner: self.owner.clone(),
+                open,
+                limit,
+            }),
+            _ => Ok(()),
+        }
+    }
+}
+
 /// A stored pattern file and what the job shows of it.
 #[derive(Debug, Clone)]
 pub struct PatternRef {

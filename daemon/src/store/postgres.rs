@@ -554,7 +554,7 @@ impl Store for PgStore {
 
     async fn insert_job(&self, job: NewJob) -> Result<(Job, Event), StoreError> {
         let mut tx = self.pool.begin().await?;
-        if let Some(limit) = job.open_limit {
+        if job.open_limit.is_some() {
             // One owner's inserts wait for each other (across every daemon of the workshop) until this
             // transaction ends, so the count stays true until the job is in.
             sqlx::query("SELECT pg_advisory_xact_lock(hashtext('foldmold-jobs-of:' || $1))")
@@ -565,13 +565,7 @@ impl Store for PgStore {
                 .bind(&job.owner)
                 .fetch_one(&mut *tx)
                 .await?;
-            if open >= i64::from(limit) {
-                return Err(StoreError::TooManyJobs {
-                    owner: job.owner,
-                    open,
-                    limit,
-                });
-            }
+            job.within_limit(open)?;
         }
         let at = now();
         let (pattern_sha, pages, warnings) = match &job.pattern {

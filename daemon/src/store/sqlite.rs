@@ -503,19 +503,13 @@ impl Store for SqliteStore {
 
     async fn insert_job(&self, job: NewJob) -> Result<(Job, Event), StoreError> {
         let mut tx = self.write().await?;
-        if let Some(limit) = job.open_limit {
+        if job.open_limit.is_some() {
             // The one writer connection serialises this count with every other insert.
             let open: i64 = sqlx::query_scalar(OPEN_JOBS_OF)
                 .bind(&job.owner)
                 .fetch_one(&mut *tx)
                 .await?;
-            if open >= i64::from(limit) {
-                return Err(StoreError::TooManyJobs {
-                    owner: job.owner,
-                    open,
-                    limit,
-                });
-            }
+            job.within_limit(open)?;
         }
         let at = now();
         let (pattern_sha, pages, warnings) = match &job.pattern {
