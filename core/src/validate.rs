@@ -210,6 +210,8 @@ fn outlines(p: &Pattern, out: &mut Vec<String>) {
         DVec2::new(p.sheet.width - m + SLACK_MM, p.sheet.height - m + SLACK_MM),
     );
     let mut rings: Vec<(usize, String, Vec<DVec2>)> = Vec::new();
+    // Every piece's holes: the ring of its outline in `rings`, and the hole.
+    let mut holes: Vec<(usize, Vec<DVec2>)> = Vec::new();
     for piece in &p.pieces {
         if piece.page >= p.pages {
             out.push(format!(
@@ -249,12 +251,29 @@ fn outlines(p: &Pattern, out: &mut Vec<String>) {
             }
         }
         rings.push((piece.page, piece.id.clone(), outline));
+        for hole in &piece.holes {
+            if hole.len() >= 3 {
+                holes.push((rings.len() - 1, v2(hole)));
+            }
+        }
     }
-    // Self-crossings and crossings between outlines, on a grid of segments.
+    // Self-crossings and crossings between outlines and holes, on a grid of segments. Ring `r` is outline `r`
+    // below `rings.len()`, else hole `r - rings.len()`.
+    let piece_of = |r: usize| {
+        if r < rings.len() {
+            r
+        } else {
+            holes[r - rings.len()].0
+        }
+    };
     for page in used_pages(p) {
         let mut segs: Vec<(usize, DVec2, DVec2)> = Vec::new();
-        for (r, (pg, _, ring)) in rings.iter().enumerate() {
-            if *pg == page {
+        let all = rings
+            .iter()
+            .map(|(pg, _, ring)| (*pg, ring))
+            .chain(holes.iter().map(|(r, ring)| (rings[*r].0, ring)));
+        for (r, (pg, ring)) in all.enumerate() {
+            if pg == page {
                 for i in 0..ring.len() {
                     segs.push((r, ring[i], ring[(i + 1) % ring.len()]));
                 }
@@ -280,17 +299,19 @@ fn outlines(p: &Pattern, out: &mut Vec<String>) {
             }
         }
         for (a, b) in found.into_iter().take(10) {
-            if a == b {
-                out.push(format!(
-                    "the outline of piece {} crosses itself",
-                    rings[a].1
-                ));
-            } else {
-                out.push(format!(
-                    "the outlines of pieces {} and {} cross",
-                    rings[a].1, rings[b].1
-                ));
-            }
+            let (pa, pb) = (piece_of(a), piece_of(b));
+            let id = &rings[pa].1;
+            out.push(match (a == b, pa == pb, a < rings.len(), b < rings.len()) {
+                (true, _, true, _) => format!("the outline of piece {id} crosses itself"),
+                (true, _, false, _) => format!("a hole of piece {id} crosses itself"),
+                (false, true, true, _) | (false, true, _, true) => {
+                    format!("a hole of piece {id} crosses its outline")
+                }
+                (false, true, false, false) => format!("two holes of piece {id} cross"),
+                (false, false, ..) => {
+                    format!("the outlines of pieces {} and {} cross", id, rings[pb].1)
+                }
+            });
         }
         // One outline wholly inside another.
         let on_page: Vec<&(usize, String, Vec<DVec2>)> =

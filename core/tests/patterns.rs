@@ -171,3 +171,52 @@ fn the_same_input_gives_the_same_pattern_byte_for_byte() {
         .to_json();
     assert_eq!(a, b);
 }
+
+#[test]
+fn holes_that_cross_themselves_or_their_outline_are_reported() {
+    let out = valid_pattern(
+        "cube.obj",
+        &obj(&primitives::cube(50.0)),
+        &Settings {
+            ribs: [0, 0, 0],
+            ..Settings::default()
+        },
+    );
+    // Inside the first face of the piece (a 50 mm square), a point well within it.
+    let c = out.pattern.pieces[0].faces[0]
+        .uv
+        .iter()
+        .fold([0.0, 0.0], |s, p| [s[0] + p[0] / 4.0, s[1] + p[1] / 4.0]);
+    let bow_tie = vec![
+        [c[0] - 5.0, c[1] - 5.0],
+        [c[0] + 5.0, c[1] + 5.0],
+        [c[0] + 5.0, c[1] - 5.0],
+        [c[0] - 5.0, c[1] + 5.0],
+    ];
+    let mut crossed = out.pattern.clone();
+    crossed.pieces[0].holes.push(bow_tie);
+    // (No cut path follows the added hole either: that is reported too.)
+    let problems = validate::check(&crossed);
+    assert!(
+        problems.contains(&"a hole of piece A crosses itself".to_string()),
+        "{problems:?}"
+    );
+    assert!(
+        !problems.iter().any(|p| p.contains("crosses its outline")),
+        "{problems:?}"
+    );
+    // A long thin hole reaching out through the outline.
+    let through = vec![
+        [c[0], c[1] - 0.5],
+        [c[0] + 500.0, c[1] - 0.5],
+        [c[0] + 500.0, c[1] + 0.5],
+        [c[0], c[1] + 0.5],
+    ];
+    let mut out_through = out.pattern.clone();
+    out_through.pieces[0].holes.push(through);
+    let problems = validate::check(&out_through);
+    assert!(
+        problems.contains(&"a hole of piece A crosses its outline".to_string()),
+        "{problems:?}"
+    );
+}
