@@ -66,6 +66,10 @@ pub struct Report {
     pub cavity_volume_mm3: f64,
     /// Outward offset applied to the main material's faces, mm (0 with no compensation).
     pub offset_mm: f64,
+    /// Share of the surface (0–1) that got less than the full offset: concave details finer than it.
+    pub offset_reduced_share: f64,
+    /// The largest shortfall of the offset there, mm (0 when every face got all of it).
+    pub offset_shortfall_mm: f64,
     /// The imported mesh's face count when the face resolution was changed.
     pub simplified_from: Option<usize>,
     /// Largest distance between the resolved and the imported surface, mm, when the resolution was changed.
@@ -262,6 +266,8 @@ pub fn generate_from_mesh_with(
         pattern_volume_mm3: prepared.pattern_volume,
         cavity_volume_mm3: prepared.cavity_volume,
         offset_mm: prepared.offset,
+        offset_reduced_share: prepared.offset_reduced_share,
+        offset_shortfall_mm: r6(prepared.offset_shortfall_mm),
         simplified_from: prepared.simplified_from,
         deviation_mm: prepared.deviation,
         materials: prepared.materials.iter().map(|m| m.name.clone()).collect(),
@@ -405,6 +411,8 @@ struct Prepared<'a> {
     /// Per face of `mesh`, its index into `materials`.
     face_material: Vec<usize>,
     offset: f64,
+    offset_reduced_share: f64,
+    offset_shortfall_mm: f64,
     model_volume: f64,
     pattern_volume: f64,
     cavity_volume: f64,
@@ -516,20 +524,40 @@ fn prepare_mesh<'a>(
         .map(|&m| materials[m].offset(materials[m].wax_coat))
         .collect();
     let model_volume = compensate::volume(&mesh);
+    let (mut offset_reduced_share, mut offset_shortfall_mm) = (0.0, 0.0);
     let (mesh, offset, pattern_volume) = if settings.no_compensation {
         (mesh, 0.0, model_volume)
     } else {
         let (m, c) = compensate::compensate(&mesh, &physical);
-        if c.flipped > 0 {
-            return Err(Error::Mesh(MeshError::Invalid {
-                file: imported.file.clone(),
-                message: format!(
-                    "{} face(s) turned over when the surface was offset by {:.2} mm: the model has concave \
-                     details smaller than the paper and wax; simplify it (--faces, --facet-size) or use \
-                     --no-compensation",
-                    c.flipped, c.max_offset
+        offset_reduced_share = c.reduced_share;
+        offset_shortfall_mm = c.max_shortfall;
+        if c.reduced_faces > 0 {
+            if settings.exact_offset {
+                return Err(Error::Mesh(MeshError::Invalid {
+                    file: imported.file.clone(),
+                    message: format!(
+                        "{} face(s) cannot be offset by the full {:.2} mm (up to {:.2} mm less): the model has \
+                         concave details finer than the paper and wax; allow a smaller offset there (leave \
+                         exact_offset off), simplify the model (faces, facet_size) or turn compensation off",
+                        c.reduced_faces, c.max_offset, c.max_shortfall
+                    ),
+                }));
+            }
+            warnings.push(Warning::new(
+                "compensation-reduced",
+                format!(
+                    "{} of the surface ({} face(s), concave details finer than the {:.2} mm offset) was offset \
+                     less, by up to {:.2} mm: the cast comes out up to that much larger there",
+                    if c.reduced_share < 0.001 {
+                        "under 0.1 %".to_string()
+                    } else {
+                        format!("{:.1} %", 100.0 * c.reduced_share)
+                    },
+                    c.reduced_faces,
+                    c.max_offset,
+                    c.max_shortfall
                 ),
-            }));
+            ));
         }
         // The compensated surface's volume (what `compensate` calls the cavity: the volume it encloses).
         (
@@ -558,6 +586,8 @@ fn prepare_mesh<'a>(
         materials,
         face_material,
         offset,
+        offset_reduced_share,
+        offset_shortfall_mm,
         model_volume,
         pattern_volume,
         cavity_volume,
@@ -692,6 +722,15 @@ fn assemble(
                 piece: piece.clone(),
                 closed: false,
                 points: sc.iter().map(|p| pt(*p)).collect(),
+            });
+        }
+        for sl in &s.slits {
+            paths.push(Path {
+                page,
+                kind: PathKind::Cut,
+                piece: piece.clone(),
+                closed: false,
+                points: sl.iter().map(|p| pt(*p)).collect(),
             });
         }
         for h in &s.holes {

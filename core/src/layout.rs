@@ -560,6 +560,7 @@ mod tests {
                 DVec2::new(0.0, s),
             ],
             holes: vec![],
+            slits: vec![],
             scores: vec![],
             draws: vec![],
             faces: vec![],

@@ -96,6 +96,9 @@ pub struct Settings {
     pub wax_coat: Option<f64>,
     /// Do not offset the surface for the paper's thickness and the wax coat.
     pub no_compensation: bool,
+    /// Refuse the job when the compensation offset cannot be had everywhere (by default, concave details finer
+    /// than the offset get less of it, and the report says how much).
+    pub exact_offset: bool,
     /// Simplify the mesh to at most this many faces (triangles) before unfolding.
     pub faces: Option<usize>,
     /// Simplify the mesh to faces of about this size, mm.
@@ -196,6 +199,7 @@ impl Default for Settings {
             thickness: None,
             wax_coat: None,
             no_compensation: false,
+            exact_offset: false,
             faces: None,
             facet_size: None,
             subdivide: 0,

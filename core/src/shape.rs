@@ -22,6 +22,8 @@ pub struct Shape {
     pub outline: Vec<DVec2>,
     /// Holes cut inside it.
     pub holes: Vec<Vec<DVec2>>,
+    /// Slits: open cut polylines inside the piece (zipped notches, see [`crate::notch`]).
+    pub slits: Vec<Vec<DVec2>>,
     /// Score polylines (folds, tab fold lines).
     pub scores: Vec<Vec<DVec2>>,
     /// Draw polylines (labels).
@@ -44,6 +46,7 @@ impl Shape {
         let f = |p: &mut DVec2| *p = t.apply(*p);
         self.outline.iter_mut().for_each(f);
         self.holes.iter_mut().flatten().for_each(f);
+        self.slits.iter_mut().flatten().for_each(f);
         self.scores.iter_mut().flatten().for_each(f);
         self.draws.iter_mut().flatten().for_each(f);
         self.faces
@@ -298,6 +301,11 @@ struct Boundaries<'a> {
     joint: Vec<String>,
     /// Per seam label, the cells (along the 3D edge) whose features are left out for lack of room.
     skip: FastMap<usize, std::collections::BTreeSet<usize>>,
+    /// Boundary half-edges inside a zipped notch (see [`crate::notch`]): no joinery, no outline of their own;
+    /// with whether the zipped outline still visits the half-edge's start (a notch's first corner).
+    zipped: FastMap<(u32, u32), bool>,
+    /// Per island, the slits of its zipped notches (open cut paths, island frame).
+    slits: Vec<Vec<Vec<DVec2>>>,
 }
 
 impl<'a> Boundaries<'a> {
@@ -317,6 +325,27 @@ impl<'a> Boundaries<'a> {
             }
         }
         let joint = vec!["glue_tab".to_string(); unfolding.edges.len()];
+        // Narrow notches zipped shut: their edges get no joinery and the outline steps across their mouths.
+        let mut zipped = FastMap::default();
+        let mut slits = Vec::with_capacity(unfolding.islands.len());
+        for isl in &unfolding.islands {
+            let mut mine = Vec::new();
+            for lp in &isl.loops {
+                let local = |f: u32| unfolding.place[f as usize].1 as usize;
+                let points: Vec<DVec2> = lp
+                    .iter()
+                    .map(|h| isl.corners[local(h.face)][h.corner as usize])
+                    .collect();
+                let z = crate::notch::zip(&points);
+                for (k, h) in lp.iter().enumerate() {
+                    if z.zipped[k] {
+                        zipped.insert((h.face, h.corner), z.visited[k]);
+                    }
+                }
+                mine.extend(z.slits);
+            }
+            slits.push(mine);
+        }
         Boundaries {
             unfolding,
             mesh,
@@ -324,7 +353,30 @@ impl<'a> Boundaries<'a> {
             pos,
             joint,
             skip: FastMap::default(),
+            zipped,
+            slits,
         }
+    }
+
+    /// Whether a boundary half-edge lies inside a zipped notch.
+    fn is_zipped(&self, h: &HalfEdge) -> bool {
+        self.zipped.contains_key(&(h.face, h.corner))
+    }
+
+    /// Whether the outline visits the start of a zipped half-edge.
+    fn zipped_visits(&self, h: &HalfEdge) -> bool {
+        self.zipped
+            .get(&(h.face, h.corner))
+            .copied()
+            .unwrap_or(true)
+    }
+
+    /// Whether either side of an edge lies inside a zipped notch.
+    fn edge_zipped(&self, e: usize) -> bool {
+        self.unfolding.edges[e]
+            .sides
+            .iter()
+            .any(|s| self.zipped.contains_key(s))
     }
 
     fn edge(&self, h: &HalfEdge) -> usize {
@@ -433,8 +485,11 @@ impl<'a> Boundaries<'a> {
     /// starting from the loop's `start_of`.
     fn tiled_runs(&self, lp: &[HalfEdge], label: &[usize], tiles: &TileSet) -> Vec<(usize, usize)> {
         let (n, k0) = (lp.len(), self.start_of(lp));
-        let tiled =
-            |h: &HalfEdge| self.is_seam(h) && tiles.joints.contains_key(&self.joint[self.edge(h)]);
+        let tiled = |h: &HalfEdge| {
+            self.is_seam(h)
+                && !self.is_zipped(h)
+                && tiles.joints.contains_key(&self.joint[self.edge(h)])
+        };
         let mut runs = Vec::new();
         let mut k = k0;
         while k < k0 + n {
@@ -537,6 +592,10 @@ impl<'a> Boundaries<'a> {
             let mut j = options.joint.clone();
             if let Some((_, k)) = options.joint_edges.iter().find(|(k, _)| *k == e.key) {
                 j = k.clone();
+            }
+            if self.edge_zipped(i) {
+                // One side lies in a zipped notch: no tiles fit there; the other side gets a glue tab.
+                j = "glue_tab".into();
             }
             if j == "auto" {
                 j = if curved[i] && known("pin") {
@@ -648,6 +707,7 @@ pub fn build(
         let flip = |p: &mut DVec2| p.y = -p.y;
         shape.outline.iter_mut().for_each(flip);
         shape.holes.iter_mut().flatten().for_each(flip);
+        shape.slits.iter_mut().flatten().for_each(flip);
         shape.scores.iter_mut().flatten().for_each(flip);
         shape.draws.iter_mut().flatten().for_each(flip);
         shape
@@ -739,6 +799,14 @@ fn island_shape(
         let mut k = k0;
         while k < k0 + n {
             let h = &lp[k % n];
+            if bd.is_zipped(h) {
+                // Inside a zipped notch: the outline steps from the notch's first corner across its mouth.
+                if bd.zipped_visits(h) {
+                    ring.push(point(h));
+                }
+                k += 1;
+                continue;
+            }
             if let Some((placed, count)) = features.get(&(h.face, h.corner)) {
                 ring.extend(placed.line[..placed.line.len() - 1].iter().copied());
                 holes_from_joints.extend(placed.holes.iter().cloned());
@@ -768,6 +836,7 @@ fn island_shape(
             while k + count < k0 + n && len < run_limit {
                 let (prev, next) = (&lp[(k + count - 1) % n], &lp[(k + count) % n]);
                 if !bd.continues(prev, next)
+                    || bd.is_zipped(next)
                     || seam_label[bd.edge(next)] != label
                     || bd.joint[bd.edge(next)] != "glue_tab"
                 {
@@ -986,6 +1055,7 @@ fn island_shape(
         id,
         outline,
         holes,
+        slits: bd.slits[ii].clone(),
         scores,
         draws: Vec::new(),
         faces,

@@ -2,10 +2,12 @@
 //!
 //! Used by the test suite on every pattern it makes, and by anyone who receives a pattern from outside.
 //! Tolerances follow the format: corner distances within 0.05 mm or 0.1 %; geometric tests allow 2 µm for the
-//! 0.1 µm rounding of page coordinates.
+//! 0.1 µm rounding of page coordinates, except for the outlines and holes: those must be simple polygons in the
+//! coordinates exactly as given (see [`crate::rings`]), as GEOS's validity test judges them.
 
-use crate::geom::{orient, signed_area2, Aabb};
+use crate::geom::{signed_area2, Aabb};
 use crate::pattern::{PathKind, Pattern, PieceKind};
+use crate::rings::{self, Meeting};
 use glam::{DVec2, DVec3};
 use std::collections::HashMap;
 
@@ -178,14 +180,7 @@ fn cells(b: &Aabb, cell: f64) -> impl Iterator<Item = (i64, i64)> {
     b.cells(cell)
 }
 
-/// Whether two segments cross at a point interior to both (touching is not crossing).
-fn proper_cross(a: DVec2, b: DVec2, c: DVec2, d: DVec2) -> bool {
-    let (o1, o2) = (orient(a, b, c), orient(a, b, d));
-    let (o3, o4) = (orient(c, d, a), orient(c, d, b));
-    o1 * o2 < 0.0 && o3 * o4 < 0.0
-}
-
-/// Distance from a point to a closed polygon's boundary, and whether it is inside.
+/// Whether a point lies inside a closed polygon or within `slack` of its boundary.
 fn inside_or_near(q: DVec2, poly: &[DVec2], slack: f64) -> bool {
     let n = poly.len();
     let mut inside = false;
@@ -203,15 +198,20 @@ fn inside_or_near(q: DVec2, poly: &[DVec2], slack: f64) -> bool {
     inside
 }
 
+/// Where a fault is, for a message.
+fn at(q: DVec2) -> String {
+    format!("({:.4}, {:.4})", q.x, q.y)
+}
+
+/// Outlines and holes: each a simple polygon in the coordinates as given (exact predicates: no crossing, no
+/// touching, no spike), holes inside their outline and apart from it and from each other, pieces apart, every
+/// outline inside the sheet less its margin and around its faces.
 fn outlines(p: &Pattern, out: &mut Vec<String>) {
     let m = p.sheet.margin;
     let (lo, hi) = (
         DVec2::splat(m - SLACK_MM),
         DVec2::new(p.sheet.width - m + SLACK_MM, p.sheet.height - m + SLACK_MM),
     );
-    let mut rings: Vec<(usize, String, Vec<DVec2>)> = Vec::new();
-    // Every piece's holes: the ring of its outline in `rings`, and the hole.
-    let mut holes: Vec<(usize, Vec<DVec2>)> = Vec::new();
     for piece in &p.pieces {
         if piece.page >= p.pages {
             out.push(format!(
@@ -220,14 +220,6 @@ fn outlines(p: &Pattern, out: &mut Vec<String>) {
             ));
         }
         let outline = v2(&piece.outline);
-        if outline.len() < 3 {
-            out.push(format!(
-                "piece {} has an outline of {} points",
-                piece.id,
-                outline.len()
-            ));
-            continue;
-        }
         if outline
             .iter()
             .any(|q| q.x < lo.x || q.y < lo.y || q.x > hi.x || q.y > hi.y)
@@ -236,6 +228,14 @@ fn outlines(p: &Pattern, out: &mut Vec<String>) {
                 "piece {} leaves the sheet less its margin",
                 piece.id
             ));
+        }
+        if let Some(d) = rings::degenerate(&outline) {
+            out.push(format!(
+                "the outline of piece {} {}",
+                piece.id,
+                degenerate_words(d)
+            ));
+            continue;
         }
         if piece.kind == PieceKind::Island {
             for f in &piece.faces {
@@ -250,89 +250,131 @@ fn outlines(p: &Pattern, out: &mut Vec<String>) {
                 }
             }
         }
-        rings.push((piece.page, piece.id.clone(), outline));
-        for hole in &piece.holes {
-            if hole.len() >= 3 {
-                holes.push((rings.len() - 1, v2(hole)));
+        for (k, hole) in piece.holes.iter().enumerate() {
+            if let Some(d) = rings::degenerate(&v2(hole)) {
+                out.push(format!(
+                    "hole {k} of piece {} {} (a slit is an open cut path, not a hole)",
+                    piece.id,
+                    degenerate_words(d)
+                ));
             }
         }
     }
-    // Self-crossings and crossings between outlines and holes, on a grid of segments. Ring `r` is outline `r`
-    // below `rings.len()`, else hole `r - rings.len()`.
-    let piece_of = |r: usize| {
-        if r < rings.len() {
-            r
-        } else {
-            holes[r - rings.len()].0
-        }
-    };
     for page in used_pages(p) {
-        let mut segs: Vec<(usize, DVec2, DVec2)> = Vec::new();
-        let all = rings
-            .iter()
-            .map(|(pg, _, ring)| (*pg, ring))
-            .chain(holes.iter().map(|(r, ring)| (rings[*r].0, ring)));
-        for (r, (pg, ring)) in all.enumerate() {
-            if pg == page {
-                for i in 0..ring.len() {
-                    segs.push((r, ring[i], ring[(i + 1) % ring.len()]));
-                }
+        // The page's rings: each piece's outline, then its holes; (piece, hole number or None).
+        let mut owner: Vec<(usize, Option<usize>)> = Vec::new();
+        let mut rings_on: Vec<Vec<DVec2>> = Vec::new();
+        for (i, piece) in p.pieces.iter().enumerate().filter(|(_, x)| x.page == page) {
+            owner.push((i, None));
+            rings_on.push(v2(&piece.outline));
+            for (k, h) in piece.holes.iter().enumerate() {
+                owner.push((i, Some(k)));
+                rings_on.push(v2(h));
             }
         }
-        let boxes: Vec<Aabb> = segs.iter().map(|(_, a, b)| Aabb::of([*a, *b])).collect();
-        let cell = cell_size(5.0, boxes.iter());
-        let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
-        for (s, b) in boxes.iter().enumerate() {
-            for c in cells(b, cell) {
-                grid.entry(c).or_default().push(s);
+        let refs: Vec<&[DVec2]> = rings_on.iter().map(Vec::as_slice).collect();
+        let name = |r: usize| {
+            let (i, hole) = owner[r];
+            match hole {
+                None => format!("the outline of piece {}", p.pieces[i].id),
+                Some(k) => format!("hole {k} of piece {}", p.pieces[i].id),
             }
-        }
-        let mut found = std::collections::BTreeSet::new();
-        for list in grid.values() {
-            for (x, &i) in list.iter().enumerate() {
-                for &j in &list[x + 1..] {
-                    let (si, sj) = (&segs[i], &segs[j]);
-                    if proper_cross(si.1, si.2, sj.1, sj.2) {
-                        found.insert((si.0.min(sj.0), si.0.max(sj.0)));
+        };
+        let mut reported = std::collections::BTreeSet::new();
+        for f in rings::faults(&refs, 1000) {
+            if !reported.insert((f.a, f.b)) || reported.len() > 20 {
+                continue;
+            }
+            let (pa, pb) = (owner[f.a].0, owner[f.b].0);
+            out.push(match f.kind {
+                Meeting::Spike => format!(
+                    "{} turns straight back on itself at {} (a zero-width spike or slit)",
+                    name(f.a),
+                    at(f.at)
+                ),
+                kind => {
+                    let verb = if kind == Meeting::Cross {
+                        "crosses"
+                    } else {
+                        "touches"
+                    };
+                    if f.a == f.b {
+                        format!("{} {verb} itself at {}", name(f.a), at(f.at))
+                    } else if pa == pb {
+                        format!("{} {verb} {} at {}", name(f.a), name(f.b), at(f.at))
+                    } else {
+                        format!(
+                            "pieces {} and {} {} at {}",
+                            p.pieces[pa].id,
+                            p.pieces[pb].id,
+                            if kind == Meeting::Cross {
+                                "cross"
+                            } else {
+                                "touch"
+                            },
+                            at(f.at)
+                        )
                     }
-                }
-            }
-        }
-        for (a, b) in found.into_iter().take(10) {
-            let (pa, pb) = (piece_of(a), piece_of(b));
-            let id = &rings[pa].1;
-            out.push(match (a == b, pa == pb, a < rings.len(), b < rings.len()) {
-                (true, _, true, _) => format!("the outline of piece {id} crosses itself"),
-                (true, _, false, _) => format!("a hole of piece {id} crosses itself"),
-                (false, true, true, _) | (false, true, _, true) => {
-                    format!("a hole of piece {id} crosses its outline")
-                }
-                (false, true, false, false) => format!("two holes of piece {id} cross"),
-                (false, false, ..) => {
-                    format!("the outlines of pieces {} and {} cross", id, rings[pb].1)
                 }
             });
         }
-        // One outline wholly inside another.
-        let on_page: Vec<&(usize, String, Vec<DVec2>)> =
-            rings.iter().filter(|r| r.0 == page).collect();
-        for a in &on_page {
-            for b in &on_page {
-                if a.1 != b.1
-                    && inside_or_near(a.2[0], &b.2, -1.0)
-                    && Aabb::of(a.2.iter().copied()).size().x > 0.0
-                {
-                    let inside_hole = p.pieces.iter().find(|x| x.id == b.1).is_some_and(|x| {
-                        x.holes
-                            .iter()
-                            .any(|h| inside_or_near(a.2[0], &v2(h), SLACK_MM))
-                    });
-                    if !inside_hole {
-                        out.push(format!("piece {} lies inside piece {}", a.1, b.1));
+        // Nesting, exact; with no two rings meeting, one corner of a ring tells where all of it is.
+        let usable: Vec<usize> = (0..rings_on.len())
+            .filter(|&r| rings::degenerate(&rings_on[r]).is_none())
+            .collect();
+        for &r in &usable {
+            let (piece, hole) = owner[r];
+            let q = rings_on[r][0];
+            if hole.is_some() {
+                let outline = usable
+                    .iter()
+                    .find(|&&s| owner[s] == (piece, None))
+                    .map(|&s| &rings_on[s]);
+                if outline.is_some_and(|o| !rings::strictly_inside(q, o)) {
+                    out.push(format!("{} lies outside its outline", name(r)));
+                }
+                for &s in &usable {
+                    if s != r
+                        && owner[s].0 == piece
+                        && owner[s].1.is_some()
+                        && rings::strictly_inside(q, &rings_on[s])
+                    {
+                        out.push(format!("{} lies inside {}", name(r), name(s)));
                     }
+                }
+                continue;
+            }
+            for &s in &usable {
+                let (other, other_hole) = owner[s];
+                if other == piece
+                    || other_hole.is_some()
+                    || !rings::strictly_inside(q, &rings_on[s])
+                {
+                    continue;
+                }
+                // Inside another piece, and not inside one of its holes (a piece cut from a hole's waste).
+                let in_hole = usable.iter().any(|&h| {
+                    owner[h].0 == other
+                        && owner[h].1.is_some()
+                        && rings::strictly_inside(q, &rings_on[h])
+                });
+                if !in_hole {
+                    out.push(format!(
+                        "piece {} lies inside piece {}",
+                        p.pieces[piece].id, p.pieces[other].id
+                    ));
                 }
             }
         }
+    }
+}
+
+fn degenerate_words(d: rings::Degenerate) -> String {
+    match d {
+        rings::Degenerate::TooFewPoints(n) => {
+            format!("has {n} distinct point(s): a closed polygon needs at least 3")
+        }
+        rings::Degenerate::NoArea => "has all its points on one line: it encloses nothing".into(),
     }
 }
 

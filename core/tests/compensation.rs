@@ -151,32 +151,64 @@ fn an_open_cup_is_measured_with_a_lid_and_compensated_outward() {
 }
 
 #[test]
-fn an_offset_larger_than_a_concave_detail_is_refused_with_advice() {
-    // A pot whose hole is 0.2 mm across at the bottom: the inner wall would cross the axis.
+fn an_offset_larger_than_a_concave_detail_is_reduced_there_and_reported() {
+    // A pot whose hole is 0.2 mm across at the bottom: the full offset would make the inner wall cross the axis.
     let pot = primitives::vessel(5.0, 5.0, 20.0, 4.8, 8, 0.0);
-    let (_, report) = compensate(&mesh(&pot), &vec![0.5; pot.faces.len()]);
-    assert!(report.flipped > 0);
-    let e = generate(
+    let m = mesh(&pot);
+    let (out, report) = compensate(&m, &vec![0.5; pot.faces.len()]);
+    assert!(report.flipped > 0, "the full offset turns faces over");
+    assert!(report.reduced_faces > 0 && report.reduced_faces < m.faces.len());
+    assert!(
+        report.max_shortfall > 0.0 && report.max_shortfall <= 0.5 + 1e-9,
+        "{report:?}"
+    );
+    assert!(report.reduced_share > 0.0 && report.reduced_share < 1.0);
+    // No face of the result is turned over, and the outer wall still got its full offset.
+    for f in 0..m.faces.len() {
+        let before = m.normal(f);
+        let pts: Vec<DVec3> = m.faces[f]
+            .verts
+            .iter()
+            .map(|&v| out.positions[v as usize])
+            .collect();
+        assert!(newell(&pts).dot(before) > 0.0, "face {f} turned over");
+    }
+    let (lo, hi) = out.bounds();
+    assert!(
+        (hi.x - 5.5).abs() < 0.05 && (lo.z + 0.5).abs() < 1e-6,
+        "{lo} {hi}"
+    );
+    assert!(report.cavity_volume > report.model_volume);
+
+    // By default the job goes through, saying what was reduced; the pattern is valid.
+    let out = generate(
         "pot.obj",
         pot.to_obj("pot").as_bytes(),
         &Settings::default(),
     )
-    .unwrap_err()
-    .to_string();
-    assert!(
-        e.contains("turned over") && e.contains("--no-compensation"),
-        "{e}"
-    );
-    let ok = generate(
+    .unwrap();
+    let w = out
+        .pattern
+        .warnings
+        .iter()
+        .find(|w| w.code == "compensation-reduced")
+        .expect("a compensation-reduced warning");
+    assert!(w.message.contains("offset less"), "{}", w.message);
+    assert!(out.pattern.mesh.offset > 0.0);
+    assert!(out.report.offset_shortfall_mm > 0.0);
+    // Asked for the exact offset, it is refused with advice.
+    let e = generate(
         "pot.obj",
         pot.to_obj("pot").as_bytes(),
         &Settings {
-            no_compensation: true,
+            exact_offset: true,
             ..Settings::default()
         },
     )
-    .unwrap();
-    // (Its pattern is not checked here: the 0.4 mm hole's tabs make piece A's outline cross itself, a
-    // problem of tab placement on tiny faces, not of compensation.)
-    assert_eq!(ok.pattern.mesh.offset, 0.0);
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("cannot be offset by the full") && e.contains("exact_offset"),
+        "{e}"
+    );
 }

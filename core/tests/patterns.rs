@@ -198,7 +198,9 @@ fn holes_that_cross_themselves_or_their_outline_are_reported() {
     // (No cut path follows the added hole either: that is reported too.)
     let problems = validate::check(&crossed);
     assert!(
-        problems.contains(&"a hole of piece A crosses itself".to_string()),
+        problems
+            .iter()
+            .any(|p| p.starts_with("hole 0 of piece A crosses itself at (")),
         "{problems:?}"
     );
     assert!(
@@ -216,7 +218,9 @@ fn holes_that_cross_themselves_or_their_outline_are_reported() {
     out_through.pieces[0].holes.push(through);
     let problems = validate::check(&out_through);
     assert!(
-        problems.contains(&"a hole of piece A crosses its outline".to_string()),
+        problems
+            .iter()
+            .any(|p| p.starts_with("the outline of piece A crosses hole 0 of piece A at (")),
         "{problems:?}"
     );
 }

@@ -12,6 +12,12 @@
 //! its offset falls back to the offset along the mean normal. A vertex with three faces lands exactly on all
 //! three planes; where more faces meet, a polygon that is then non-planar by more than [`PLANAR_MM`] is split
 //! into triangles (each part keeps the face's `source`).
+//!
+//! Where the full offset would turn faces over (concave details finer than the offset, slivers, folds tighter
+//! than the paper), the surface is offset as much as the geometry allows: each vertex moves a fraction of its
+//! displacement, halved around every face that turns over or shrinks to a sliver until none does (at worst a
+//! vertex stays where it was, and the unmoved surface turns nothing over). [`Compensation`] says how much of the
+//! surface got less than the full offset and by how much.
 
 use super::{Mesh, MeshFace};
 use crate::fast_hash::FastMap;
@@ -35,14 +41,29 @@ pub struct Compensation {
     pub split_faces: usize,
     /// Vertices whose fit was ill-conditioned and fell back to the mean normal.
     pub fallbacks: usize,
-    /// Faces that turned over (their normal now points inward): concave details smaller than the offset.
+    /// Faces that would have turned over (their normal pointing inward) with the full offset: concave details
+    /// smaller than the offset. They were given less (see `reduced_faces`); none is turned over in the result.
     pub flipped: usize,
+    /// Faces that got less than their full offset (a corner moved less than all the way).
+    pub reduced_faces: usize,
+    /// Their share of the surface's area, 0–1.
+    pub reduced_share: f64,
+    /// The largest shortfall: how much less than its offset a face moved outward, mm (0 when all got it).
+    pub max_shortfall: f64,
 }
 
-/// Offsets every face outward by `offsets[face]` mm and refits the vertices; the mesh keeps its vertex
-/// indices (and so `input_vertex` and `conflict_edges`).
+/// A face whose area falls under this share of its area before the offset counts as collapsing (a sliver the
+/// offset squeezes), like one that turns over.
+const MIN_AREA_RATIO: f64 = 0.2;
+
+/// Rounds of halving the displacements around faces that turn over, before those vertices stay put.
+const REDUCE_ROUNDS: usize = 12;
+
+/// Offsets every face outward by `offsets[face]` mm and refits the vertices, as far as the geometry allows; the
+/// mesh keeps its vertex indices (and so `input_vertex` and `conflict_edges`).
 pub fn compensate(mesh: &Mesh, offsets: &[f64]) -> (Mesh, Compensation) {
-    let (positions, fallbacks) = offset_positions(mesh, offsets);
+    let (full, fallbacks) = displacements(mesh, offsets);
+    let (positions, scale, flipped) = limit(mesh, &full);
     let mut faces = Vec::with_capacity(mesh.faces.len());
     let mut split_faces = 0;
     for f in &mesh.faces {
@@ -58,17 +79,27 @@ pub fn compensate(mesh: &Mesh, offsets: &[f64]) -> (Mesh, Compensation) {
             faces.push(f.clone());
         }
     }
-    let flipped = (0..mesh.faces.len())
-        .filter(|&f| {
-            let n0 = mesh.normal(f);
-            let pts: Vec<DVec3> = mesh.faces[f]
-                .verts
-                .iter()
-                .map(|&v| positions[v as usize])
-                .collect();
-            n0 != DVec3::ZERO && super::newell(&pts).dot(n0) <= 0.0
-        })
-        .count();
+    // Shortfall per face: its offset less how far its corners moved along its normal, on average.
+    let (mut reduced_faces, mut reduced_area, mut total_area, mut max_shortfall) =
+        (0, 0.0, 0.0, 0.0f64);
+    for (fi, f) in mesh.faces.iter().enumerate() {
+        let area = mesh.face_area(fi);
+        total_area += area;
+        if f.verts.iter().all(|&v| scale[v as usize] >= 1.0) {
+            continue;
+        }
+        reduced_faces += 1;
+        reduced_area += area;
+        let n0 = mesh.normal(fi);
+        let moved = f
+            .verts
+            .iter()
+            .map(|&v| (positions[v as usize] - mesh.positions[v as usize]).dot(n0))
+            .sum::<f64>()
+            / f.verts.len() as f64;
+        let wanted = offsets.get(fi).copied().unwrap_or(0.0);
+        max_shortfall = max_shortfall.max(wanted - moved);
+    }
     let model_volume = volume(mesh);
     let out = Mesh {
         file: mesh.file.clone(),
@@ -88,19 +119,90 @@ pub fn compensate(mesh: &Mesh, offsets: &[f64]) -> (Mesh, Compensation) {
         split_faces,
         fallbacks,
         flipped,
+        reduced_faces,
+        reduced_share: if total_area > 0.0 {
+            reduced_area / total_area
+        } else {
+            0.0
+        },
+        max_shortfall: max_shortfall.max(0.0),
     };
     (out, report)
+}
+
+/// Whether face `f` (unit normal `n0` before the offset, area `a0`) is turned over or squeezed to a sliver with
+/// its corners at `positions`.
+fn collapses(mesh: &Mesh, f: usize, positions: &[DVec3], n0: DVec3, a0: f64) -> bool {
+    if n0 == DVec3::ZERO {
+        return false;
+    }
+    let pts: Vec<DVec3> = mesh.faces[f]
+        .verts
+        .iter()
+        .map(|&v| positions[v as usize])
+        .collect();
+    let nn = super::newell(&pts);
+    // Newell's vector is twice the area times the normal: its part along the old normal is the area that faces
+    // the old way.
+    nn.dot(n0) * 0.5 <= MIN_AREA_RATIO * a0
+}
+
+/// The vertices moved by a fraction of their full displacements: 1 everywhere, halved around every face that
+/// collapses, for [`REDUCE_ROUNDS`] rounds, then 0 for what still collapses. Returns the positions, each
+/// vertex's fraction and how many faces collapsed with the full offset.
+fn limit(mesh: &Mesh, full: &[DVec3]) -> (Vec<DVec3>, Vec<f64>, usize) {
+    let n = mesh.positions.len();
+    let normals: Vec<DVec3> = (0..mesh.faces.len()).map(|f| mesh.normal(f)).collect();
+    let areas: Vec<f64> = (0..mesh.faces.len()).map(|f| mesh.face_area(f)).collect();
+    let mut scale = vec![1.0f64; n];
+    let place = |scale: &[f64]| -> Vec<DVec3> {
+        (0..n)
+            .map(|v| mesh.positions[v] + full[v] * scale[v])
+            .collect()
+    };
+    let mut positions = place(&scale);
+    // Faces that collapsed before the original surface did (a degenerate face of the input) are not ours to fix.
+    let broken: Vec<bool> = (0..mesh.faces.len())
+        .map(|f| collapses(mesh, f, &mesh.positions, normals[f], areas[f]))
+        .collect();
+    let bad = |positions: &[DVec3]| -> Vec<usize> {
+        (0..mesh.faces.len())
+            .filter(|&f| !broken[f] && collapses(mesh, f, positions, normals[f], areas[f]))
+            .collect()
+    };
+    let mut failing = bad(&positions);
+    let flipped = failing.len();
+    let mut round = 0;
+    while !failing.is_empty() {
+        let factor = if round < REDUCE_ROUNDS { 0.5 } else { 0.0 };
+        for &f in &failing {
+            for &v in &mesh.faces[f].verts {
+                let s = &mut scale[v as usize];
+                *s = if *s < 0.01 { 0.0 } else { *s * factor };
+            }
+        }
+        positions = place(&scale);
+        failing = bad(&positions);
+        round += 1;
+        if round > REDUCE_ROUNDS + 64 {
+            // Cannot happen (every vertex reaches 0, where nothing collapses that did not before), but never loop.
+            break;
+        }
+    }
+    (positions, scale, flipped)
 }
 
 /// The volume the surface would enclose offset by `offsets[face]` mm (see [`compensate`]), without making the
 /// offset mesh: the same number as `volume(&compensate(mesh, offsets).0)` (the triangles a split polygon
 /// becomes are the fan [`volume`] sums over anyway).
 pub fn offset_volume(mesh: &Mesh, offsets: &[f64]) -> f64 {
-    volume_at(mesh, &offset_positions(mesh, offsets).0)
+    let (full, _) = displacements(mesh, offsets);
+    volume_at(mesh, &limit(mesh, &full).0)
 }
 
-/// The vertices refitted to the faces' planes moved by `offsets`, and how many fell back to the mean normal.
-fn offset_positions(mesh: &Mesh, offsets: &[f64]) -> (Vec<DVec3>, usize) {
+/// Each vertex's full displacement, refitted to its faces' planes moved by `offsets`, and how many vertices fell
+/// back to the mean normal.
+fn displacements(mesh: &Mesh, offsets: &[f64]) -> (Vec<DVec3>, usize) {
     let n = mesh.positions.len();
     let mut a = vec![DMat3::ZERO; n];
     let mut b = vec![DVec3::ZERO; n];
@@ -121,7 +223,7 @@ fn offset_positions(mesh: &Mesh, offsets: &[f64]) -> (Vec<DVec3>, usize) {
             max_d[v] = max_d[v].max(d.abs());
         }
     }
-    let mut positions = mesh.positions.clone();
+    let mut moves = vec![DVec3::ZERO; n];
     let mut fallbacks = 0;
     for v in 0..n {
         if max_d[v] == 0.0 {
@@ -136,9 +238,9 @@ fn offset_positions(mesh: &Mesh, offsets: &[f64]) -> (Vec<DVec3>, usize) {
                     .clamp(-MAX_STRETCH * max_d[v], MAX_STRETCH * max_d[v])
             }
         };
-        positions[v] += delta;
+        moves[v] = delta;
     }
-    (positions, fallbacks)
+    (moves, fallbacks)
 }
 
 /// The minimum-norm least-squares solution of `a x = b` for a symmetric positive semi-definite `a`: directions

@@ -605,6 +605,7 @@ pub fn attach(
                 id: part.label.clone(),
                 outline: rings.next().unwrap_or_default(),
                 holes: rings.collect(),
+                slits: Vec::new(),
                 scores: Vec::new(),
                 draws: Vec::new(),
                 faces: Vec::new(),

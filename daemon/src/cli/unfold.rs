@@ -77,6 +77,10 @@ pub struct Args {
     /// Do not offset the surface for the paper's thickness and the wax coat.
     #[arg(long)]
     pub no_compensation: bool,
+    /// Refuse when the compensation offset cannot be had everywhere (by default, details finer than the offset
+    /// get less of it, and the report says how much).
+    #[arg(long)]
+    pub exact_offset: bool,
     /// The material of an OBJ group's faces: `--group-material lid=cardstock`. Repeatable.
     #[arg(long = "group-material", value_parser = parse_group_material)]
     pub group_materials: Vec<(String, String)>,
@@ -295,6 +299,7 @@ impl Args {
             s.wax_coat = self.wax_coat;
         }
         s.no_compensation |= self.no_compensation;
+        s.exact_offset |= self.exact_offset;
         for (g, m) in &self.group_materials {
             s.group_materials.insert(g.clone(), m.clone());
         }

@@ -1,0 +1,370 @@
+//! Narrow notches in an island's boundary, zipped shut into slits.
+//!
+//! Where the unfolded surface nearly closes around a vertex (a scan's almost flat region, a CAD part's flat
+//! faces), the island's boundary runs into the piece and straight back out along a notch that may be only
+//! micrometres wide: cut as it is, the two lines tear the paper between them, and rounded to the pattern's
+//! precision they cross. Such a notch is *zipped*: the outline steps across its mouth, and the notch becomes an
+//! open cut path (a slit) along its middle, from the mouth to its bottom. The paper on either side keeps at most
+//! half the notch's width, which no fold notices.
+//!
+//! A notch is zipped from its bottom (a corner where the boundary turns back by more than
+//! `180° − NOTCH_DEG`, or a bottom edge no longer than [`MIN_GAP_MM`] between two such turns) outward for as long
+//! as each side stays within [`MIN_GAP_MM`] of the other.
+
+use crate::geom::signed_area2;
+use glam::DVec2;
+
+/// The narrowest gap the outline keeps open: notches narrower than this are zipped into slits, and glue tabs
+/// keep at least this far from everything but their own base (mm).
+pub const MIN_GAP_MM: f64 = 0.3;
+
+/// A corner where the boundary turns back within this angle (degrees) of straight back can start a zip.
+const NOTCH_DEG: f64 = 25.0;
+
+/// The zips of one boundary loop.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Zips {
+    /// Per edge of the loop (edge `k` from point `k` to point `k + 1`): whether it lies inside a zipped notch.
+    pub zipped: Vec<bool>,
+    /// Per point of the loop: whether the zipped outline still visits it (a notch's mouth corners, and every
+    /// point of an edge that is not zipped).
+    pub visited: Vec<bool>,
+    /// The slits: open cut paths from a notch's mouth to its bottom.
+    pub slits: Vec<Vec<DVec2>>,
+}
+
+impl Zips {
+    /// Whether any edge was zipped.
+    pub fn any(&self) -> bool {
+        self.zipped.iter().any(|z| *z)
+    }
+}
+
+/// Finds and zips the narrow notches of a closed boundary loop whose inside (the piece) is on the left of each
+/// edge. `points[k]` is where edge `k` starts. Notches inside notches are zipped too: each pass works on the
+/// boundary the passes before left.
+pub fn zip(points: &[DVec2]) -> Zips {
+    let n = points.len();
+    let mut out = Zips {
+        zipped: vec![false; n],
+        visited: vec![true; n],
+        slits: Vec::new(),
+    };
+    // The points the outline still visits, in order.
+    let mut alive: Vec<usize> = (0..n).collect();
+    for _pass in 0..MAX_PASSES {
+        let m = alive.len();
+        if m < 4 {
+            break;
+        }
+        let ring: Vec<DVec2> = alive.iter().map(|&i| points[i]).collect();
+        let mut used = vec![false; m];
+        // Points of this ring strictly inside a zipped run: the outline no longer visits them.
+        let mut inside = vec![false; m];
+        let mut found = false;
+        for k in 0..m {
+            if used[k] || used[(k + m - 1) % m] {
+                continue;
+            }
+            let Some((bottom, i, j)) = notch_at(&ring, k, &used) else {
+                continue;
+            };
+            let k = k as isize;
+            let first = k - i as isize;
+            for e in 0..i + bottom + j {
+                used[(first + e as isize).rem_euclid(m as isize) as usize] = true;
+                if e > 0 {
+                    inside[(first + e as isize).rem_euclid(m as isize) as usize] = true;
+                }
+            }
+            let p = |q: isize| ring[q.rem_euclid(m as isize) as usize];
+            out.slits.push(slit(&p, k, bottom, i, j));
+            found = true;
+        }
+        if !found {
+            break;
+        }
+        // Every original edge under a used edge of this ring is zipped.
+        let mut next_alive = Vec::with_capacity(m);
+        for e in 0..m {
+            if used[e] {
+                let (from, to) = (alive[e], alive[(e + 1) % m]);
+                let mut q = from;
+                while q != to {
+                    out.zipped[q] = true;
+                    q = (q + 1) % n;
+                }
+            }
+            if inside[e] {
+                out.visited[alive[e]] = false;
+            } else {
+                next_alive.push(alive[e]);
+            }
+        }
+        alive = next_alive;
+    }
+    out
+}
+
+/// Passes of zipping (notches inside notches inside notches ...).
+const MAX_PASSES: usize = 8;
+
+/// Whether a notch has its bottom at point `k` of the ring: the bottom's edge count (0 or 1) and how many edges
+/// of its left and right sides can be zipped (never an edge already `used`).
+fn notch_at(ring: &[DVec2], k: usize, used: &[bool]) -> Option<(usize, usize, usize)> {
+    let n = ring.len();
+    let p = |q: isize| ring[q.rem_euclid(n as isize) as usize];
+    let k = k as isize;
+    let cos_notch = NOTCH_DEG.to_radians().cos();
+    let antiparallel = |d1: DVec2, d2: DVec2| {
+        let (l1, l2) = (d1.length(), d2.length());
+        l1 > 0.0 && l2 > 0.0 && -d1.dot(d2) >= cos_notch * l1 * l2
+    };
+    // A sharp corner at k that turns back to the right (into the piece), or a short bottom edge k between two
+    // right turns whose sides run back antiparallel.
+    let bottom = if antiparallel(p(k) - p(k - 1), p(k + 1) - p(k))
+        && (p(k) - p(k - 1)).perp_dot(p(k + 1) - p(k)) <= 0.0
+    {
+        0
+    } else if p(k).distance(p(k + 1)) <= MIN_GAP_MM
+        && antiparallel(p(k) - p(k - 1), p(k + 2) - p(k + 1))
+        && (p(k) - p(k - 1)).perp_dot(p(k + 1) - p(k)) <= 0.0
+        && (p(k + 1) - p(k)).perp_dot(p(k + 2) - p(k + 1)) <= 0.0
+    {
+        1
+    } else {
+        return None;
+    };
+    let (mut i, mut j) = widen(&p, k, bottom, n, &|e: isize| {
+        used[e.rem_euclid(n as isize) as usize]
+    })?;
+    // The step across the mouth must meet nothing but the ring at its own two ends: narrow the zip until it
+    // does (a side that curls round could put something in the way).
+    loop {
+        let (from, to) = (k - i as isize, k + (bottom + j) as isize);
+        if clear_jump(ring, from, to) {
+            return Some((bottom, i, j));
+        }
+        if i + j <= 1 {
+            return None;
+        }
+        if i >= j {
+            i -= 1
+        } else {
+            j -= 1
+        }
+    }
+}
+
+/// Whether the segment from ring point `from` to ring point `to` (going forward from `from` over the zipped
+/// edges) meets the edges the zipped ring keeps only where it must: its neighbours at its two ends.
+fn clear_jump(ring: &[DVec2], from: isize, to: isize) -> bool {
+    let n = ring.len() as isize;
+    let at = |q: isize| ring[q.rem_euclid(n) as usize];
+    let (a, b) = (at(from), at(to));
+    if to - from >= n - 1 {
+        return false;
+    }
+    let bounds = crate::geom::Aabb::of([a, b]);
+    // The kept edges: from `to` round to `from`.
+    for e in to..from + n {
+        let (p, q) = (at(e), at(e + 1));
+        if bounds.apart(&crate::geom::Aabb::of([p, q])) {
+            continue;
+        }
+        if crate::rings::meet(a, b, p, q).is_some() {
+            // The neighbours share an end with the jump; they may not fold back along it.
+            let neighbour = if e == to {
+                Some((b, q, a))
+            } else if e + 1 == from + n {
+                Some((a, p, b))
+            } else {
+                None
+            };
+            match neighbour {
+                Some((shared, other, far))
+                    if crate::geom::orient(a, b, other) != 0.0
+                        || (other - shared).dot(far - shared) <= 0.0 => {}
+                _ => return false,
+            }
+        }
+    }
+    true
+}
+
+/// How far a notch with its bottom at `k` (of `bottom` edges) can be zipped: the number of edges on its left
+/// and right sides, or `None` when not even one step keeps both sides within [`MIN_GAP_MM`] of each other and
+/// the zipped pocket outside the piece.
+fn widen(
+    p: &impl Fn(isize) -> DVec2,
+    k: isize,
+    bottom: usize,
+    n: usize,
+    used: &dyn Fn(isize) -> bool,
+) -> Option<(usize, usize)> {
+    let left = |i: usize| p(k - i as isize);
+    let right = |j: usize| p(k + (bottom + j) as isize);
+    // The edge a side's step would zip: left step i+1 zips edge k-i-1, right step j+1 zips edge k+bottom+j.
+    let left_edge = |i: usize| k - i as isize - 1;
+    let right_edge = |j: usize| k + (bottom + j) as isize;
+    // Distance from q to the polyline of one side's points 0..=upto.
+    let to_side = |q: DVec2, side: &dyn Fn(usize) -> DVec2, upto: usize| {
+        (0..upto)
+            .map(|s| dist_to_segment(q, side(s), side(s + 1)))
+            .fold(q.distance(side(0)), f64::min)
+    };
+    // Twice the signed area of the pocket zipped so far: it must wind clockwise (outside the piece).
+    let pocket_area = |i: usize, j: usize| {
+        let mut pocket: Vec<DVec2> = (0..=i).rev().map(left).collect();
+        pocket.extend((0..=j).map(right).skip(usize::from(bottom == 0)));
+        signed_area2(&pocket)
+    };
+    if bottom == 1 && used(k) {
+        return None;
+    }
+    let (mut i, mut j) = (0usize, 0usize);
+    // Never zip more than half the loop.
+    let most = n.saturating_sub(bottom + 2) / 2;
+    loop {
+        let can_left =
+            i < most && !used(left_edge(i)) && to_side(left(i + 1), &right, j + 1) <= MIN_GAP_MM;
+        let can_right =
+            j < most && !used(right_edge(j)) && to_side(right(j + 1), &left, i + 1) <= MIN_GAP_MM;
+        match (can_left, can_right) {
+            (false, false) => break,
+            (true, false) => i += 1,
+            (false, true) => j += 1,
+            // The side whose next point is nearer the bottom goes first, so the two keep level.
+            (true, true) => {
+                let base = (left(0) + right(0)) * 0.5;
+                if left(i + 1).distance(base) <= right(j + 1).distance(base) {
+                    i += 1
+                } else {
+                    j += 1
+                }
+            }
+        }
+    }
+    // The mouth must be narrow too: step back the side that ran ahead.
+    while i + j > 0 && left(i).distance(right(j)) > MIN_GAP_MM {
+        let base = (left(0) + right(0)) * 0.5;
+        if i > 0 && (j == 0 || left(i).distance(base) >= right(j).distance(base)) {
+            i -= 1
+        } else {
+            j -= 1
+        }
+    }
+    (i + j > 0 && pocket_area(i, j) <= 0.0).then_some((i, j))
+}
+
+/// The slit along the middle of a zipped notch, from its mouth to its bottom.
+fn slit(p: &impl Fn(isize) -> DVec2, k: isize, bottom: usize, i: usize, j: usize) -> Vec<DVec2> {
+    let left = |a: usize| p(k - a as isize);
+    let right = |b: usize| p(k + (bottom + b) as isize);
+    // Walk both sides from the mouth to the bottom, pairing each point with the nearest point of the other side.
+    let mut mids = Vec::new();
+    let (mut a, mut b) = (i, j);
+    loop {
+        mids.push((left(a) + right(b)) * 0.5);
+        if a == 0 && b == 0 {
+            break;
+        }
+        if b == 0 || (a > 0 && left(a - 1).distance(right(b)) <= left(a).distance(right(b - 1))) {
+            a -= 1;
+        } else {
+            b -= 1;
+        }
+    }
+    mids.dedup();
+    if mids.len() == 1 {
+        mids.push(mids[0]);
+    }
+    mids
+}
+
+fn dist_to_segment(q: DVec2, a: DVec2, b: DVec2) -> f64 {
+    let ab = b - a;
+    let t = ((q - a).dot(ab) / ab.length_squared().max(1e-300)).clamp(0.0, 1.0);
+    (a + ab * t).distance(q)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64) -> DVec2 {
+        DVec2::new(x, y)
+    }
+
+    #[test]
+    fn a_hairline_notch_is_zipped_into_a_slit_from_its_mouth_to_its_bottom() {
+        // A 10 × 10 square (counter-clockwise) with a notch 5 mm deep and 2 µm wide into its bottom edge.
+        let ring = [
+            v(0.0, 0.0),
+            v(4.999, 0.0),
+            v(5.0, 5.0),
+            v(5.001, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        let z = zip(&ring);
+        assert_eq!(z.zipped, [false, true, true, false, false, false, false]);
+        assert_eq!(z.visited, [true, true, false, true, true, true, true]);
+        assert_eq!(z.slits.len(), 1);
+        let s = &z.slits[0];
+        assert!((s[0] - v(5.0, 0.0)).length() < 1e-9, "{s:?}");
+        assert!((s[s.len() - 1] - v(5.0, 5.0)).length() < 1e-9, "{s:?}");
+    }
+
+    #[test]
+    fn a_notch_wider_than_the_gap_and_a_needle_of_the_piece_are_left_alone() {
+        // The notch opens 2 mm at the mouth.
+        let wide = [
+            v(0.0, 0.0),
+            v(4.0, 0.0),
+            v(5.0, 5.0),
+            v(6.0, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        assert!(!zip(&wide).any());
+        // A thin spike of the piece itself (it turns back to the left): not a notch.
+        let needle = [
+            v(0.0, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 10.0),
+            v(5.001, 10.0),
+            v(5.0, 15.0),
+            v(4.999, 10.0),
+            v(0.0, 10.0),
+        ];
+        assert!(!zip(&needle).any());
+    }
+
+    #[test]
+    fn a_notch_with_a_short_flat_bottom_and_uneven_sides_is_zipped_to_its_mouth() {
+        // Left side in one edge, right side in three; the bottom is a 0.1 mm edge.
+        let ring = [
+            v(0.0, 0.0),
+            v(4.95, 0.0),
+            v(4.95, 6.0),
+            v(5.05, 6.0),
+            v(5.06, 4.0),
+            v(5.04, 2.0),
+            v(5.05, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        let z = zip(&ring);
+        assert_eq!(
+            z.zipped,
+            [false, true, true, true, true, true, false, false, false, false]
+        );
+        let s = &z.slits[0];
+        assert!((s[0] - v(5.0, 0.0)).length() < 1e-9, "{s:?}");
+        assert!((s[s.len() - 1] - v(5.0, 6.0)).length() < 1e-9, "{s:?}");
+    }
+}
