@@ -366,3 +366,209 @@ fn the_driver_runs_a_job_over_the_in_process_link_too() {
     assert!(!mock.air_assist(), "M9 at the end");
     assert!(mock.gcode_lines().contains(&"M8".to_string()));
 }
+
+impl Raw {
+    /// Asks for one status report and returns it.
+    fn report(&mut self) -> String {
+        self.send(b"?");
+        self.until(|l| l.starts_with('<')).pop().unwrap()
+    }
+    /// Whatever arrives within `wait`.
+    fn quiet(&mut self, wait: Duration) -> Vec<String> {
+        let end = Instant::now() + wait;
+        let mut lines = Vec::new();
+        while Instant::now() < end {
+            let mut b = [0u8; 512];
+            let n = self.link.read(&mut b, Duration::from_millis(10)).unwrap();
+            self.buf.extend_from_slice(&b[..n]);
+            while let Some(at) = self.buf.iter().position(|&b| b == b'\n') {
+                let raw: Vec<u8> = self.buf.drain(..=at).collect();
+                let l = String::from_utf8_lossy(&raw).trim().to_string();
+                if !l.is_empty() {
+                    lines.push(l);
+                }
+            }
+        }
+        lines
+    }
+}
+
+/// The indices of the reports that carry `WCO:`.
+fn with_wco(reports: &[String]) -> Vec<usize> {
+    reports
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.contains("|WCO:"))
+        .map(|(i, _)| i)
+        .collect()
+}
+
+#[test]
+fn wco_comes_in_every_10th_report_when_idle_and_every_30th_when_busy() {
+    let (_mock, mut g) = Raw::start(MockConfig {
+        motion_speedup: 1.0,
+        ..MockConfig::default()
+    });
+    // Right after the reset of power-up the count is 0: the first report carries the offset.
+    let idle: Vec<String> = (0..21).map(|_| g.report()).collect();
+    assert_eq!(with_wco(&idle), vec![0, 10, 20], "{idle:?}");
+    assert!(
+        idle[0].ends_with("|WCO:-400.000,-300.000,0.000>"),
+        "{}",
+        idle[0]
+    );
+    // A 20 s move: the report at 30 (the count from the idle one at 20) carries it and starts a count of 30.
+    assert_eq!(g.answer("G1 X200 F600"), "ok");
+    let busy: Vec<String> = (0..45).map(|_| g.report()).collect();
+    assert!(busy.iter().all(|r| r.starts_with("<Run|")), "{busy:?}");
+    assert_eq!(with_wco(&busy), vec![9, 39], "{busy:?}");
+}
+
+#[test]
+fn a_controller_opened_mid_cycle_sends_wco_only_when_its_count_runs_out() {
+    let (_mock, link) = MockGrbl::in_process(MockConfig {
+        banner_on_open: false,
+        wco_countdown: 6,
+        ..instant()
+    });
+    let mut g = Raw {
+        link,
+        buf: Vec::new(),
+    };
+    let reports: Vec<String> = (0..17).map(|_| g.report()).collect();
+    assert_eq!(with_wco(&reports), vec![6, 16], "{reports:?}");
+}
+
+#[test]
+fn a_change_of_offset_is_in_the_next_report_and_in_dollar_hash() {
+    let (mock, mut g) = Raw::start(instant());
+    g.report(); // the one with the offset
+    assert!(!g.report().contains("WCO:"));
+    assert_eq!(g.answer("G10 L2 P1 X-350 Y-250"), "ok");
+    let r = g.report();
+    assert!(r.ends_with("|WCO:-350.000,-250.000,0.000>"), "{r}");
+    assert!(!g.report().contains("WCO:"));
+    g.send(b"$#\n");
+    let params = g.until(|l| l == "ok");
+    assert_eq!(params[0], "[G54:-350.000,-250.000,0.000]", "{params:?}");
+    assert_eq!(params[1], "[G55:0.000,0.000,0.000]", "{params:?}");
+    assert!(params.contains(&"[G92:0.000,0.000,0.000]".to_string()));
+    assert!(params.contains(&"[TLO:0.000]".to_string()));
+    // Work coordinates follow the new offset.
+    assert_eq!(g.answer("G0 X10 Y20"), "ok");
+    assert!(mock.wait_still(Duration::from_secs(2)));
+    assert!(g
+        .report()
+        .starts_with("<Idle|MPos:-340.000,-230.000,0.000|"));
+    // L20: the current position becomes the given work position.
+    assert_eq!(g.answer("G10 L20 P1 X0 Y0"), "ok");
+    assert!(g.report().ends_with("|WCO:-340.000,-230.000,0.000>"));
+    assert_eq!(mock.work_position(), [0.0, 0.0]);
+    // Another system: selecting it is a change of offset too.
+    assert_eq!(g.answer("G10 L2 P2 X-100 Y-100"), "ok");
+    assert!(!g.report().contains("WCO:"), "G55 is not in use yet");
+    assert_eq!(g.answer("G55"), "ok");
+    assert!(g.report().ends_with("|WCO:-100.000,-100.000,0.000>"));
+    assert_eq!(g.answer("G10 L2 P7 X1"), "error:29");
+    assert_eq!(g.answer("G10 P1 X1"), "error:28");
+    assert_eq!(g.answer("G10 L2 P1"), "error:26");
+}
+
+#[test]
+fn inch_reports_give_positions_and_offsets_in_inches() {
+    let (_mock, mut g) = Raw::start(instant());
+    assert_eq!(g.answer("$13=1"), "ok");
+    let r = g.report();
+    assert_eq!(
+        r,
+        "<Idle|MPos:-15.7480,-11.8110,0.0000|FS:0.0,0|WCO:-15.7480,-11.8110,0.0000>"
+    );
+    g.send(b"$#\n");
+    assert_eq!(g.until(|l| l == "ok")[0], "[G54:-15.7480,-11.8110,0.0000]");
+    // G-code still takes mm under G21: $13 is only about reports.
+    assert_eq!(g.answer("G0 X25.4"), "ok");
+    std::thread::sleep(Duration::from_millis(50));
+    assert!(g
+        .report()
+        .starts_with("<Idle|MPos:-14.7480,-11.8110,0.0000|"));
+}
+
+/// A limit alarm: `ALARM:N` at once, 500 ms of nothing, then `[MSG:Reset to continue]`; a reset sent before the
+/// message is thrown away and no status request is answered until a new reset.
+fn limit_alarm_lock_out(code: u16) {
+    let cfg = MockConfig {
+        faults: foldmold_drivers::mock::grbl::Faults {
+            alarm_at_line: (code == 1).then_some((2, 1)),
+            ..Default::default()
+        },
+        ..instant()
+    };
+    let (mock, mut g) = Raw::start(cfg);
+    assert_eq!(g.answer("G0 X10 Y10"), "ok");
+    g.send(if code == 1 {
+        b"G1 X20 F600\n"
+    } else {
+        b"G0 X500\n"
+    });
+    let got = g.until(|l| l.starts_with("ALARM:"));
+    assert_eq!(got.last().unwrap(), &format!("ALARM:{code}"));
+    let alarm_at = Instant::now();
+    // A driver that resets at once and asks for the status.
+    g.send(&[0x18]);
+    g.send(b"?");
+    let msg = g.until(|l| l.starts_with('[') || l.starts_with('<') || l.starts_with("Grbl"));
+    let waited = alarm_at.elapsed();
+    assert_eq!(msg, vec!["[MSG:Reset to continue]"], "ALARM:{code}");
+    assert!(
+        waited >= Duration::from_millis(400),
+        "the message came {waited:?} after the alarm"
+    );
+    assert_eq!(mock.resets(), 0, "the early reset was thrown away");
+    g.send(b"?");
+    assert_eq!(
+        g.quiet(Duration::from_millis(300)),
+        Vec::<String>::new(),
+        "locked: no status, no banner"
+    );
+    assert_eq!(mock.state(), "Alarm");
+    g.send(&[0x18]);
+    let after = g.until(|l| l.starts_with("[MSG:'$H'"));
+    assert_eq!(mock.resets(), 1);
+    assert!(
+        after.contains(&"Grbl 1.1h ['$' for help]".to_string()),
+        "{after:?}"
+    );
+    assert!(
+        g.report().starts_with("<Alarm|"),
+        "answers again, still in alarm"
+    );
+}
+
+#[test]
+fn a_soft_limit_alarm_locks_out_resets_for_500_ms_then_waits_for_a_new_one() {
+    limit_alarm_lock_out(2);
+}
+
+#[test]
+fn a_hard_limit_alarm_locks_out_resets_for_500_ms_then_waits_for_a_new_one() {
+    limit_alarm_lock_out(1);
+}
+
+#[test]
+fn other_alarms_answer_after_their_500_ms_and_keep_a_reset_sent_meanwhile() {
+    let cfg = MockConfig {
+        faults: foldmold_drivers::mock::grbl::Faults {
+            alarm_at_line: Some((1, 9)),
+            ..Default::default()
+        },
+        ..instant()
+    };
+    let (mock, mut g) = Raw::start(cfg);
+    g.send(b"G1 X20 F600\n");
+    assert_eq!(g.until(|l| l.starts_with("ALARM:")), vec!["ok", "ALARM:9"]);
+    g.send(b"?");
+    g.send(&[0x18]);
+    let rest = g.until(|l| l.starts_with("Grbl "));
+    assert!(rest[0].starts_with("<Alarm|"), "{rest:?}");
+    assert_eq!(mock.resets(), 1);
+}

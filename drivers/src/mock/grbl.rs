@@ -16,7 +16,14 @@
 //!   in a feed hold;
 //! - soft limits (`$20=1`): a move beyond the travel gives `ALARM:2` in place of its `ok`, which comes after
 //!   the next soft reset, before the banner;
-//! - soft reset (`ALARM:3` when moving), the banner and `[MSG:]` lines, 1.1 status reports;
+//! - after any `ALARM:N` the firmware's 500 ms pause (nothing parsed, status requests and a reset answered
+//!   only after it); after a hard or soft limit (`ALARM:1`/`ALARM:2`) then `[MSG:Reset to continue]`, every reset
+//!   received before that message thrown away, and no status report until a new reset;
+//! - soft reset (`ALARM:3` when moving), the banner and `[MSG:]` lines, 1.1 status reports, with `WCO:` only
+//!   in every 10th report when idle and every 30th when busy, and in the first after a reset or a change of
+//!   offset ([`MockConfig::wco_countdown`] for a controller opened in the middle of its count);
+//! - the work coordinate systems G54–G59 (`G10 L2`/`L20`, `G54`…`G59`, `$#`), and `$13=1` inch reports (status
+//!   and `$#`);
 //! - faults on demand: an alarm, an error, a reboot, the port closing, the replies stopping or garbled into line
 //!   noise at line N; slow acknowledgements.
 //!
@@ -48,6 +55,11 @@ pub struct MockConfig {
     pub options: String,
     /// The work coordinate offset (G54), mm: work = machine − WCO.
     pub wco: [f64; 3],
+    /// How many status reports go by without `WCO:` before the first that carries it. Grbl counts down from
+    /// 0 after a reset (so a board that reboots on open sends it in its first report); a controller that was
+    /// talking to another program before the driver opened the port is anywhere in its cycle of 10 (idle) or
+    /// 30 (busy) reports.
+    pub wco_countdown: u32,
     /// The machine position at start, mm.
     pub start_mpos: [f64; 3],
     /// How much faster than real time moves run (1 = real time; `f64::INFINITY` = instant).
@@ -149,6 +161,7 @@ impl Default for MockConfig {
             // where the head starts.
             wco: [-400.0, -300.0, 0.0],
             start_mpos: [-400.0, -300.0, 0.0],
+            wco_countdown: 0,
             motion_speedup: 1.0,
             ack_delay: Duration::ZERO,
             banner_on_open: true,
@@ -200,6 +213,8 @@ struct Modal {
     s: f64,
     spindle: Spindle,
     flood: bool,
+    /// The work coordinate system: 0 = G54 … 5 = G59.
+    coord: usize,
 }
 
 impl Modal {
@@ -212,6 +227,7 @@ impl Modal {
             s: 0.0,
             spindle: Spindle::Off,
             flood: false,
+            coord: 0,
         }
     }
 }
@@ -243,6 +259,15 @@ struct Exec {
     done: f64,
 }
 
+/// An alarm's delay (see [`Sim::lock`]).
+#[derive(Debug, Clone, Copy)]
+struct Lock {
+    until: Instant,
+    critical: bool,
+    status_asked: bool,
+    reset_asked: bool,
+}
+
 /// A parsed G-code line, applied when the planner allows.
 #[derive(Debug, Clone)]
 struct Cmd {
@@ -251,6 +276,9 @@ struct Cmd {
     dwell_s: Option<f64>,
     sync: bool,
     fault_alarm: Option<u16>,
+    /// `G10 L2`/`L20`: the coordinate system (0 = G54) and its new values per axis (mm); with L20 the values are
+    /// where the current position is to be in that system.
+    set_coord: Option<(usize, [Option<f64>; 3], bool)>,
 }
 
 enum Pending {
@@ -268,7 +296,14 @@ struct Sim {
     out: VecDeque<(Instant, Vec<u8>)>,
     state: St,
     critical: bool,
+    /// The 500 ms Grbl waits after printing `ALARM:N` (it sits in a delay: nothing is parsed, no status is
+    /// answered, a soft reset is remembered, or for a hard or soft limit thrown away).
+    lock: Option<Lock>,
     ok_owed: bool,
+    /// The work coordinate systems G54–G59, mm.
+    coords: [[f64; 3]; 6],
+    /// Status reports left before the next that carries `WCO:`.
+    wco_counter: u32,
     pos: [f64; 3],
     plan_pos: [f64; 3],
     modal: Modal,
@@ -279,7 +314,6 @@ struct Sim {
     lines: Vec<String>,
     gcode_count: usize,
     resets: usize,
-    reports: usize,
     closed: bool,
     hung_up: bool,
     last_tick: Instant,
@@ -292,6 +326,9 @@ struct Sim {
 }
 
 const BANNER: &str = "Grbl 1.1h ['$' for help]";
+
+/// How long Grbl 1.1h pauses after printing `ALARM:N`.
+const ALARM_DELAY: Duration = Duration::from_millis(500);
 
 fn dist3(a: [f64; 3], b: [f64; 3]) -> f64 {
     ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
@@ -316,7 +353,14 @@ impl Sim {
                 St::Idle
             },
             critical: false,
+            lock: None,
             ok_owed: false,
+            coords: {
+                let mut c = [[0.0; 3]; 6];
+                c[0] = cfg.wco;
+                c
+            },
+            wco_counter: cfg.wco_countdown,
             pos: cfg.start_mpos,
             plan_pos: cfg.start_mpos,
             modal: Modal::reset(),
@@ -327,7 +371,6 @@ impl Sim {
             lines: Vec::new(),
             gcode_count: 0,
             resets: 0,
-            reports: 0,
             closed: false,
             hung_up: false,
             last_tick: now,
@@ -383,7 +426,31 @@ impl Sim {
     }
 
     fn wpos(&self, m: [f64; 3]) -> [f64; 2] {
-        [m[0] - self.cfg.wco[0], m[1] - self.cfg.wco[1]]
+        let w = self.wco();
+        [m[0] - w[0], m[1] - w[1]]
+    }
+
+    /// The offset of the work coordinate system in use.
+    fn wco(&self) -> [f64; 3] {
+        self.coords[self.modal.coord.min(5)]
+    }
+
+    /// A length as `$13` reports it: mm, or inches with 4 decimals.
+    fn report_len(&self, v: f64) -> String {
+        if self.setting(13) != 0.0 {
+            format!("{:.4}", v / 25.4)
+        } else {
+            fmt3(v)
+        }
+    }
+
+    fn report_xyz(&self, p: [f64; 3]) -> String {
+        format!(
+            "{},{},{}",
+            self.report_len(p[0]),
+            self.report_len(p[1]),
+            self.report_len(p[2])
+        )
     }
 
     /// Whether the laser emits at this moment.
@@ -413,7 +480,12 @@ impl Sim {
                 b'?' => self.status(now),
                 b'!' => self.hold(now),
                 b'~' => self.resume(now),
-                0x18 => self.soft_reset(now),
+                0x18 => match &mut self.lock {
+                    // Grbl clears any reset that came in while it printed a limit alarm.
+                    Some(lock) if lock.critical => {}
+                    Some(lock) => lock.reset_asked = true,
+                    None => self.soft_reset(now),
+                },
                 0x80..=0xff => {} // real-time overrides and unknown high bytes: taken out of the stream
                 _ => {
                     if self.rx.len() >= self.cfg.rx_buffer {
@@ -431,6 +503,10 @@ impl Sim {
         if self.critical {
             return;
         }
+        if let Some(lock) = &mut self.lock {
+            lock.status_asked = true;
+            return;
+        }
         let state = match self.state {
             St::Idle => "Idle".to_string(),
             St::Run => "Run".to_string(),
@@ -439,24 +515,13 @@ impl Sim {
         };
         let mpos = self.current_pos();
         let mask = self.setting(10) as u32;
+        let w = self.wco();
         let (name, p) = if mask & 1 != 0 {
             ("MPos", mpos)
         } else {
-            (
-                "WPos",
-                [
-                    mpos[0] - self.cfg.wco[0],
-                    mpos[1] - self.cfg.wco[1],
-                    mpos[2] - self.cfg.wco[2],
-                ],
-            )
+            ("WPos", [mpos[0] - w[0], mpos[1] - w[1], mpos[2] - w[2]])
         };
-        let mut r = format!(
-            "<{state}|{name}:{},{},{}",
-            fmt3(p[0]),
-            fmt3(p[1]),
-            fmt3(p[2])
-        );
+        let mut r = format!("<{state}|{name}:{}", self.report_xyz(p));
         if mask & 2 != 0 {
             let blocks = self.cfg.planner_blocks - self.planner.len().min(self.cfg.planner_blocks);
             r.push_str(&format!(
@@ -474,15 +539,23 @@ impl Sim {
         } else {
             0.0
         };
-        r.push_str(&format!("|FS:{},{}", feed.round(), s.round()));
-        if self.reports.is_multiple_of(10) {
-            let w = self.cfg.wco;
-            r.push_str(&format!(
-                "|WCO:{},{},{}",
-                fmt3(w[0]),
-                fmt3(w[1]),
-                fmt3(w[2])
-            ));
+        let feed = if self.setting(13) != 0.0 {
+            format!("{:.1}", feed / 25.4)
+        } else {
+            format!("{}", feed.round())
+        };
+        r.push_str(&format!("|FS:{feed},{}", s.round()));
+        // Grbl counts reports down and puts the offset into the one that reaches 0, then starts again from 9 when
+        // idle or 29 when busy (moving, in a hold); a change of offset sets the count to 0.
+        if self.wco_counter > 0 {
+            self.wco_counter -= 1;
+        } else {
+            self.wco_counter = if matches!(self.state, St::Run | St::Hold(_)) {
+                29
+            } else {
+                9
+            };
+            r.push_str(&format!("|WCO:{}", self.report_xyz(w)));
         }
         let mut acc = String::new();
         match self.modal.spindle {
@@ -497,7 +570,6 @@ impl Sim {
             r.push_str(&format!("|A:{acc}"));
         }
         r.push('>');
-        self.reports += 1;
         self.say(&r, now);
     }
 
@@ -582,6 +654,8 @@ impl Sim {
         if moving {
             self.state = St::Alarm;
             self.say("ALARM:3", now);
+            // The 500 ms pause after an alarm line, before the reset goes on.
+            self.out.push_back((now + ALARM_DELAY, Vec::new()));
         } else if self.state != St::Alarm {
             self.state = St::Idle;
         }
@@ -590,7 +664,8 @@ impl Sim {
             self.ok_owed = false;
         }
         self.critical = false;
-        self.reports = 0;
+        self.lock = None;
+        self.wco_counter = 0;
         self.banner(now);
     }
 
@@ -600,8 +675,9 @@ impl Sim {
         self.modal = Modal::reset();
         self.resets += 1;
         self.critical = false;
+        self.lock = None;
         self.ok_owed = false;
-        self.reports = 0;
+        self.wco_counter = 0;
         self.state = if self.setting(22) != 0.0 {
             St::Alarm
         } else {
@@ -616,9 +692,33 @@ impl Sim {
         self.modal.flood = false;
         self.state = St::Alarm;
         self.say(&format!("ALARM:{code}"), now);
-        if code == 1 || code == 2 {
+        // Grbl waits 500 ms after the alarm line (so that it leaves the serial buffer) before anything else.
+        self.lock = Some(Lock {
+            until: now + ALARM_DELAY,
+            critical: code == 1 || code == 2,
+            status_asked: false,
+            reset_asked: false,
+        });
+    }
+
+    /// Ends the alarm's delay when it is over: a hard or soft limit then asks for a reset and blocks until a new
+    /// one comes (no status reports meanwhile); any other alarm answers what was asked during the delay.
+    fn end_lock(&mut self, now: Instant) {
+        let Some(lock) = self.lock else { return };
+        if now < lock.until {
+            return;
+        }
+        self.lock = None;
+        if lock.critical {
             self.critical = true;
             self.say("[MSG:Reset to continue]", now);
+            return;
+        }
+        if lock.status_asked {
+            self.status(now);
+        }
+        if lock.reset_asked {
+            self.soft_reset(now);
         }
     }
 
@@ -628,6 +728,7 @@ impl Sim {
         let dt = now.saturating_duration_since(self.last_tick).as_secs_f64();
         self.last_tick = now;
         self.advance(dt);
+        self.end_lock(now);
         // Parse and queue what the buffers allow; several lines per tick.
         for _ in 0..64 {
             if !self.step_parser(now) {
@@ -692,7 +793,7 @@ impl Sim {
 
     /// One parser step; `false` when nothing more can be done now.
     fn step_parser(&mut self, now: Instant) -> bool {
-        if self.critical {
+        if self.critical || self.lock.is_some() {
             return false;
         }
         if let Some(p) = self.pending.take() {
@@ -782,12 +883,26 @@ impl Sim {
     }
 
     fn apply(&mut self, cmd: Cmd, now: Instant) {
+        if cmd.modal.coord != self.modal.coord {
+            self.wco_counter = 0;
+        }
+        if let Some((system, values, l20)) = cmd.set_coord {
+            let here = self.plan_pos;
+            for (k, v) in values.iter().enumerate() {
+                if let Some(v) = v {
+                    self.coords[system][k] = if l20 { here[k] - v } else { *v };
+                }
+            }
+            if system == cmd.modal.coord {
+                self.wco_counter = 0;
+            }
+        }
         if let Some(t) = cmd.motion_target {
             let mut m = self.plan_pos;
             for k in 0..3 {
                 if !t[k].is_nan() {
                     m[k] = if cmd.modal.absolute {
-                        t[k] + self.cfg.wco[k]
+                        t[k] + self.coords[cmd.modal.coord][k]
                     } else {
                         self.plan_pos[k] + t[k]
                     };
@@ -887,8 +1002,9 @@ impl Sim {
             "$G" => {
                 let m = self.modal;
                 let gc = format!(
-                    "[GC:{} G54 G17 {} {} G94 {} {} T0 F{} S{}]",
+                    "[GC:{} G{} G17 {} {} G94 {} {} T0 F{} S{}]",
                     if m.rapid { "G0" } else { "G1" },
+                    54 + m.coord,
                     if m.inches { "G20" } else { "G21" },
                     if m.absolute { "G90" } else { "G91" },
                     match m.spindle {
@@ -904,19 +1020,21 @@ impl Sim {
                 self.say("ok", now);
             }
             "$#" => {
-                let w = self.cfg.wco;
-                let p = format!("{},{},{}", fmt3(w[0]), fmt3(w[1]), fmt3(w[2]));
-                for name in ["G54", "G55", "G56", "G57", "G58", "G59", "G28", "G30"] {
-                    let v = if name == "G54" {
-                        p.clone()
-                    } else {
-                        "0.000,0.000,0.000".into()
-                    };
+                // In the units of `$13`, like the status reports.
+                let zero = self.report_xyz([0.0; 3]);
+                for (i, name) in ["G54", "G55", "G56", "G57", "G58", "G59"]
+                    .iter()
+                    .enumerate()
+                {
+                    let v = self.report_xyz(self.coords[i]);
                     self.say(&format!("[{name}:{v}]"), now);
                 }
-                self.say("[G92:0.000,0.000,0.000]", now);
-                self.say("[TLO:0.000]", now);
-                self.say("[PRB:0.000,0.000,0.000:0]", now);
+                for name in ["G28", "G30", "G92"] {
+                    self.say(&format!("[{name}:{zero}]"), now);
+                }
+                let tlo = self.report_len(0.0);
+                self.say(&format!("[TLO:{tlo}]"), now);
+                self.say(&format!("[PRB:{zero}:0]"), now);
                 self.say("ok", now);
             }
             "$X" => {
@@ -985,6 +1103,9 @@ impl Sim {
 
     fn next_wakeup(&self, now: Instant) -> Duration {
         let mut wait = Duration::from_millis(2);
+        if let Some(lock) = &self.lock {
+            wait = wait.min(lock.until.saturating_duration_since(now));
+        }
         if let Some((t, _)) = self.out.front() {
             wait = wait.min(t.saturating_duration_since(now));
         }
@@ -1030,8 +1151,10 @@ fn parse_gcode(line: &str, modal: &Modal) -> Result<Cmd, u16> {
     let mut spindle: Option<Spindle> = None;
     let mut coolant: Option<bool> = None;
     let mut program_end = false;
+    let mut coord_data = false;
+    let mut coord_select: Option<usize> = None;
     let mut xyz: [Option<f64>; 3] = [None; 3];
-    let (mut f, mut s, mut p) = (None, None, None);
+    let (mut f, mut s, mut p, mut l) = (None, None, None, None);
     while i < b.len() {
         let letter = b[i] as char;
         if !letter.is_ascii_uppercase() {
@@ -1059,11 +1182,21 @@ fn parse_gcode(line: &str, modal: &Modal) -> Result<Cmd, u16> {
                         }
                         motion = Some(value == 0.0);
                     }
-                    4 => {
-                        if dwell {
+                    4 | 10 => {
+                        if dwell || coord_data {
                             return Err(21);
                         }
-                        dwell = true;
+                        if value == 4.0 {
+                            dwell = true;
+                        } else {
+                            coord_data = true;
+                        }
+                    }
+                    54..=59 => {
+                        if coord_select.is_some() {
+                            return Err(21);
+                        }
+                        coord_select = Some(value as usize - 54);
                     }
                     20 | 21 => {
                         if units.is_some() {
@@ -1077,7 +1210,7 @@ fn parse_gcode(line: &str, modal: &Modal) -> Result<Cmd, u16> {
                         }
                         distance = Some(value == 90.0);
                     }
-                    17 | 54 | 94 => {}
+                    17 | 94 => {}
                     _ => return Err(20),
                 }
             }
@@ -1106,13 +1239,13 @@ fn parse_gcode(line: &str, modal: &Modal) -> Result<Cmd, u16> {
                     _ => return Err(20),
                 }
             }
-            'X' | 'Y' | 'Z' | 'F' | 'S' | 'P' | 'N' | 'T' => {
+            'X' | 'Y' | 'Z' | 'F' | 'S' | 'P' | 'N' | 'T' | 'L' => {
                 let bit = 1u32 << (letter as u32 - 'A' as u32);
                 if seen_words & bit != 0 {
                     return Err(25);
                 }
                 seen_words |= bit;
-                if matches!(letter, 'F' | 'S' | 'P' | 'N' | 'T') && value < 0.0 {
+                if matches!(letter, 'F' | 'S' | 'P' | 'N' | 'T' | 'L') && value < 0.0 {
                     return Err(4);
                 }
                 match letter {
@@ -1122,6 +1255,7 @@ fn parse_gcode(line: &str, modal: &Modal) -> Result<Cmd, u16> {
                     'F' => f = Some(value),
                     'S' => s = Some(value),
                     'P' => p = Some(value),
+                    'L' => l = Some(value),
                     _ => {}
                 }
             }
@@ -1146,16 +1280,56 @@ fn parse_gcode(line: &str, modal: &Modal) -> Result<Cmd, u16> {
         m.rapid = r;
     }
     let has_axes = xyz.iter().any(Option::is_some);
+    let scale_now = scale;
+    let set_coord = if coord_data {
+        let (Some(l), Some(p)) = (l, p) else {
+            return Err(28);
+        };
+        if l != 2.0 && l != 20.0 {
+            return Err(20);
+        }
+        if p.fract() != 0.0 {
+            return Err(23);
+        }
+        if p > 6.0 {
+            return Err(29);
+        }
+        if !has_axes {
+            return Err(26);
+        }
+        let system = if p == 0.0 { m.coord } else { p as usize - 1 };
+        Some((
+            system,
+            [
+                xyz[0].map(|v| v * scale_now),
+                xyz[1].map(|v| v * scale_now),
+                xyz[2].map(|v| v * scale_now),
+            ],
+            l == 20.0,
+        ))
+    } else {
+        if l.is_some() {
+            return Err(36);
+        }
+        None
+    };
     if dwell && p.is_none() {
         return Err(28);
     }
-    if !dwell && p.is_some() {
+    if !dwell && !coord_data && p.is_some() {
         return Err(36);
+    }
+    if coord_data && motion.is_some() && has_axes {
+        return Err(24);
+    }
+    let coord_change = coord_select.is_some_and(|c| c != modal.coord);
+    if let Some(c) = coord_select {
+        m.coord = c;
     }
     if dwell && motion.is_some() && has_axes {
         return Err(24);
     }
-    if has_axes && !dwell && !m.rapid && m.feed <= 0.0 {
+    if has_axes && !dwell && !coord_data && !m.rapid && m.feed <= 0.0 {
         return Err(22);
     }
     let spindle_change = spindle.is_some_and(|sp| sp != modal.spindle);
@@ -1170,7 +1344,7 @@ fn parse_gcode(line: &str, modal: &Modal) -> Result<Cmd, u16> {
         m.spindle = Spindle::Off;
         m.flood = false;
     }
-    let moves = has_axes && !dwell;
+    let moves = has_axes && !dwell && !coord_data;
     let s_sync = s_changed && !moves && m.spindle != Spindle::Off;
     // Axis words in mm; a missing axis is NaN and keeps its position when the move is planned.
     let target = moves.then(|| {
@@ -1181,8 +1355,15 @@ fn parse_gcode(line: &str, modal: &Modal) -> Result<Cmd, u16> {
         modal: m,
         motion_target: target,
         dwell_s: if dwell { p } else { None },
-        sync: spindle_change || coolant_change || dwell || program_end || s_sync,
+        sync: spindle_change
+            || coolant_change
+            || dwell
+            || program_end
+            || s_sync
+            || coord_data
+            || coord_change,
         fault_alarm: None,
+        set_coord,
     })
 }
 
