@@ -26,7 +26,6 @@ fn connect_mid_cycle(mock: &MockGrbl) -> GrblCutter<SerialLink> {
 use foldmold_drivers::grbl::GrblOptions;
 
 #[test]
-#[ignore = "issue 17: fails against the driver until the next commit fixes it"]
 fn the_soft_limit_check_is_made_even_when_no_report_so_far_carried_wco() {
     // Work origin 100 mm from the machine's far end: the 140 mm wide job would run past it.
     let mock = MockGrbl::pty(MockConfig {
@@ -49,7 +48,6 @@ fn the_soft_limit_check_is_made_even_when_no_report_so_far_carried_wco() {
 }
 
 #[test]
-#[ignore = "issue 17: fails against the driver until the next commit fixes it"]
 fn a_job_that_fits_runs_on_a_machine_opened_mid_cycle() {
     let mock = MockGrbl::pty(MockConfig {
         banner_on_open: false,
@@ -64,7 +62,6 @@ fn a_job_that_fits_runs_on_a_machine_opened_mid_cycle() {
 }
 
 #[test]
-#[ignore = "issue 17: fails against the driver until the next commit fixes it"]
 fn inch_reports_are_read_as_inches() {
     let mut cfg = fast_mock();
     cfg.settings.insert(13, 1.0);
@@ -88,7 +85,6 @@ fn inch_reports_are_read_as_inches() {
 }
 
 #[test]
-#[ignore = "issue 17: fails against the driver until the next commit fixes it"]
 fn a_job_outside_the_travel_is_refused_with_inch_reports_too() {
     let mut cfg = MockConfig {
         wco: [-100.0, -300.0, 0.0],
@@ -148,13 +144,11 @@ fn limit_alarm_is_recovered(code: u16) {
 }
 
 #[test]
-#[ignore = "issue 17: fails against the driver until the next commit fixes it"]
 fn after_a_hard_limit_alarm_the_driver_resets_once_grbl_asks_for_it() {
     limit_alarm_is_recovered(1);
 }
 
 #[test]
-#[ignore = "issue 17: fails against the driver until the next commit fixes it"]
 fn after_a_soft_limit_alarm_the_driver_resets_once_grbl_asks_for_it() {
     limit_alarm_is_recovered(2);
 }

@@ -3,15 +3,18 @@
 //! Connect waits for the banner (or probes with `?`, then a soft reset), ignores boot noise and reads `$I`,
 //! `$$`, `$G` and a status report. A job is refused before anything is sent when the machine is in alarm or
 //! not idle, when laser mode is off (unless [`GrblOptions::allow_enable_laser_mode`]), or when the job does not
-//! fit the travel. Lines are streamed with character counting (never more than the RX buffer of `[OPT:]`, less
+//! fit the travel (with soft limits and homing on, the job's box plus the work offset read from `$#` for the
+//! active coordinate system, since status reports carry `WCO:` only every 10th to 30th time; `$13=1` inch
+//! reports are converted to mm). Lines are streamed with character counting (never more than the RX buffer of `[OPT:]`, less
 //! one byte, unacknowledged); each `ok` or `error:N` retires the oldest line. Status is polled about 4 times a
 //! second, one request outstanding. `error:N` stops the job with a feed hold and a soft reset; `ALARM:N` stops
-//! it at once; after any reset the driver forgets what was in flight and discards everything up to the banner.
+//! it at once (after a hard or soft limit the reset waits for GRBL's `[MSG:Reset to continue]`, since GRBL
+//! throws away a reset that comes before it); after any reset the driver forgets what was in flight and discards everything up to the banner.
 
-use super::codes::{alarm_meaning, error_meaning};
+use super::codes::{alarm_is_critical, alarm_meaning, error_meaning};
 use super::gcode::{self, GcodeOptions, Program};
 use super::response::{
-    machine_range, parse_line, BuildInfo, GrblSettings, MachineState, Response, Status,
+    machine_range, parse_line, parse_xyz, BuildInfo, GrblSettings, MachineState, Response, Status,
 };
 use crate::cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, Progress};
 use crate::link::{Link, LinkError};
@@ -201,7 +204,13 @@ impl<L: Link> GrblCutter<L> {
                     continue;
                 }
                 tracing::trace!(line = text, "grbl <");
-                return Ok(Some(parse_line(text)));
+                let r = parse_line(text);
+                return Ok(Some(match r {
+                    Response::Status(s) if self.machine.settings.report_inches() => {
+                        Response::Status(s.in_mm_from_inches())
+                    }
+                    other => other,
+                }));
             }
             if self.pending.len() > 4096 {
                 // A line this long is not GRBL talking; keep the tail only.
@@ -390,6 +399,10 @@ impl<L: Link> GrblCutter<L> {
                 }
             }
         }
+        if settings.report_inches() {
+            // An offset from a report before `$$` was read as mm; it is inches.
+            self.machine.wco = None;
+        }
         self.machine.settings = settings;
         for r in self.command("$G")? {
             if let Response::Feedback { name, value } = r {
@@ -438,6 +451,69 @@ impl<L: Link> GrblCutter<L> {
 
     // ---- checks ----
 
+    /// Reads the work offset for sure: the active coordinate system (`$G`) and its offset plus G92 from `$#`; a
+    /// controller that does not answer `$#` is polled until a status report carries `WCO:` (GRBL puts it in
+    /// only every 10th to 30th report).
+    fn read_work_offset(&mut self) -> Result<[f64; 3], CutError> {
+        match self.offsets_from_parameters() {
+            Ok(w) => {
+                self.machine.wco = Some(w);
+                return Ok(w);
+            }
+            Err(e) => tracing::warn!("`$#` gave no work offset ({e}); polling the status for WCO"),
+        }
+        for _ in 0..32 {
+            let s = self.status_now()?;
+            if let Some(w) = s.wco {
+                return Ok(w);
+            }
+        }
+        Err(CutError::Protocol(format!(
+            "{} reported no work offset (no WCO: in 32 status reports, no answer to `$#`): the job's position on \
+             the bed cannot be checked against the soft limits",
+            self.options.id
+        )))
+    }
+
+    fn offsets_from_parameters(&mut self) -> Result<[f64; 3], CutError> {
+        let mut system = "G54".to_string();
+        for r in self.command("$G")? {
+            if let Response::Feedback { name, value } = r {
+                if name == "GC" {
+                    if let Some(g) = value
+                        .split_whitespace()
+                        .find(|w| matches!(*w, "G54" | "G55" | "G56" | "G57" | "G58" | "G59"))
+                    {
+                        system = g.to_string();
+                    }
+                    self.machine.parser_state = value;
+                }
+            }
+        }
+        let scale = if self.machine.settings.report_inches() {
+            25.4
+        } else {
+            1.0
+        };
+        let (mut coord, mut g92) = (None, None);
+        for r in self.command("$#")? {
+            if let Response::Feedback { name, value } = r {
+                let v = parse_xyz(&value).map(|v| v.map(|x| x * scale));
+                if name == system {
+                    coord = v;
+                } else if name == "G92" {
+                    g92 = v;
+                }
+            }
+        }
+        let (Some(c), Some(g)) = (coord, g92) else {
+            return Err(CutError::Protocol(format!(
+                "the answer to `$#` had no readable {system} and G92 offsets"
+            )));
+        };
+        Ok([c[0] + g[0], c[1] + g[1], c[2] + g[2]])
+    }
+
     fn program_for(&self, job: &CutJob) -> Result<Program, CutError> {
         let s_max = self.machine.settings.s_max().unwrap_or_else(|| {
             tracing::warn!("the machine did not report $30; assuming S max 1000");
@@ -474,6 +550,10 @@ impl<L: Link> GrblCutter<L> {
             self.command("$32=1")?;
             self.machine.settings.0.insert(32, 1.0);
             tracing::info!("switched laser mode on ($32=1)");
+        }
+        let s = &self.machine.settings;
+        if s.soft_limits() && s.homing() {
+            self.read_work_offset()?;
         }
         self.check_fit(program)?;
         if let Some(rate) = self.machine.settings.max_rate_xy() {
@@ -779,13 +859,20 @@ impl<L: Link> GrblCutter<L> {
             }
             Stop::Alarm(n) => {
                 // GRBL has already stopped motion and switched the laser off; a reset makes it talk again.
-                let reset = self.reset_and_wait();
+                let reset = self.reset_after_alarm(n);
                 let mut msg = format!(
                     "ALARM:{n}: {}; the job stopped after {acked} of {total} lines and the laser is off",
                     alarm_meaning(n)
                 );
-                if let Err(e) = reset {
-                    msg.push_str(&format!(" (the reset after the alarm failed: {e})"));
+                match reset {
+                    Ok(()) => msg.push_str(
+                        "; the controller was reset and stays in alarm: check the machine, then home it ($H) or \
+                         unlock it ($X) before the next job",
+                    ),
+                    Err(e) => msg.push_str(&format!(
+                        "; the reset after the alarm failed ({e}): press the controller's reset button or power \
+                         it off and on"
+                    )),
                 }
                 Err(CutError::Device(msg))
             }
@@ -811,6 +898,33 @@ impl<L: Link> GrblCutter<L> {
                 )))
             }
         }
+    }
+
+    /// The reset after `ALARM:n`. After a hard or soft limit GRBL waits 500 ms, prints `[MSG:Reset to continue]`,
+    /// throws away any reset that came before and then waits for a new one (answering nothing meanwhile): so
+    /// wait for that message, then reset.
+    fn reset_after_alarm(&mut self, n: u16) -> Result<(), CutError> {
+        if alarm_is_critical(n) {
+            let end = Instant::now() + self.options.reply_timeout;
+            let mut asked = false;
+            while let Some(wait) = end.checked_duration_since(Instant::now()) {
+                match self.next_line(wait)? {
+                    Some(Response::Message(m)) if m.contains("Reset to continue") => {
+                        asked = true;
+                        break;
+                    }
+                    Some(r) => self.note(&r),
+                    None => break,
+                }
+            }
+            if !asked {
+                tracing::warn!(
+                    alarm = n,
+                    "no [MSG:Reset to continue] after the alarm; resetting anyway"
+                );
+            }
+        }
+        self.reset_and_wait()
     }
 
     /// Feed hold, wait until the machine is at rest, soft reset, laser off.
@@ -848,7 +962,10 @@ impl<L: Link> GrblCutter<L> {
         if !at_rest {
             tracing::warn!("the feed hold did not come to rest in time; resetting anyway");
         }
-        self.reset_and_wait()?;
+        match self.machine.alarm {
+            Some(n) if n > 0 => self.reset_after_alarm(n)?,
+            _ => self.reset_and_wait()?,
+        }
         // After a reset GRBL is in M5 with S0; say so explicitly when it takes G-code.
         if self.machine.alarm.is_none() {
             self.command("M5 S0")?;

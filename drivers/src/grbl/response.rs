@@ -110,6 +110,18 @@ pub enum Response {
     Other(String),
 }
 
+impl Status {
+    /// The report of a controller with `$13=1` (positions in inches, feed in inches/min) in mm.
+    pub fn in_mm_from_inches(mut self) -> Status {
+        let mm = |v: [f64; 3]| v.map(|x| x * 25.4);
+        self.mpos = self.mpos.map(mm);
+        self.wpos = self.wpos.map(mm);
+        self.wco = self.wco.map(mm);
+        self.feed_s = self.feed_s.map(|(f, s)| (f * 25.4, s));
+        self
+    }
+}
+
 /// Classifies one line (without its line ending).
 pub fn parse_line(line: &str) -> Response {
     let line = line.trim();
@@ -177,7 +189,8 @@ fn finite(text: &str) -> Option<f64> {
     text.trim().parse::<f64>().ok().filter(|v| v.is_finite())
 }
 
-fn parse_xyz(text: &str) -> Option<[f64; 3]> {
+/// Reads `x,y[,z…]` (two axes or more; extra axes are ignored, a missing z is 0).
+pub fn parse_xyz(text: &str) -> Option<[f64; 3]> {
     let mut out = [0.0; 3];
     let mut n = 0;
     for (i, part) in text.split(',').enumerate() {
