@@ -13,6 +13,7 @@
 
 use super::codes::{alarm_is_critical, alarm_meaning, error_meaning};
 use super::gcode::{self, GcodeOptions, Program};
+use super::planner::Motion;
 use super::response::{
     machine_range, parse_line, parse_xyz, BuildInfo, GrblSettings, MachineState, Response, Status,
 };
@@ -131,6 +132,87 @@ pub struct GrblCutter<L: Link> {
     pending: Vec<u8>,
     bytes_sent: u64,
     last_rx: Instant,
+}
+
+/// Where the machine is in the program, for an honest time left: `ok` only means a line was queued (GRBL holds
+/// up to 15 moves and the RX buffer more lines), so the time left is counted from the move the head is on, found
+/// from the position of the status reports among the lines acknowledged so far.
+struct Timeline {
+    /// Start and end of each motion line (work mm), `None` for other lines.
+    segments: Vec<Option<([f64; 2], [f64; 2])>>,
+    /// The estimate of each line.
+    times: Vec<f64>,
+    /// The estimate of all lines after each line.
+    after: Vec<f64>,
+    /// Lines acknowledged: the head is on one of them (or before the first).
+    acked: usize,
+    /// The line the head was last seen on.
+    on: usize,
+    /// The time left when the head was last seen.
+    seen_left: f64,
+}
+
+impl Timeline {
+    fn new(program: &Program) -> Timeline {
+        let mut at: Option<[f64; 2]> = None;
+        let segments = program
+            .lines
+            .iter()
+            .map(|l| {
+                let to = l.to?;
+                let from = at.replace(to).unwrap_or(to);
+                Some((from, to))
+            })
+            .collect();
+        let times: Vec<f64> = program.lines.iter().map(|l| l.estimate_s).collect();
+        let mut after = vec![0.0; times.len()];
+        let mut sum = 0.0;
+        for i in (0..times.len()).rev() {
+            after[i] = sum;
+            sum += times[i];
+        }
+        Timeline {
+            segments,
+            times,
+            after,
+            acked: 0,
+            on: 0,
+            seen_left: sum,
+        }
+    }
+
+    /// Notes a work position: the first acknowledged motion line from the last one seen whose segment holds it.
+    fn at(&mut self, p: [f64; 2]) {
+        const TOLERANCE_MM: f64 = 0.02;
+        for i in self.on..self.acked.min(self.segments.len()) {
+            let Some((a, b)) = self.segments[i] else {
+                continue;
+            };
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let len2 = d[0] * d[0] + d[1] * d[1];
+            if len2 < 1e-12 {
+                continue;
+            }
+            let t = (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0);
+            let q = [a[0] + d[0] * t, a[1] + d[1] * t];
+            if (p[0] - q[0]).hypot(p[1] - q[1]) <= TOLERANCE_MM {
+                self.on = i;
+                // Within a move the time is about proportional to the distance left.
+                self.seen_left = self.after[i] + self.times[i] * (1.0 - t);
+                return;
+            }
+        }
+    }
+
+    /// Seconds left: from where the head was last seen, and never less than the lines not yet acknowledged.
+    fn left(&self) -> f64 {
+        let unacked = if self.acked == 0 {
+            self.after.first().map_or(0.0, |a| a + self.times[0])
+        } else {
+            self.after.get(self.acked - 1).copied().unwrap_or(0.0)
+        };
+        self.seen_left.max(unacked)
+    }
 }
 
 /// How a job's line loop ended early.
@@ -514,15 +596,26 @@ impl<L: Link> GrblCutter<L> {
         Ok([c[0] + g[0], c[1] + g[1], c[2] + g[2]])
     }
 
-    fn program_for(&self, job: &CutJob) -> Result<Program, CutError> {
+    /// The program a job becomes on this machine: its `$30` for the power, its `$110`/`$111`, `$120`/`$121`,
+    /// `$11` and planner size for the time estimate.
+    pub fn program(&self, job: &CutJob) -> Result<Program, CutError> {
         let s_max = self.machine.settings.s_max().unwrap_or_else(|| {
             tracing::warn!("the machine did not report $30; assuming S max 1000");
             1000.0
         });
+        let (motion, missing) =
+            Motion::from_settings(&self.machine.settings, self.machine.build.blocks);
+        if !missing.is_empty() {
+            tracing::warn!(
+                ?missing,
+                "the machine did not report these motion settings; the time estimate assumes typical values"
+            );
+        }
         gcode::program(
             job,
             &GcodeOptions {
                 s_max,
+                motion,
                 ..self.options.gcode.clone()
             },
         )
@@ -554,6 +647,9 @@ impl<L: Link> GrblCutter<L> {
         let s = &self.machine.settings;
         if s.soft_limits() && s.homing() {
             self.read_work_offset()?;
+        } else if let Ok(w) = self.offsets_from_parameters() {
+            // Not needed for the check, but for the work position the time left is counted from.
+            self.machine.wco = Some(w);
         }
         self.check_fit(program)?;
         if let Some(rate) = self.machine.settings.max_rate_xy() {
@@ -630,7 +726,7 @@ impl<L: Link> GrblCutter<L> {
         progress: &mut dyn FnMut(&GrblProgress),
     ) -> Result<CutReport, CutError> {
         let started = Instant::now();
-        let program = self.program_for(job)?;
+        let program = self.program(job)?;
         self.preflight(&program, true)?;
         let sent_before = self.bytes_sent;
         self.stream(&program, control, progress)?;
@@ -672,7 +768,8 @@ impl<L: Link> GrblCutter<L> {
                 )))
             }
         };
-        let program = gcode::frame_program(bounds, speed, s)?;
+        let (motion, _) = Motion::from_settings(&self.machine.settings, self.machine.build.blocks);
+        let program = gcode::frame_program_for(bounds, speed, s, &motion)?;
         self.preflight(&program, s > 0.0)?;
         self.stream(&program, &CutControl::new(), &mut |_| {})
     }
@@ -689,10 +786,10 @@ impl<L: Link> GrblCutter<L> {
             .saturating_sub(1)
             .max(1);
         let estimate_total = program.estimate_s();
+        let mut clock = Timeline::new(program);
         let mut in_flight: VecDeque<(usize, usize)> = VecDeque::new();
         let mut bytes_in_flight = 0usize;
         let (mut next, mut acked, mut strokes_done) = (0usize, 0usize, 0usize);
-        let mut estimate_done = 0.0;
         let mut paused = false;
         let mut last_poll: Option<Instant> = None;
         let mut idle_reports = 0u32;
@@ -701,29 +798,28 @@ impl<L: Link> GrblCutter<L> {
         self.last_rx = Instant::now();
         // Bytes that parse as nothing GRBL says (noise) keep `last_rx` fresh but are no sign of life.
         let mut last_understood = Instant::now();
-        let mut report =
-            |me: &Self, acked: usize, strokes_done: usize, estimate_done: f64, paused: bool| {
-                let p = GrblProgress {
-                    progress: Progress {
-                        fraction: if total == 0 {
-                            1.0
-                        } else {
-                            acked as f64 / total as f64
-                        },
-                        strokes_done,
-                        strokes_total: program.strokes,
-                        bytes_sent: me.bytes_sent - sent_at_start,
-                        seconds_left: (estimate_total - estimate_done).max(0.0),
-                        paused: paused || matches!(me.machine.state(), Some(MachineState::Hold(_))),
+        let mut report = |me: &Self, acked: usize, strokes_done: usize, left: f64, paused: bool| {
+            let p = GrblProgress {
+                progress: Progress {
+                    fraction: if total == 0 {
+                        1.0
+                    } else {
+                        acked as f64 / total as f64
                     },
-                    lines_acked: acked,
-                    lines_total: total,
-                    state: me.machine.state(),
-                    work_position: me.machine.work_position(),
-                };
-                progress(&p);
+                    strokes_done,
+                    strokes_total: program.strokes,
+                    bytes_sent: me.bytes_sent - sent_at_start,
+                    seconds_left: left.max(0.0),
+                    paused: paused || matches!(me.machine.state(), Some(MachineState::Hold(_))),
+                },
+                lines_acked: acked,
+                lines_total: total,
+                state: me.machine.state(),
+                work_position: me.machine.work_position(),
             };
-        report(self, 0, 0, 0.0, false);
+            progress(&p);
+        };
+        report(self, 0, 0, estimate_total, false);
         let stop = loop {
             if control.is_cancelled() {
                 self.abort()?;
@@ -732,7 +828,7 @@ impl<L: Link> GrblCutter<L> {
             if control.is_paused() != paused {
                 paused = !paused;
                 self.write(if paused { b"!" } else { b"~" })?;
-                report(self, acked, strokes_done, estimate_done, paused);
+                report(self, acked, strokes_done, clock.left(), paused);
             }
             if !paused && next < total {
                 let mut batch = Vec::new();
@@ -796,12 +892,12 @@ impl<L: Link> GrblCutter<L> {
                     bytes_in_flight -= len;
                     acked += 1;
                     last_ack = Instant::now();
-                    estimate_done += lines[i].estimate_s;
+                    clock.acked = i + 1;
                     if let Some(s) = lines[i].ends_stroke {
                         strokes_done = s + 1;
                     }
                     idle_reports = 0;
-                    report(self, acked, strokes_done, estimate_done, paused);
+                    report(self, acked, strokes_done, clock.left(), paused);
                 }
                 Response::Error(n) => {
                     let i = in_flight
@@ -831,11 +927,14 @@ impl<L: Link> GrblCutter<L> {
                         idle_reports = if idle { idle_reports + 1 } else { 0 };
                         // Two idle reports after the last `ok`: the planner has run dry (cncjs waits 500 ms).
                         if idle_reports >= 2 {
-                            report(self, acked, strokes_done, estimate_total, paused);
+                            report(self, acked, strokes_done, 0.0, paused);
                             return Ok(());
                         }
                     }
-                    report(self, acked, strokes_done, estimate_done, paused);
+                    if let Some(p) = self.machine.work_position() {
+                        clock.at(p);
+                    }
+                    report(self, acked, strokes_done, clock.left(), paused);
                 }
                 other => self.note(&other),
             }

@@ -5,6 +5,7 @@
 //! off before, between and after the strokes even on a machine whose laser mode is off. Every line is sanitised
 //! for GRBL's parser: `\n` endings, no comments, no real-time characters, at most 79 characters.
 
+use super::planner::{step_times, Motion, Step};
 use crate::cutter::{CutError, CutJob, ToolSettings};
 use foldmold_core::pattern::{PathKind, Point2};
 
@@ -23,8 +24,8 @@ pub struct GcodeOptions {
     pub origin_mm: [f64; 2],
     /// End with a `G0` back to the work origin.
     pub park: bool,
-    /// Rapid speed used only for the time estimate, mm/min.
-    pub rapid_mm_min: f64,
+    /// The machine's motion limits, for the time estimate only (the driver takes them from `$$`).
+    pub motion: Motion,
 }
 
 impl Default for GcodeOptions {
@@ -34,7 +35,7 @@ impl Default for GcodeOptions {
             flip_y: true,
             origin_mm: [0.0, 0.0],
             park: true,
-            rapid_mm_min: 3000.0,
+            motion: Motion::default(),
         }
     }
 }
@@ -46,8 +47,10 @@ pub struct GcodeLine {
     pub text: String,
     /// Set on the last line of a stroke (all its passes): the stroke's index in the plan's order.
     pub ends_stroke: Option<usize>,
-    /// Estimated motion time of this line, seconds.
+    /// Estimated motion time of this line, seconds, as the machine plans it (see [`super::planner`]).
     pub estimate_s: f64,
+    /// Where a motion line ends, in work coordinates (mm); `None` for other lines.
+    pub to: Option<[f64; 2]>,
 }
 
 /// A whole program.
@@ -158,20 +161,75 @@ pub fn check_settings(kind: PathKind, s: &ToolSettings) -> Result<(), CutError> 
 
 struct Builder {
     lines: Vec<GcodeLine>,
+    steps: Vec<Step>,
     at: [f64; 2],
     bounds: Option<[f64; 4]>,
-    rapid: f64,
+    /// Whether the laser output is enabled (`M3`/`M4`), so that a lone `S` waits for the planner.
+    spindle_on: bool,
 }
 
 impl Builder {
-    fn push(&mut self, text: String, estimate_s: f64) -> Result<(), CutError> {
+    fn new(start: [f64; 2]) -> Builder {
+        Builder {
+            lines: Vec::new(),
+            steps: Vec::new(),
+            at: start,
+            bounds: None,
+            spindle_on: false,
+        }
+    }
+    /// A line without motion. GRBL empties its planner (the machine stops) before a spindle or coolant change
+    /// and before a lone `S` change while the laser is enabled.
+    fn push(&mut self, text: String) -> Result<(), CutError> {
         let text = sanitize(&text).map_err(CutError::Setting)?;
+        let words: Vec<&str> = text.split_whitespace().collect();
+        let spindle = words
+            .iter()
+            .find(|w| matches!(**w, "M3" | "M4" | "M5"))
+            .map(|w| *w != "M5");
+        let coolant = words.iter().any(|w| matches!(*w, "M7" | "M8" | "M9"));
+        let lone_s = words.iter().all(|w| w.starts_with('S')) && !words.is_empty();
+        let stops = (spindle.is_some() && spindle != Some(self.spindle_on))
+            || coolant
+            || (lone_s && self.spindle_on);
+        if let Some(on) = spindle {
+            self.spindle_on = on;
+        }
+        self.steps
+            .push(if stops { Step::Stop } else { Step::Other });
         self.lines.push(GcodeLine {
             text,
             ends_stroke: None,
-            estimate_s,
+            estimate_s: 0.0,
+            to: None,
         });
         Ok(())
+    }
+    fn push_move(&mut self, text: String, to: [f64; 2], feed: Option<f64>) -> Result<(), CutError> {
+        let text = sanitize(&text).map_err(CutError::Setting)?;
+        self.steps.push(Step::Move {
+            to,
+            feed_mm_min: feed,
+        });
+        self.lines.push(GcodeLine {
+            text,
+            ends_stroke: None,
+            estimate_s: 0.0,
+            to: Some(to),
+        });
+        Ok(())
+    }
+    /// Fills in every line's time, planned from `start` as `motion` allows.
+    fn finish(mut self, start: [f64; 2], motion: &Motion, strokes: usize) -> Program {
+        let times = step_times(motion, start, &self.steps);
+        for (l, t) in self.lines.iter_mut().zip(times) {
+            l.estimate_s = t;
+        }
+        Program {
+            lines: self.lines,
+            strokes,
+            bounds: self.bounds,
+        }
     }
     fn visit(&mut self, p: [f64; 2]) {
         let b = self.bounds.get_or_insert([p[0], p[1], p[0], p[1]]);
@@ -180,15 +238,24 @@ impl Builder {
         b[2] = b[2].max(p[0]);
         b[3] = b[3].max(p[1]);
     }
+    /// A rapid to `p`; none when the head is there already (GRBL would take the line but plan no move).
     fn travel(&mut self, p: [f64; 2]) -> Result<(), CutError> {
-        let t = dist(self.at, p) / self.rapid * 60.0;
-        self.push(format!("G0 X{} Y{} S0", num(p[0]), num(p[1])), t)?;
+        let p = on_grid(p);
+        if p == self.at {
+            return Ok(());
+        }
+        self.push_move(format!("G0 X{} Y{} S0", num(p[0]), num(p[1])), p, None)?;
         self.at = p;
         self.visit(p);
         Ok(())
     }
+    /// A burn to `p`, with the power when `s` is given (the first move of a stroke, which always gets a line so
+    /// that the power is set).
     fn burn(&mut self, p: [f64; 2], feed: f64, s: Option<f64>) -> Result<(), CutError> {
-        let t = dist(self.at, p) / feed * 60.0;
+        let p = on_grid(p);
+        if p == self.at && s.is_none() {
+            return Ok(());
+        }
         let text = match s {
             Some(s) => format!(
                 "G1 X{} Y{} F{} S{}",
@@ -199,15 +266,24 @@ impl Builder {
             ),
             None => format!("G1 X{} Y{}", num(p[0]), num(p[1])),
         };
-        self.push(text, t)?;
+        self.push_move(text, p, Some(feed))?;
         self.at = p;
         self.visit(p);
         Ok(())
     }
 }
 
-fn dist(a: Point2, b: Point2) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
+/// A point on the 0.001 mm grid the program writes, so that what is compared is what GRBL reads.
+fn on_grid(p: [f64; 2]) -> [f64; 2] {
+    let r = |v: f64| {
+        let v = (v * 1000.0).round() / 1000.0;
+        if v == 0.0 {
+            0.0
+        } else {
+            v
+        }
+    };
+    [r(p[0]), r(p[1])]
 }
 
 /// Maps a page point to work coordinates.
@@ -265,22 +341,19 @@ pub fn program(job: &CutJob, options: &GcodeOptions) -> Result<Program, CutError
         .passes
         .iter()
         .any(|p| job.settings(p.kind).air_assist);
-    let mut b = Builder {
-        lines: Vec::new(),
-        at: [0.0, 0.0],
-        bounds: None,
-        rapid: options.rapid_mm_min.max(1.0),
-    };
-    b.push("G21 G90 G94".into(), 0.0)?;
-    b.push("M5 S0".into(), 0.0)?;
-    b.push("M4 S0".into(), 0.0)?;
+    // The head starts where the last job parked it.
+    let start = on_grid(options.origin_mm);
+    let mut b = Builder::new(start);
+    b.push("G21 G90 G94".into())?;
+    b.push("M5 S0".into())?;
+    b.push("M4 S0".into())?;
     let mut air_on = false;
     let sheet_h = job.plan.sheet_mm[1];
     let mut index = 0usize;
     for pass in &job.plan.passes {
         let settings = job.settings(pass.kind);
         if settings.air_assist != air_on {
-            b.push(if settings.air_assist { "M8" } else { "M9" }.into(), 0.0)?;
+            b.push(if settings.air_assist { "M8" } else { "M9" }.into())?;
             air_on = settings.air_assist;
         }
         let s = s_value(settings.power_pct.unwrap_or(0.0), options.s_max);
@@ -290,8 +363,11 @@ pub fn program(job: &CutJob, options: &GcodeOptions) -> Result<Program, CutError
                 .iter()
                 .map(|p| to_work(*p, sheet_h, options))
                 .collect();
-            let mut pts = stroke_passes(&pts, settings.passes);
-            pts.dedup_by(|a, b| dist(*a, *b) < 5e-4);
+            let mut pts: Vec<[f64; 2]> = stroke_passes(&pts, settings.passes)
+                .into_iter()
+                .map(on_grid)
+                .collect();
+            pts.dedup();
             if pts.len() >= 2 {
                 b.travel(pts[0])?;
                 for (i, p) in pts[1..].iter().enumerate() {
@@ -304,19 +380,15 @@ pub fn program(job: &CutJob, options: &GcodeOptions) -> Result<Program, CutError
             index += 1;
         }
     }
-    b.push("S0".into(), 0.0)?;
-    b.push("M5".into(), 0.0)?;
+    b.push("S0".into())?;
+    b.push("M5".into())?;
     if air_any {
-        b.push("M9".into(), 0.0)?;
+        b.push("M9".into())?;
     }
     if options.park {
         b.travel(options.origin_mm)?;
     }
-    Ok(Program {
-        lines: b.lines,
-        strokes: index,
-        bounds: b.bounds,
-    })
+    Ok(b.finish(start, &options.motion, index))
 }
 
 /// Checks that a program fits a bed of `bed_mm` (width × height) with the work origin at the bed's corner:
@@ -356,22 +428,30 @@ pub fn dry_run(
 
 /// A program that traces a box `[min_x, min_y, max_x, max_y]` (work coordinates) at `feed` mm/min: with the laser
 /// off (`M5`, `S0`) when `power_s` is 0, else with dynamic power at S = `power_s`. It ends with the laser off.
+/// The time estimate assumes [`Motion::default`]; see [`frame_program_for`].
 pub fn frame_program(bounds: [f64; 4], feed: f64, power_s: f64) -> Result<Program, CutError> {
+    frame_program_for(bounds, feed, power_s, &Motion::default())
+}
+
+/// [`frame_program`] with the time estimate for a machine's `motion`.
+pub fn frame_program_for(
+    bounds: [f64; 4],
+    feed: f64,
+    power_s: f64,
+    motion: &Motion,
+) -> Result<Program, CutError> {
     if !feed.is_finite() || feed < 1.0 {
         return Err(CutError::Setting(format!(
             "frame speed {feed} must be at least 1 mm/min"
         )));
     }
-    let mut b = Builder {
-        lines: Vec::new(),
-        at: [0.0, 0.0],
-        bounds: None,
-        rapid: 3000.0,
-    };
-    b.push("G21 G90 G94".into(), 0.0)?;
-    b.push("M5 S0".into(), 0.0)?;
+    // Where the head is is not known; the box's first corner is the start of the estimate.
+    let start = on_grid([bounds[0], bounds[1]]);
+    let mut b = Builder::new([f64::NAN, f64::NAN]);
+    b.push("G21 G90 G94".into())?;
+    b.push("M5 S0".into())?;
     let s = if power_s > 0.0 {
-        b.push("M4 S0".into(), 0.0)?;
+        b.push("M4 S0".into())?;
         power_s
     } else {
         0.0
@@ -390,13 +470,9 @@ pub fn frame_program(bounds: [f64; 4], feed: f64, power_s: f64) -> Result<Progra
     {
         b.burn(*p, feed, (i == 0).then_some(s))?;
     }
-    b.push("S0".into(), 0.0)?;
-    b.push("M5".into(), 0.0)?;
-    Ok(Program {
-        lines: b.lines,
-        strokes: 0,
-        bounds: b.bounds,
-    })
+    b.push("S0".into())?;
+    b.push("M5".into())?;
+    Ok(b.finish(start, motion, 0))
 }
 
 #[cfg(test)]

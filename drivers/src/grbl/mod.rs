@@ -3,7 +3,9 @@
 pub mod codes;
 pub mod driver;
 pub mod gcode;
+pub mod planner;
 pub mod response;
 
 pub use driver::{GrblCutter, GrblOptions, GrblProgress, Machine, StreamMode};
 pub use gcode::{GcodeOptions, Program};
+pub use planner::Motion;

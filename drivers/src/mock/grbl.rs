@@ -29,9 +29,15 @@
 //!
 //! It records every laser-on segment with its power, in work coordinates (mm).
 //!
+//! - motion as Grbl plans it: trapezoidal velocity profiles with the accelerations `$120`/`$121`, corner speeds
+//!   from the junction deviation `$11`, feeds and rapids limited by `$110`/`$111`, re-planned over the blocks
+//!   held each time one is added (stopping at the end of the last), moves without length dropped; status reports
+//!   give the actual feed ([`MockGrbl::motion_seconds`] is the machine time spent moving).
+//!
 //! Not modelled: arcs (`G2`/`G3` give `error:20`), jogging (`$J=`), check mode (`$C`), startup lines (`$N`),
-//! acceleration (moves run at constant speed), the safety door.
+//! the deceleration of a feed hold (the head stops at once), Z acceleration, the safety door.
 
+use crate::grbl::planner::{along, junction_speed_sqr, Motion};
 use crate::grbl::response::machine_range;
 use crate::link::{Link, LinkError};
 use std::collections::{BTreeMap, VecDeque};
@@ -244,10 +250,21 @@ enum St {
 #[derive(Debug, Clone, Copy)]
 struct Block {
     target: [f64; 3],
-    feed: f64,
     rapid: bool,
     s: f64,
     spindle: Spindle,
+    /// Length, mm.
+    len: f64,
+    /// Direction in the XY plane.
+    unit: [f64; 2],
+    /// The speed it cruises at: the feed, at most what the axes allow, mm/s.
+    nominal: f64,
+    /// The acceleration the axes allow along it, mm/s².
+    accel: f64,
+    /// The most its entry speed² may be: the corner's junction speed and both nominal speeds, (mm/s)².
+    entry_max: f64,
+    /// The entry speed² the planner gives it now, (mm/s)².
+    entry: f64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -257,6 +274,8 @@ struct Exec {
     seg_start: [f64; 3],
     len: f64,
     done: f64,
+    /// The speed now, mm/s.
+    v: f64,
 }
 
 /// An alarm's delay (see [`Sim::lock`]).
@@ -311,6 +330,10 @@ struct Sim {
     current: Option<Exec>,
     pending: Option<Pending>,
     burns: Vec<Burn>,
+    /// The speed a finished block left the machine at, for the next, mm/s.
+    v_carry: f64,
+    /// Seconds of simulated motion so far.
+    motion_s: f64,
     lines: Vec<String>,
     gcode_count: usize,
     resets: usize,
@@ -326,6 +349,49 @@ struct Sim {
 }
 
 const BANNER: &str = "Grbl 1.1h ['$' for help]";
+
+/// The longest step the motion is integrated in, seconds of machine time.
+const MOTION_STEP_S: f64 = 0.0005;
+
+/// Moves the running block on by at most `dt` seconds: accelerating towards its nominal speed, cruising, or
+/// decelerating so as to reach the entry speed of `next` (a stop when there is none) exactly at its end.
+/// Returns the time used (less than `dt` when the block ends within it).
+fn step_motion(e: &mut Exec, next: Option<&Block>, dt: f64) -> f64 {
+    let b = e.block;
+    let left = e.len - e.done;
+    if left <= 1e-9 {
+        return 0.0;
+    }
+    let exit = next.map_or(0.0, |n| n.entry.sqrt()).min(b.nominal);
+    let v = e.v;
+    let stop_d = (v * v - exit * exit) / (2.0 * b.accel);
+    let a = if stop_d >= left - 1e-9 {
+        // Brake so as to arrive at `exit` right at the end.
+        -(v * v - exit * exit).max(0.0) / (2.0 * left)
+    } else if v < b.nominal {
+        b.accel
+    } else {
+        0.0
+    };
+    let mut v1 = v + a * dt;
+    if a > 0.0 {
+        v1 = v1.min(b.nominal);
+    } else if a < 0.0 {
+        v1 = v1.max(exit).max(0.0);
+    }
+    let d = 0.5 * (v + v1) * dt;
+    if d >= left || (v1 <= 1e-9 && a < 0.0) {
+        // The block ends within this step: the time to cover what is left at the mean speed.
+        let mean = (0.5 * (v + v1)).max(1e-9);
+        let t = (left / mean).min(dt);
+        e.done = e.len;
+        e.v = if a < 0.0 { exit } else { v1 };
+        return t;
+    }
+    e.done += d;
+    e.v = v1;
+    dt
+}
 
 /// How long Grbl 1.1h pauses after printing `ALARM:N`.
 const ALARM_DELAY: Duration = Duration::from_millis(500);
@@ -368,6 +434,8 @@ impl Sim {
             current: None,
             pending: None,
             burns: Vec::new(),
+            v_carry: 0.0,
+            motion_s: 0.0,
             lines: Vec::new(),
             gcode_count: 0,
             resets: 0,
@@ -530,7 +598,7 @@ impl Sim {
             ));
         }
         let feed = if self.state == St::Run {
-            self.current.map_or(0.0, |e| e.block.feed)
+            self.current.map_or(0.0, |e| e.v * 60.0)
         } else {
             0.0
         };
@@ -614,6 +682,11 @@ impl Sim {
         match self.state {
             St::Run => {
                 self.cut_segment();
+                // The deceleration is not modelled: the head stands still from here, and starts again from rest.
+                if let Some(e) = &mut self.current {
+                    e.v = 0.0;
+                }
+                self.v_carry = 0.0;
                 let decel =
                     Duration::from_secs_f64((0.05 / self.cfg.motion_speedup.max(1e-3)).min(0.05));
                 self.state = St::Hold(now + decel);
@@ -640,6 +713,7 @@ impl Sim {
         self.cut_segment();
         self.pos = self.current_pos();
         self.current = None;
+        self.v_carry = 0.0;
         self.planner.clear();
         self.pending = None;
         self.plan_pos = self.pos;
@@ -743,6 +817,10 @@ impl Sim {
         self.advance(dt);
     }
 
+    /// Runs the machine for `dt` seconds of real time (times the speed-up). Each block follows a trapezoidal
+    /// profile: it accelerates at its acceleration up to its nominal speed and decelerates in time to enter the
+    /// next block at the speed the planner gave it (or to stop at the end of the last block held), integrated in
+    /// steps of at most [`MOTION_STEP_S`].
     fn advance(&mut self, dt: f64) {
         if self.state != St::Run {
             return;
@@ -753,35 +831,77 @@ impl Sim {
                 let Some(block) = self.planner.pop_front() else {
                     break;
                 };
-                let len = dist3(self.pos, block.target);
                 self.current = Some(Exec {
                     block,
                     start: self.pos,
                     seg_start: self.pos,
-                    len,
+                    len: block.len,
                     done: 0.0,
+                    v: self.v_carry,
                 });
             }
             let Some(mut e) = self.current else { break };
-            let speed = e.block.feed / 60.0; // mm/s
-            let need = (e.len - e.done) / speed.max(1e-9);
-            if budget.is_infinite() || need <= budget {
-                if budget.is_finite() {
-                    budget -= need;
+            if budget.is_infinite() {
+                e.done = e.len;
+            } else {
+                while budget > 0.0 && e.done < e.len {
+                    let used = step_motion(&mut e, self.planner.front(), budget.min(MOTION_STEP_S));
+                    budget -= used;
+                    self.motion_s += used;
                 }
+            }
+            if e.len - e.done <= 1e-9 {
                 e.done = e.len;
                 self.current = Some(e);
                 self.cut_segment();
                 self.pos = e.block.target;
+                self.v_carry = e.v;
                 self.current = None;
             } else {
-                e.done += budget * speed;
                 self.current = Some(e);
                 break;
             }
         }
         if self.current.is_none() && self.planner.is_empty() {
             self.state = St::Idle;
+            self.v_carry = 0.0;
+        }
+    }
+
+    /// Plans the blocks held as Grbl does on every new block: backwards from a stop at the end of the last one,
+    /// each entry speed at most its corner's and what decelerating through it allows; then forwards from the
+    /// block running now, at most what accelerating allows.
+    fn replan(&mut self) {
+        let mut exit = 0.0f64;
+        for b in self.planner.iter_mut().rev() {
+            b.entry = b.entry_max.min(exit + 2.0 * b.accel * b.len);
+            exit = b.entry;
+        }
+        let mut reach = match &self.current {
+            Some(e) => e.v * e.v + 2.0 * e.block.accel * (e.len - e.done),
+            None => self.v_carry * self.v_carry,
+        };
+        for b in self.planner.iter_mut() {
+            b.entry = b.entry.min(reach);
+            reach = b.entry + 2.0 * b.accel * b.len;
+        }
+    }
+
+    /// The machine's motion settings as the planner uses them.
+    fn motion(&self) -> Motion {
+        let positive = |n: u16, fallback: f64| {
+            let v = self.setting(n);
+            if v > 0.0 {
+                v
+            } else {
+                fallback
+            }
+        };
+        Motion {
+            accel_mm_s2: [positive(120, 10.0), positive(121, 10.0)],
+            max_rate_mm_min: [positive(110, 500.0), positive(111, 500.0)],
+            junction_deviation_mm: self.setting(11).max(0.0),
+            blocks: self.cfg.planner_blocks,
         }
     }
 
@@ -915,22 +1035,54 @@ impl Sim {
                 return;
             }
             self.modal = cmd.modal;
-            let feed = if cmd.modal.rapid {
-                self.setting(110).min(self.setting(111)).max(1.0)
-            } else {
-                cmd.modal.feed
-            };
-            self.plan_pos = m;
-            self.max_planner = self.max_planner.max(self.planner.len() + 1);
-            self.planner.push_back(Block {
-                target: m,
-                feed,
-                rapid: cmd.modal.rapid,
-                s: cmd.modal.s,
-                spindle: cmd.modal.spindle,
-            });
-            if self.state == St::Idle {
-                self.state = St::Run;
+            let len = dist3(self.plan_pos, m);
+            // Grbl drops a move without a single step.
+            if len > 1e-6 {
+                let motion = self.motion();
+                let d = [m[0] - self.plan_pos[0], m[1] - self.plan_pos[1]];
+                let xy = (d[0] * d[0] + d[1] * d[1]).sqrt();
+                let unit = if xy > 1e-9 {
+                    [d[0] / xy, d[1] / xy]
+                } else {
+                    [0.0, 0.0]
+                };
+                let rapid = along(motion.max_rate_mm_min, unit) / 60.0;
+                let nominal = if cmd.modal.rapid {
+                    rapid
+                } else {
+                    (cmd.modal.feed / 60.0).min(rapid)
+                };
+                let accel = along(motion.accel_mm_s2, unit).max(1e-3);
+                // The corner with the block before, when the machine is still moving or has blocks queued.
+                let prev = self
+                    .planner
+                    .back()
+                    .copied()
+                    .or(self.current.map(|e| e.block));
+                let entry_max = match prev {
+                    Some(p) => junction_speed_sqr(&motion, p.unit, unit)
+                        .min(p.nominal * p.nominal)
+                        .min(nominal * nominal),
+                    None => 0.0,
+                };
+                self.plan_pos = m;
+                self.max_planner = self.max_planner.max(self.planner.len() + 1);
+                self.planner.push_back(Block {
+                    target: m,
+                    rapid: cmd.modal.rapid,
+                    s: cmd.modal.s,
+                    spindle: cmd.modal.spindle,
+                    len,
+                    unit,
+                    nominal,
+                    accel,
+                    entry_max,
+                    entry: 0.0,
+                });
+                self.replan();
+                if self.state == St::Idle {
+                    self.state = St::Run;
+                }
             }
         } else {
             self.modal = cmd.modal;
@@ -1592,6 +1744,11 @@ impl MockGrbl {
     /// The burns joined into polylines (consecutive segments that meet, at the same power).
     pub fn burn_paths(&self) -> Vec<BurnPath> {
         join_burns(&self.burns())
+    }
+
+    /// Seconds of machine time the head has been moving so far (the simulated time, not the wall clock).
+    pub fn motion_seconds(&self) -> f64 {
+        self.sim().motion_s
     }
 
     /// Bytes dropped because the RX buffer was full (0 for a correct driver).
