@@ -79,23 +79,23 @@ fn short_job(speed: f64) -> CutJob {
     job(vec![circle, zigzag], [300.0, 250.0], speed)
 }
 
-/// Page 1 of a real model's pattern (the cow "spot"), as `foldmold cut` plans it.
-fn real_job(speed: f64) -> Option<CutJob> {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/meshes/real/spot.obj"
-    );
-    let bytes = std::fs::read(path)
-        .or_else(|_| std::fs::read("/work/shared/meshes/real/spot.obj"))
-        .ok()?;
-    let generated = foldmold_core::generate(
-        "spot.obj",
-        &bytes,
-        &foldmold_core::settings::Settings::default(),
-    )
-    .ok()?;
-    let plan = Plan::build(&generated.pattern, 0, &PlanOptions::default());
-    Some(CutJob {
+/// Page 1 of a real model's pattern (the cow "spot", without thickness compensation), as `foldmold cut` plans it.
+fn real_job(speed: f64) -> Result<CutJob, String> {
+    let path = "/work/shared/meshes/real/spot.obj";
+    let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
+    // Its small concave details do not survive the paper-and-wax offset: unfold it as it is.
+    let settings = foldmold_core::settings::Settings {
+        no_compensation: true,
+        ..foldmold_core::settings::Settings::default()
+    };
+    let generated = foldmold_core::generate("spot.obj", &bytes, &settings)
+        .map_err(|e| format!("unfolding {path}: {e}"))?;
+    let mut plan = Plan::build(&generated.pattern, 0, &PlanOptions::default());
+    // The first 150 strokes of each pass keep the run to a minute or so.
+    for pass in &mut plan.passes {
+        pass.strokes.truncate(150);
+    }
+    Ok(CutJob {
         plan,
         draw: tool(speed),
         score: tool(speed),
@@ -184,7 +184,11 @@ fn main() {
         );
     }
     match real_job(3000.0) {
-        Some(job) => measure("spot.obj page 1, 3000 mm/min", &job, 8.0),
-        None => eprintln!("spot.obj not found: the real pattern is left out"),
+        Ok(job) => measure(
+            "spot.obj page 1 (first 150 strokes per kind), 3000 mm/min",
+            &job,
+            8.0,
+        ),
+        Err(e) => eprintln!("the real pattern is left out: {e}"),
     }
 }

@@ -135,6 +135,9 @@ pub enum CutError {
     /// The device answered something the protocol does not allow.
     #[error("the device answered nonsense: {0}")]
     Protocol(String),
+    /// The device stopped answering (or never did) while the link stayed open.
+    #[error("the device stopped answering: {0}")]
+    Silent(String),
     /// The link failed (unplugged, closed).
     #[error(transparent)]
     Link(#[from] crate::link::LinkError),

@@ -132,6 +132,21 @@ pub struct GrblCutter<L: Link> {
     pending: Vec<u8>,
     bytes_sent: u64,
     last_rx: Instant,
+    /// The page of the job running (0-based), for messages.
+    job_page: Option<usize>,
+    /// Lines acknowledged and in the program of the job running.
+    lines_done: (usize, usize),
+}
+
+/// The version word of a `[VER:…]` value: `1.1h.20190830:` → `1.1h` (the build date and the build name dropped).
+fn version_word(ver: &str) -> String {
+    let v = ver.split(':').next().unwrap_or("").trim();
+    match v.rsplit_once('.') {
+        Some((word, date)) if !date.is_empty() && date.chars().all(|c| c.is_ascii_digit()) => {
+            word.into()
+        }
+        _ => v.into(),
+    }
 }
 
 /// Where the machine is in the program, for an honest time left: `ok` only means a line was queued (GRBL holds
@@ -233,6 +248,8 @@ impl<L: Link> GrblCutter<L> {
             pending: Vec::new(),
             bytes_sent: 0,
             last_rx: Instant::now(),
+            job_page: None,
+            lines_done: (0, 0),
         };
         c.wake()?;
         c.handshake()?;
@@ -266,10 +283,23 @@ impl<L: Link> GrblCutter<L> {
 
     fn link_error(&self, e: LinkError) -> CutError {
         match e {
-            LinkError::Disconnected(m) => CutError::Link(LinkError::Disconnected(format!(
-                "{m}; the serial port of {} vanished (cable, power or another program): reconnect and check the machine",
-                self.options.id
-            ))),
+            LinkError::Disconnected(m) => {
+                let during = match self.job_page {
+                    Some(page) => format!(
+                        " during page {} after {} of {} lines (the laser runs on to the end of what it holds, \
+                         then stops with the beam off)",
+                        page + 1,
+                        self.lines_done.0,
+                        self.lines_done.1
+                    ),
+                    None => String::new(),
+                };
+                CutError::Link(LinkError::Disconnected(format!(
+                    "{m}; the serial port of {} vanished (cable, power or another program){during}: reconnect, \
+                     check the machine and cut the page again",
+                    self.options.id
+                )))
+            }
             other => CutError::Link(other),
         }
     }
@@ -412,7 +442,7 @@ impl<L: Link> GrblCutter<L> {
                 None => break,
             }
         }
-        Err(CutError::Protocol(format!(
+        Err(CutError::Silent(format!(
             "{} did not print its banner within {:?} after a soft reset",
             self.options.id, self.options.reply_timeout
         )))
@@ -444,21 +474,14 @@ impl<L: Link> GrblCutter<L> {
                 None => break,
             }
         }
-        Err(CutError::Protocol(format!(
+        Err(CutError::Silent(format!(
             "no answer to `{line}` within {:?}",
             self.options.reply_timeout
         )))
     }
 
     fn handshake(&mut self) -> Result<(), CutError> {
-        let v = &self.machine.version;
-        if !v.is_empty() && !v.starts_with("1.") {
-            return Err(CutError::NotReady(format!(
-                "{} runs GRBL {v}; FoldMold speaks the GRBL 1.1 protocol (laser mode, 1.1 status reports): \
-                 update the controller's firmware",
-                self.options.id
-            )));
-        }
+        self.check_version()?;
         for r in self.command("$I")? {
             if let Response::Feedback { name, value } = r {
                 match name.as_str() {
@@ -472,6 +495,11 @@ impl<L: Link> GrblCutter<L> {
                     _ => {}
                 }
             }
+        }
+        if self.machine.version.is_empty() {
+            // No banner came (a board that does not reboot on open): `[VER:1.1h.20190830:]` names it too.
+            self.machine.version = version_word(&self.machine.build.version);
+            self.check_version()?;
         }
         let mut settings = GrblSettings::default();
         for r in self.command("$$")? {
@@ -497,6 +525,18 @@ impl<L: Link> GrblCutter<L> {
         Ok(())
     }
 
+    fn check_version(&self) -> Result<(), CutError> {
+        let v = &self.machine.version;
+        if !v.is_empty() && !v.starts_with("1.") {
+            return Err(CutError::NotReady(format!(
+                "{} runs GRBL {v}; FoldMold speaks the GRBL 1.1 protocol (laser mode, 1.1 status reports): \
+                 update the controller's firmware",
+                self.options.id
+            )));
+        }
+        Ok(())
+    }
+
     /// Asks for a status report and waits for it.
     fn status_now(&mut self) -> Result<Status, CutError> {
         self.write(b"?")?;
@@ -515,7 +555,7 @@ impl<L: Link> GrblCutter<L> {
             // A controller locked by a limit alarm does not answer `?` until it is reset.
             return Err(self.alarm_not_ready());
         }
-        Err(CutError::Protocol(format!(
+        Err(CutError::Silent(format!(
             "{} sent no status report within {:?}",
             self.options.id, self.options.reply_timeout
         )))
@@ -636,7 +676,7 @@ impl<L: Link> GrblCutter<L> {
             if !self.options.allow_enable_laser_mode {
                 return Err(CutError::NotReady(
                     "laser mode is off ($32=0): the beam would stay on between strokes and at every stop; set `$32=1` \
-                     on the machine or let FoldMold switch it on"
+                     on the machine, or run `foldmold cut` with --enable-laser-mode once to let FoldMold write it"
                         .into(),
                 ));
             }
@@ -729,7 +769,11 @@ impl<L: Link> GrblCutter<L> {
         let program = self.program(job)?;
         self.preflight(&program, true)?;
         let sent_before = self.bytes_sent;
-        self.stream(&program, control, progress)?;
+        self.job_page = Some(job.plan.page);
+        self.lines_done = (0, program.lines.len());
+        let streamed = self.stream(&program, control, progress);
+        self.job_page = None;
+        streamed?;
         Ok(CutReport {
             bytes_sent: self.bytes_sent - sent_before,
             strokes: program.strokes,
@@ -794,6 +838,9 @@ impl<L: Link> GrblCutter<L> {
         let mut last_poll: Option<Instant> = None;
         let mut idle_reports = 0u32;
         let mut last_ack = Instant::now();
+        // Since when the controller has said Idle with lines unacknowledged (a single Idle report proves
+        // nothing: the `ok` of a command that waited for the planner can follow it).
+        let mut idle_unacked_since: Option<Instant> = None;
         let sent_at_start = self.bytes_sent;
         self.last_rx = Instant::now();
         // Bytes that parse as nothing GRBL says (noise) keep `last_rx` fresh but are no sign of life.
@@ -859,7 +906,7 @@ impl<L: Link> GrblCutter<L> {
             }
             if now.duration_since(self.last_rx) > self.options.silence_timeout {
                 self.stop_unheard();
-                return Err(CutError::Protocol(format!(
+                return Err(CutError::Silent(format!(
                     "{} sent nothing for {:?} (no acknowledgement, no status) after {acked} of {total} lines: a feed \
                      hold and a soft reset were sent in case it still listens; check the machine and the cable",
                     self.options.id, self.options.silence_timeout
@@ -892,6 +939,8 @@ impl<L: Link> GrblCutter<L> {
                     bytes_in_flight -= len;
                     acked += 1;
                     last_ack = Instant::now();
+                    idle_unacked_since = None;
+                    self.lines_done = (acked, total);
                     clock.acked = i + 1;
                     if let Some(s) = lines[i].ends_stroke {
                         strokes_done = s + 1;
@@ -916,12 +965,15 @@ impl<L: Link> GrblCutter<L> {
                 Response::Status(s) => {
                     let idle = s.state == MachineState::Idle;
                     self.note(&Response::Status(s));
-                    if idle
-                        && !paused
-                        && !in_flight.is_empty()
-                        && last_ack.elapsed() > self.options.lost_ack_timeout
-                    {
-                        break Stop::Lost(in_flight.len());
+                    if idle && !paused && !in_flight.is_empty() {
+                        let since = *idle_unacked_since.get_or_insert_with(Instant::now);
+                        if since.elapsed() > self.options.lost_ack_timeout
+                            && last_ack.elapsed() > self.options.lost_ack_timeout
+                        {
+                            break Stop::Lost(in_flight.len());
+                        }
+                    } else {
+                        idle_unacked_since = None;
                     }
                     if next == total && in_flight.is_empty() {
                         idle_reports = if idle { idle_reports + 1 } else { 0 };

@@ -107,6 +107,10 @@ pub struct Faults {
     /// From this line on every line the controller sends arrives garbled into noise (a broken cable, a wrong
     /// baud rate); the controller itself goes on working.
     pub noise_from_line: Option<usize>,
+    /// A command that waits for the planner to empty (`M5`, a lone `S`, `M8`, …) is answered this long after the
+    /// motion ended; status reports meanwhile say Idle (on the firmware the report can come just before the
+    /// `ok`).
+    pub sync_ok_delay: Option<std::time::Duration>,
 }
 
 /// What a garbled line turns into: high bytes, a NUL and an escape around the remains of the text.
@@ -303,6 +307,8 @@ struct Cmd {
 enum Pending {
     Cmd(Cmd),
     Dwell(Instant),
+    /// A command whose wait for the planner ended; applied at that time.
+    Synced(Cmd, Instant),
 }
 
 struct Sim {
@@ -926,9 +932,21 @@ impl Sim {
                     self.say("ok", now);
                     return true;
                 }
+                Pending::Synced(cmd, at) => {
+                    if now < at {
+                        self.pending = Some(Pending::Synced(cmd, at));
+                        return false;
+                    }
+                    self.apply(cmd, now);
+                    return true;
+                }
                 Pending::Cmd(cmd) => {
                     if cmd.sync && !self.motion_idle() {
                         self.pending = Some(Pending::Cmd(cmd));
+                        return false;
+                    }
+                    if let (true, Some(delay)) = (cmd.sync, self.cfg.faults.sync_ok_delay) {
+                        self.pending = Some(Pending::Synced(cmd, now + delay));
                         return false;
                     }
                     if cmd.motion_target.is_some() && self.planner.len() >= self.cfg.planner_blocks
