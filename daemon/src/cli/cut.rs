@@ -83,12 +83,22 @@ pub struct More {
     /// Mesh input: the sheet (cameo-12x12, cameo-12x24, a4, ... or WxH in mm).
     #[arg(long)]
     pub sheet: Option<String>,
-    /// GRBL: the machine's `$30` (maximum S), for the dry run's power values.
-    #[arg(long, default_value_t = 1000.0)]
-    pub s_max: f64,
-    /// GRBL: the bed, `WxH` in mm, for the dry run's fit check.
+    /// GRBL: the machine's `$30` (maximum S), for the dry run's power values [default: the `--grbl-settings`
+    /// dump's $30, else 1000].
+    #[arg(long)]
+    pub s_max: Option<f64>,
+    /// GRBL: the bed, `WxH` in mm, for the dry run's fit check [default: the `--grbl-settings` dump's
+    /// $130 × $131, else none].
     #[arg(long, value_parser = parse_bed)]
     pub bed: Option<[f64; 2]>,
+    /// GRBL dry run: the machine's settings as it answers `$$`, saved in a file: $30, the bed and the time
+    /// estimate's rates ($110/$111), accelerations ($120/$121) and junction deviation ($11). Without it the
+    /// estimate assumes 6000 mm/min, 500 mm/s² and 0.01 mm.
+    #[arg(long, value_name = "FILE")]
+    pub grbl_settings: Option<PathBuf>,
+    /// GRBL: switch laser mode on (`$32=1`, written to the machine's EEPROM) when it is off, instead of refusing.
+    #[arg(long)]
+    pub enable_laser_mode: bool,
 }
 
 fn parse_bed(s: &str) -> Result<[f64; 2], String> {
@@ -147,33 +157,67 @@ fn laser_tools(args: &Args) -> anyhow::Result<Tools> {
     Ok(tools)
 }
 
-/// Cuts (or with `--dry-run` writes the G-code of) every page on a GRBL laser.
-fn cut_laser(args: &Args, spec: &str) -> anyhow::Result<()> {
+/// Cuts (or with `--dry-run` writes the G-code of) every page on a GRBL laser, one sheet at a time: before each
+/// sheet after the first, `next_sheet` asks for it to be loaded (see [`wait_for_sheet`]).
+fn cut_laser(
+    args: &Args,
+    spec: &str,
+    next_sheet: &mut dyn FnMut(usize, usize) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
     let (port, baud) = super::grbl::parse_grbl_device(spec)?;
     let pattern = load_input(args)?;
     let tools = laser_tools(args)?;
     let options = tools.plan_options(!args.more.keep_order);
-    for (n, page) in pages(args, &pattern)?.into_iter().enumerate() {
-        let job = tools.job(Plan::build(&pattern, page, &options));
-        let out = match (&args.more.output, args.more.dry_run) {
-            (Some(o), true) => Some(if n == 0 {
-                o.clone()
-            } else {
-                page_path(o, page + 1)
-            }),
-            (None, true) => bail!("--dry-run needs --output FILE.gcode for the program"),
-            _ => None,
+    let pages = pages(args, &pattern)?;
+    if args.more.dry_run {
+        let Some(output) = &args.more.output else {
+            bail!("--dry-run needs --output FILE.gcode for the program");
         };
-        super::grbl::cut_grbl(
-            &job,
-            &port,
-            baud,
-            out.as_deref(),
-            args.more.s_max,
-            args.more.bed,
-        )?;
+        let dump = match &args.more.grbl_settings {
+            Some(path) => Some(super::grbl::read_settings_dump(path)?),
+            None => None,
+        };
+        let s_max = args
+            .more
+            .s_max
+            .or(dump.as_ref().and_then(|d| d.s_max()))
+            .unwrap_or(1000.0);
+        let bed = args.more.bed.or(dump.as_ref().and_then(|d| d.travel_xy()));
+        let motion = dump
+            .as_ref()
+            .map_or_else(foldmold_drivers::grbl::Motion::default, |d| {
+                foldmold_drivers::grbl::Motion::from_settings(d, 15).0
+            });
+        for (n, &page) in pages.iter().enumerate() {
+            let job = tools.job(Plan::build(&pattern, page, &options));
+            let out = if n == 0 {
+                output.clone()
+            } else {
+                page_path(output, page + 1)
+            };
+            super::grbl::dry_run_grbl(&job, &out, s_max, bed, &motion)?;
+        }
+        return Ok(());
     }
-    Ok(())
+    let sheets: Vec<super::grbl::Sheet> = pages
+        .iter()
+        .map(|&page| super::grbl::Sheet {
+            page,
+            job: tools.job(Plan::build(&pattern, page, &options)),
+        })
+        .collect();
+    if args.more.grbl_settings.is_some() || args.more.s_max.is_some() {
+        bail!("--grbl-settings and --s-max are for --dry-run; on a device FoldMold reads the machine's own settings");
+    }
+    super::grbl::cut_grbl_sheets(
+        &sheets,
+        pattern.pages,
+        &port,
+        baud,
+        args.more.bed,
+        args.more.enable_laser_mode,
+        next_sheet,
+    )
 }
 
 /// Where the job goes.
@@ -353,7 +397,7 @@ fn pages(args: &Args, pattern: &Pattern) -> anyhow::Result<Vec<usize>> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let device = parse_device(&args.device)?;
     if let Device::Grbl(port) = &device {
-        return cut_laser(&args, &format!("grbl:{port}"));
+        return cut_laser(&args, &format!("grbl:{port}"), &mut wait_for_sheet);
     }
     if args.more.dry_run {
         return dry_run(&args);
@@ -362,7 +406,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--output and --model are for --dry-run; a real cutter says its model itself");
     }
     match device {
-        Device::Grbl(port) => cut_laser(&args, &format!("grbl:{port}")),
+        Device::Grbl(port) => cut_laser(&args, &format!("grbl:{port}"), &mut wait_for_sheet),
         Device::Sim => cut_sim(&args),
         Device::Cameo(serial) => cut_cameo(&args, serial.as_deref()),
     }
@@ -491,19 +535,40 @@ fn show(bar: &ProgressBar, p: &Progress) {
     ));
 }
 
-/// Asks the person to load the next sheet.
+/// Asks the person at the terminal to load the next sheet (`page` is 0-based) and waits for Enter.
 fn wait_for_sheet(page: usize, pages: usize) -> anyhow::Result<()> {
+    use std::io::IsTerminal;
+    let stdin = std::io::stdin();
+    let terminal = stdin.is_terminal();
+    ask_for_sheet(&mut stdin.lock(), terminal, page, pages)
+}
+
+/// Asks for sheet `page` (0-based) on `input`. Without a terminal nobody can be asked, and going on would cut
+/// the next sheet onto the one already cut: that is refused, saying how to go on.
+fn ask_for_sheet(
+    input: &mut dyn BufRead,
+    terminal: bool,
+    page: usize,
+    pages: usize,
+) -> anyhow::Result<()> {
+    let refusal = |why: &str| {
+        anyhow::anyhow!(
+            "sheet {n} of {pages} needs a fresh sheet on the bed and {why}, so FoldMold does not go on unasked: \
+             load sheet {n} and run again with --page {n} (one sheet at a time)",
+            n = page + 1
+        )
+    };
+    if !terminal {
+        return Err(refusal("standard input is not a terminal to ask at"));
+    }
     eprintln!(
         "Load sheet {} of {pages} and press Enter (Ctrl-C to stop).",
         page + 1
     );
     let mut line = String::new();
-    let n = std::io::stdin()
-        .lock()
-        .read_line(&mut line)
-        .context("reading the answer")?;
+    let n = input.read_line(&mut line).context("reading the answer")?;
     if n == 0 {
-        bail!("no answer (standard input is closed): cut one sheet at a time with --page N");
+        return Err(refusal("no answer came (standard input is closed)"));
     }
     Ok(())
 }
@@ -618,6 +683,11 @@ mod tests {
     }
 
     fn square_pattern() -> String {
+        square_pattern_pages(1)
+    }
+
+    /// A pattern with one 10 mm square on each of `pages` pages.
+    fn square_pattern_pages(pages: usize) -> String {
         use foldmold_core::pattern::*;
         let p = Pattern {
             schema: SCHEMA.into(),
@@ -641,18 +711,141 @@ mod tests {
                 name: "card".into(),
                 thickness: 0.3,
             },
-            pages: 1,
+            pages,
             pieces: vec![],
-            paths: vec![Path {
-                page: 0,
-                kind: PathKind::Cut,
-                piece: Some("A".into()),
-                closed: true,
-                points: vec![[10.0, 10.0], [20.0, 10.0], [20.0, 20.0], [10.0, 20.0]],
-            }],
+            paths: (0..pages)
+                .map(|page| Path {
+                    page,
+                    kind: PathKind::Cut,
+                    piece: Some("A".into()),
+                    closed: true,
+                    points: vec![[10.0, 10.0], [20.0, 10.0], [20.0, 20.0], [10.0, 20.0]],
+                })
+                .collect(),
             warnings: vec![],
         };
         p.to_json()
+    }
+
+    fn laser_args(input: PathBuf, port: &str) -> Args {
+        let mut a = args(input, PathBuf::new(), "cameo4", &[]);
+        a.device = format!("grbl:{port}");
+        a.more.dry_run = false;
+        a.more.output = None;
+        a.more.model = None;
+        a
+    }
+
+    fn fast_laser() -> foldmold_drivers::mock::grbl::MockGrbl {
+        foldmold_drivers::mock::grbl::MockGrbl::pty(foldmold_drivers::mock::grbl::MockConfig {
+            motion_speedup: 500.0,
+            ..Default::default()
+        })
+        .unwrap()
+    }
+
+    #[test]
+    fn a_laser_cuts_one_sheet_and_waits_to_be_told_the_next_is_loaded() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = dir.path().join("p.json");
+        std::fs::write(&input, square_pattern_pages(2)).unwrap();
+        let mock = fast_laser();
+        let port = mock.port_name().unwrap().to_string();
+        let mut asked = Vec::new();
+        let mut lines_when_asked = 0;
+        let mut burns_when_asked = 0;
+        cut_laser(
+            &laser_args(input, &port),
+            &format!("grbl:{port}"),
+            &mut |page, pages| {
+                asked.push((page, pages));
+                lines_when_asked = mock.lines_received();
+                assert!(mock.wait_still(std::time::Duration::from_secs(5)));
+                burns_when_asked = mock.burns().len();
+                assert_eq!(mock.burn_paths().len(), 1, "only sheet 1 is cut when asked");
+                ask_for_sheet(&mut "\n".as_bytes(), true, page, pages)
+            },
+        )
+        .unwrap();
+        assert_eq!(asked, vec![(1, 2)]);
+        assert!(lines_when_asked > 5);
+        assert_eq!(
+            mock.lines_received(),
+            2 * lines_when_asked,
+            "sheet 2 streamed after the answer"
+        );
+        // The same square again, at the same place: twice the burns.
+        assert!(burns_when_asked >= 4);
+        assert_eq!(mock.burns().len(), 2 * burns_when_asked);
+    }
+
+    #[test]
+    fn without_a_terminal_a_laser_stops_after_one_sheet_and_says_how_to_go_on() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = dir.path().join("p.json");
+        std::fs::write(&input, square_pattern_pages(3)).unwrap();
+        let mock = fast_laser();
+        let port = mock.port_name().unwrap().to_string();
+        let e = cut_laser(
+            &laser_args(input, &port),
+            &format!("grbl:{port}"),
+            &mut |page, pages| ask_for_sheet(&mut "\n".as_bytes(), false, page, pages),
+        )
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(
+            msg.contains("sheet 2 of 3")
+                && msg.contains("--page 2")
+                && msg.contains("not a terminal"),
+            "{msg}"
+        );
+        assert!(mock.wait_still(std::time::Duration::from_secs(5)));
+        assert_eq!(mock.burn_paths().len(), 1, "nothing of sheet 2 was cut");
+    }
+
+    #[test]
+    fn a_grbl_dry_run_takes_s_max_and_the_bed_from_a_saved_settings_dump() {
+        let dir = tempfile::tempdir().unwrap();
+        let input = dir.path().join("p.json");
+        std::fs::write(&input, square_pattern()).unwrap();
+        let dump = dir.path().join("settings.txt");
+        let run_with = |settings: &str| {
+            std::fs::write(&dump, settings).unwrap();
+            let out = dir.path().join("job.gcode");
+            let mut a = args(input.clone(), out.clone(), "cameo4", &[]);
+            a.device = "grbl:/dev/null".into();
+            a.more.model = None;
+            a.more.grbl_settings = Some(dump.clone());
+            run(a).map(|()| std::fs::read_to_string(&out).unwrap())
+        };
+        let machine =
+            "$11=0.010\n$30=255\n$110=6000.000\n$111=6000.000\n$120=200.000\n$121=200.000\n";
+        // The square lies 180–190 mm up the sheet: beyond a 100 × 100 mm bed.
+        let e = run_with(&format!("{machine}$130=100.000\n$131=100.000\nok\n")).unwrap_err();
+        assert!(format!("{e:#}").contains("100 × 100"), "{e:#}");
+        let text = run_with(&format!("{machine}$130=400.000\n$131=300.000\nok\n")).unwrap();
+        // chipboard's laser cut power in % of $30 = 255.
+        let cut = foldmold_core::material::Materials::builtin()
+            .get("chipboard")
+            .unwrap()
+            .cutter_settings(
+                foldmold_core::material::Machine::Laser,
+                foldmold_core::pattern::PathKind::Cut,
+            )
+            .power_pct
+            .unwrap();
+        let s =
+            foldmold_drivers::grbl::gcode::num(foldmold_drivers::grbl::gcode::s_value(cut, 255.0));
+        assert!(text.contains(&format!(" S{s}\n")), "S{s}: {text}");
+        let e = run_with("Grbl 1.1h\nok\n").unwrap_err();
+        assert!(format!("{e:#}").contains("no `$n=value` lines"), "{e:#}");
+    }
+
+    #[test]
+    fn a_closed_standard_input_is_no_answer() {
+        let e = ask_for_sheet(&mut "".as_bytes(), true, 1, 2).unwrap_err();
+        assert!(e.to_string().contains("--page 2"), "{e}");
+        assert!(ask_for_sheet(&mut "\n".as_bytes(), true, 1, 2).is_ok());
     }
 
     fn args(input: PathBuf, output: PathBuf, model: &str, set: &[&str]) -> Args {
@@ -671,8 +864,10 @@ mod tests {
                 png: None,
                 settings: None,
                 sheet: None,
-                s_max: 1000.0,
+                s_max: None,
                 bed: None,
+                grbl_settings: None,
+                enable_laser_mode: false,
             }),
         }
     }

@@ -2,7 +2,8 @@
 
 use anyhow::Context;
 use foldmold_drivers::grbl::gcode::{self, GcodeOptions};
-use foldmold_drivers::grbl::{GrblCutter, GrblOptions, GrblProgress};
+use foldmold_drivers::grbl::response::{parse_line, GrblSettings, Response};
+use foldmold_drivers::grbl::{GrblCutter, GrblOptions, GrblProgress, Motion};
 use foldmold_drivers::serial::{SerialConfig, SerialLink};
 use foldmold_drivers::{CutControl, CutJob};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -33,8 +34,12 @@ fn install_ctrl_c() {
     });
 }
 
-/// Connects to the GRBL laser at `port`.
-fn connect(port: &str, baud: u32) -> anyhow::Result<GrblCutter<SerialLink>> {
+/// Connects to the GRBL laser at `port`; `enable_laser_mode` lets the driver write `$32=1` when it is off.
+fn connect(
+    port: &str,
+    baud: u32,
+    enable_laser_mode: bool,
+) -> anyhow::Result<GrblCutter<SerialLink>> {
     let link = SerialLink::open(
         port,
         &SerialConfig {
@@ -44,6 +49,7 @@ fn connect(port: &str, baud: u32) -> anyhow::Result<GrblCutter<SerialLink>> {
     )?;
     let options = GrblOptions {
         id: format!("grbl:{port}"),
+        allow_enable_laser_mode: enable_laser_mode,
         ..GrblOptions::default()
     };
     let cutter =
@@ -77,7 +83,7 @@ pub fn frame_grbl(
     power_pct: Option<f64>,
     speed: f64,
 ) -> anyhow::Result<()> {
-    let mut cutter = connect(port, baud)?;
+    let mut cutter = connect(port, baud, false)?;
     cutter
         .frame(job, power_pct, speed)
         .with_context(|| format!("framing on grbl:{port}"))?;
@@ -85,11 +91,104 @@ pub fn frame_grbl(
     Ok(())
 }
 
-/// Cuts `job` on the GRBL laser at `port` (`baud` 8N1), showing a progress bar; or, with `dry_run_output`,
-/// writes the G-code it would stream to that file without a device, for a machine with `$30 = s_max` and a
-/// bed of `bed_mm` (width × height; no bed check when `None`). On a device, the machine's own `$30` and travel
-/// are used, and `bed_mm`, when given, is checked as well.
-// Wired into `foldmold cut` by the lead; until then only the tests call it.
+/// Reads a saved `$$` dump (what the machine answers to `$$`, one `$n=value` a line; other lines are ignored).
+pub fn read_settings_dump(path: &Path) -> anyhow::Result<GrblSettings> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading the GRBL settings {}", path.display()))?;
+    let mut settings = GrblSettings::default();
+    for (i, line) in text.lines().enumerate() {
+        if let Response::Setting(n, v) = parse_line(line) {
+            if !settings.apply(n, &v) {
+                anyhow::bail!(
+                    "{} line {}: ${n}={v} is not a number; save the machine's answer to `$$` as it is",
+                    path.display(),
+                    i + 1
+                );
+            }
+        }
+    }
+    if settings.0.is_empty() {
+        anyhow::bail!(
+            "{} has no `$n=value` lines: save what the machine answers to `$$` (e.g. from a terminal) into it",
+            path.display()
+        );
+    }
+    Ok(settings)
+}
+
+/// Writes the G-code `job` would stream to `out`, without a device, for a machine with `$30 = s_max`, a bed of
+/// `bed_mm` (width × height; no bed check when `None`) and `motion` for the time estimate.
+pub fn dry_run_grbl(
+    job: &CutJob,
+    out: &Path,
+    s_max: f64,
+    bed_mm: Option<[f64; 2]>,
+    motion: &Motion,
+) -> anyhow::Result<()> {
+    let options = GcodeOptions {
+        s_max,
+        motion: motion.clone(),
+        ..GcodeOptions::default()
+    };
+    let program = gcode::dry_run(job, &options, bed_mm)?;
+    std::fs::write(out, program.text())
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    let size = program.size_mm();
+    eprintln!(
+        "wrote {} ({} lines, {} strokes, {} × {} mm, about {:.0} s of motion with acceleration, S max {})",
+        out.display(),
+        program.lines.len(),
+        program.strokes,
+        gcode::num(size[0]),
+        gcode::num(size[1]),
+        program.estimate_s(),
+        gcode::num(s_max)
+    );
+    Ok(())
+}
+
+/// One sheet of a laser job: the page (0-based) and its job.
+pub struct Sheet {
+    /// The page, 0-based.
+    pub page: usize,
+    /// What to cut on it.
+    pub job: CutJob,
+}
+
+/// Cuts the sheets one at a time on the GRBL laser at `port` (`baud` 8N1), showing a progress bar. Before every
+/// sheet but the first, `next_sheet(page, pages)` must say the next sheet is on the bed (a prompt; an error
+/// stops there, before anything of that sheet is sent). The machine's own `$30` and travel are used, and
+/// `bed_mm`, when given, is checked as well.
+pub fn cut_grbl_sheets(
+    sheets: &[Sheet],
+    pages: usize,
+    port: &str,
+    baud: u32,
+    bed_mm: Option<[f64; 2]>,
+    enable_laser_mode: bool,
+    next_sheet: &mut dyn FnMut(usize, usize) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    if let Some(bed) = bed_mm {
+        for sheet in sheets {
+            // The machine's $30 is not known yet; the layout does not depend on it.
+            let program = gcode::program(&sheet.job, &GcodeOptions::default())?;
+            gcode::check_bed(&program, bed)
+                .with_context(|| format!("sheet {} of {pages}", sheet.page + 1))?;
+        }
+    }
+    let mut cutter = connect(port, baud, enable_laser_mode)?;
+    for (n, sheet) in sheets.iter().enumerate() {
+        if n > 0 {
+            next_sheet(sheet.page, pages)?;
+        }
+        cut_one(&mut cutter, &sheet.job, port)
+            .with_context(|| format!("sheet {} of {pages}", sheet.page + 1))?;
+        eprintln!("sheet {} of {pages} done", sheet.page + 1);
+    }
+    Ok(())
+}
+
+/// Cuts `job` on the GRBL laser at `port`, or with `dry_run_output` writes its G-code (see [`dry_run_grbl`]).
 #[cfg_attr(not(test), allow(dead_code))]
 pub fn cut_grbl(
     job: &CutJob,
@@ -100,32 +199,16 @@ pub fn cut_grbl(
     bed_mm: Option<[f64; 2]>,
 ) -> anyhow::Result<()> {
     if let Some(out) = dry_run_output {
-        let options = GcodeOptions {
-            s_max,
-            ..GcodeOptions::default()
-        };
-        let program = gcode::dry_run(job, &options, bed_mm)?;
-        std::fs::write(out, program.text())
-            .with_context(|| format!("cannot write {}", out.display()))?;
-        let size = program.size_mm();
-        eprintln!(
-            "wrote {} ({} lines, {} strokes, {} × {} mm, about {:.0} s of motion, S max {})",
-            out.display(),
-            program.lines.len(),
-            program.strokes,
-            gcode::num(size[0]),
-            gcode::num(size[1]),
-            program.estimate_s(),
-            gcode::num(s_max)
-        );
-        return Ok(());
+        return dry_run_grbl(job, out, s_max, bed_mm, &Motion::default());
     }
-    if let Some(bed) = bed_mm {
-        // The machine's $30 is not known yet; the layout does not depend on it.
-        let program = gcode::program(job, &GcodeOptions::default())?;
-        gcode::check_bed(&program, bed)?;
-    }
-    let mut cutter = connect(port, baud)?;
+    let sheets = [Sheet {
+        page: job.plan.page,
+        job: job.clone(),
+    }];
+    cut_grbl_sheets(&sheets, 1, port, baud, bed_mm, false, &mut |_, _| Ok(()))
+}
+
+fn cut_one(cutter: &mut GrblCutter<SerialLink>, job: &CutJob, port: &str) -> anyhow::Result<()> {
     let bar = ProgressBar::new(1);
     bar.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} lines  {msg}")
