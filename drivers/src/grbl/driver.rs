@@ -5,11 +5,13 @@
 //! not idle, when laser mode is off (unless [`GrblOptions::allow_enable_laser_mode`]), or when the job does not
 //! fit the travel (with soft limits and homing on, the job's box plus the work offset read from `$#` for the
 //! active coordinate system, since status reports carry `WCO:` only every 10th to 30th time; `$13=1` inch
-//! reports are converted to mm). Lines are streamed with character counting (never more than the RX buffer of `[OPT:]`, less
-//! one byte, unacknowledged); each `ok` or `error:N` retires the oldest line. Status is polled about 4 times a
-//! second, one request outstanding. `error:N` stops the job with a feed hold and a soft reset; `ALARM:N` stops
-//! it at once (after a hard or soft limit the reset waits for GRBL's `[MSG:Reset to continue]`, since GRBL
-//! throws away a reset that comes before it); after any reset the driver forgets what was in flight and discards everything up to the banner.
+//! reports are converted to mm). Lines are streamed with character counting (never more than the RX buffer of
+//! `[OPT:]`, less one byte, unacknowledged); each `ok` or `error:N` retires the oldest line. Status is polled
+//! about 4 times a second, one request outstanding. `error:N` stops the job with a feed hold and a soft reset;
+//! `ALARM:N` stops it at once (after a hard or soft limit the reset waits for GRBL's `[MSG:Reset to continue]`,
+//! since GRBL throws away a reset that comes before it); after any reset the driver forgets what was in flight
+//! and discards everything up to the banner. The time left is the machine's planned time (see
+//! [`super::planner`]) of what the head has not yet run.
 
 use super::codes::{alarm_is_critical, alarm_meaning, error_meaning};
 use super::gcode::{self, GcodeOptions, Program};

@@ -366,6 +366,8 @@ fn step_motion(e: &mut Exec, next: Option<&Block>, dt: f64) -> f64 {
     let b = e.block;
     let left = e.len - e.done;
     if left <= 1e-9 {
+        // What is left is rounding: the block is done.
+        e.done = e.len;
         return 0.0;
     }
     let exit = next.map_or(0.0, |n| n.entry.sqrt()).min(b.nominal);
