@@ -3,15 +3,21 @@
 //! Connect waits for the banner (or probes with `?`, then a soft reset), ignores boot noise and reads `$I`,
 //! `$$`, `$G` and a status report. A job is refused before anything is sent when the machine is in alarm or
 //! not idle, when laser mode is off (unless [`GrblOptions::allow_enable_laser_mode`]), or when the job does not
-//! fit the travel. Lines are streamed with character counting (never more than the RX buffer of `[OPT:]`, less
-//! one byte, unacknowledged); each `ok` or `error:N` retires the oldest line. Status is polled about 4 times a
-//! second, one request outstanding. `error:N` stops the job with a feed hold and a soft reset; `ALARM:N` stops
-//! it at once; after any reset the driver forgets what was in flight and discards everything up to the banner.
+//! fit the travel (with soft limits and homing on, the job's box plus the work offset read from `$#` for the
+//! active coordinate system, since status reports carry `WCO:` only every 10th to 30th time; `$13=1` inch
+//! reports are converted to mm). Lines are streamed with character counting (never more than the RX buffer of
+//! `[OPT:]`, less one byte, unacknowledged); each `ok` or `error:N` retires the oldest line. Status is polled
+//! about 4 times a second, one request outstanding. `error:N` stops the job with a feed hold and a soft reset;
+//! `ALARM:N` stops it at once (after a hard or soft limit the reset waits for GRBL's `[MSG:Reset to continue]`,
+//! since GRBL throws away a reset that comes before it); after any reset the driver forgets what was in flight
+//! and discards everything up to the banner. The time left is the machine's planned time (see
+//! [`super::planner`]) of what the head has not yet run.
 
-use super::codes::{alarm_meaning, error_meaning};
+use super::codes::{alarm_is_critical, alarm_meaning, error_meaning};
 use super::gcode::{self, GcodeOptions, Program};
+use super::planner::Motion;
 use super::response::{
-    machine_range, parse_line, BuildInfo, GrblSettings, MachineState, Response, Status,
+    machine_range, parse_line, parse_xyz, BuildInfo, GrblSettings, MachineState, Response, Status,
 };
 use crate::cutter::{CutControl, CutError, CutJob, CutReport, Cutter, DeviceInfo, Progress};
 use crate::link::{Link, LinkError};
@@ -128,6 +134,102 @@ pub struct GrblCutter<L: Link> {
     pending: Vec<u8>,
     bytes_sent: u64,
     last_rx: Instant,
+    /// The page of the job running (0-based), for messages.
+    job_page: Option<usize>,
+    /// Lines acknowledged and in the program of the job running.
+    lines_done: (usize, usize),
+}
+
+/// The version word of a `[VER:…]` value: `1.1h.20190830:` → `1.1h` (the build date and the build name dropped).
+fn version_word(ver: &str) -> String {
+    let v = ver.split(':').next().unwrap_or("").trim();
+    match v.rsplit_once('.') {
+        Some((word, date)) if !date.is_empty() && date.chars().all(|c| c.is_ascii_digit()) => {
+            word.into()
+        }
+        _ => v.into(),
+    }
+}
+
+/// Where the machine is in the program, for an honest time left: `ok` only means a line was queued (GRBL holds
+/// up to 15 moves and the RX buffer more lines), so the time left is counted from the move the head is on, found
+/// from the position of the status reports among the lines acknowledged so far.
+struct Timeline {
+    /// Start and end of each motion line (work mm), `None` for other lines.
+    segments: Vec<Option<([f64; 2], [f64; 2])>>,
+    /// The estimate of each line.
+    times: Vec<f64>,
+    /// The estimate of all lines after each line.
+    after: Vec<f64>,
+    /// Lines acknowledged: the head is on one of them (or before the first).
+    acked: usize,
+    /// The line the head was last seen on.
+    on: usize,
+    /// The time left when the head was last seen.
+    seen_left: f64,
+}
+
+impl Timeline {
+    fn new(program: &Program) -> Timeline {
+        let mut at: Option<[f64; 2]> = None;
+        let segments = program
+            .lines
+            .iter()
+            .map(|l| {
+                let to = l.to?;
+                let from = at.replace(to).unwrap_or(to);
+                Some((from, to))
+            })
+            .collect();
+        let times: Vec<f64> = program.lines.iter().map(|l| l.estimate_s).collect();
+        let mut after = vec![0.0; times.len()];
+        let mut sum = 0.0;
+        for i in (0..times.len()).rev() {
+            after[i] = sum;
+            sum += times[i];
+        }
+        Timeline {
+            segments,
+            times,
+            after,
+            acked: 0,
+            on: 0,
+            seen_left: sum,
+        }
+    }
+
+    /// Notes a work position: the first acknowledged motion line from the last one seen whose segment holds it.
+    fn at(&mut self, p: [f64; 2]) {
+        const TOLERANCE_MM: f64 = 0.02;
+        for i in self.on..self.acked.min(self.segments.len()) {
+            let Some((a, b)) = self.segments[i] else {
+                continue;
+            };
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let len2 = d[0] * d[0] + d[1] * d[1];
+            if len2 < 1e-12 {
+                continue;
+            }
+            let t = (((p[0] - a[0]) * d[0] + (p[1] - a[1]) * d[1]) / len2).clamp(0.0, 1.0);
+            let q = [a[0] + d[0] * t, a[1] + d[1] * t];
+            if (p[0] - q[0]).hypot(p[1] - q[1]) <= TOLERANCE_MM {
+                self.on = i;
+                // Within a move the time is about proportional to the distance left.
+                self.seen_left = self.after[i] + self.times[i] * (1.0 - t);
+                return;
+            }
+        }
+    }
+
+    /// Seconds left: from where the head was last seen, and never less than the lines not yet acknowledged.
+    fn left(&self) -> f64 {
+        let unacked = if self.acked == 0 {
+            self.after.first().map_or(0.0, |a| a + self.times[0])
+        } else {
+            self.after.get(self.acked - 1).copied().unwrap_or(0.0)
+        };
+        self.seen_left.max(unacked)
+    }
 }
 
 /// How a job's line loop ended early.
@@ -148,6 +250,8 @@ impl<L: Link> GrblCutter<L> {
             pending: Vec::new(),
             bytes_sent: 0,
             last_rx: Instant::now(),
+            job_page: None,
+            lines_done: (0, 0),
         };
         c.wake()?;
         c.handshake()?;
@@ -181,10 +285,23 @@ impl<L: Link> GrblCutter<L> {
 
     fn link_error(&self, e: LinkError) -> CutError {
         match e {
-            LinkError::Disconnected(m) => CutError::Link(LinkError::Disconnected(format!(
-                "{m}; the serial port of {} vanished (cable, power or another program): reconnect and check the machine",
-                self.options.id
-            ))),
+            LinkError::Disconnected(m) => {
+                let during = match self.job_page {
+                    Some(page) => format!(
+                        " during page {} after {} of {} lines (the laser runs on to the end of what it holds, \
+                         then stops with the beam off)",
+                        page + 1,
+                        self.lines_done.0,
+                        self.lines_done.1
+                    ),
+                    None => String::new(),
+                };
+                CutError::Link(LinkError::Disconnected(format!(
+                    "{m}; the serial port of {} vanished (cable, power or another program){during}: reconnect, \
+                     check the machine and cut the page again",
+                    self.options.id
+                )))
+            }
             other => CutError::Link(other),
         }
     }
@@ -201,7 +318,13 @@ impl<L: Link> GrblCutter<L> {
                     continue;
                 }
                 tracing::trace!(line = text, "grbl <");
-                return Ok(Some(parse_line(text)));
+                let r = parse_line(text);
+                return Ok(Some(match r {
+                    Response::Status(s) if self.machine.settings.report_inches() => {
+                        Response::Status(s.in_mm_from_inches())
+                    }
+                    other => other,
+                }));
             }
             if self.pending.len() > 4096 {
                 // A line this long is not GRBL talking; keep the tail only.
@@ -321,7 +444,7 @@ impl<L: Link> GrblCutter<L> {
                 None => break,
             }
         }
-        Err(CutError::Protocol(format!(
+        Err(CutError::Silent(format!(
             "{} did not print its banner within {:?} after a soft reset",
             self.options.id, self.options.reply_timeout
         )))
@@ -353,21 +476,14 @@ impl<L: Link> GrblCutter<L> {
                 None => break,
             }
         }
-        Err(CutError::Protocol(format!(
+        Err(CutError::Silent(format!(
             "no answer to `{line}` within {:?}",
             self.options.reply_timeout
         )))
     }
 
     fn handshake(&mut self) -> Result<(), CutError> {
-        let v = &self.machine.version;
-        if !v.is_empty() && !v.starts_with("1.") {
-            return Err(CutError::NotReady(format!(
-                "{} runs GRBL {v}; FoldMold speaks the GRBL 1.1 protocol (laser mode, 1.1 status reports): \
-                 update the controller's firmware",
-                self.options.id
-            )));
-        }
+        self.check_version()?;
         for r in self.command("$I")? {
             if let Response::Feedback { name, value } = r {
                 match name.as_str() {
@@ -382,6 +498,11 @@ impl<L: Link> GrblCutter<L> {
                 }
             }
         }
+        if self.machine.version.is_empty() {
+            // No banner came (a board that does not reboot on open): `[VER:1.1h.20190830:]` names it too.
+            self.machine.version = version_word(&self.machine.build.version);
+            self.check_version()?;
+        }
         let mut settings = GrblSettings::default();
         for r in self.command("$$")? {
             if let Response::Setting(n, v) = r {
@@ -389,6 +510,10 @@ impl<L: Link> GrblCutter<L> {
                     tracing::warn!(setting = n, value = v.as_str(), "setting is not a number");
                 }
             }
+        }
+        if settings.report_inches() {
+            // An offset from a report before `$$` was read as mm; it is inches.
+            self.machine.wco = None;
         }
         self.machine.settings = settings;
         for r in self.command("$G")? {
@@ -399,6 +524,18 @@ impl<L: Link> GrblCutter<L> {
             }
         }
         self.status_now()?;
+        Ok(())
+    }
+
+    fn check_version(&self) -> Result<(), CutError> {
+        let v = &self.machine.version;
+        if !v.is_empty() && !v.starts_with("1.") {
+            return Err(CutError::NotReady(format!(
+                "{} runs GRBL {v}; FoldMold speaks the GRBL 1.1 protocol (laser mode, 1.1 status reports): \
+                 update the controller's firmware",
+                self.options.id
+            )));
+        }
         Ok(())
     }
 
@@ -420,7 +557,7 @@ impl<L: Link> GrblCutter<L> {
             // A controller locked by a limit alarm does not answer `?` until it is reset.
             return Err(self.alarm_not_ready());
         }
-        Err(CutError::Protocol(format!(
+        Err(CutError::Silent(format!(
             "{} sent no status report within {:?}",
             self.options.id, self.options.reply_timeout
         )))
@@ -438,15 +575,89 @@ impl<L: Link> GrblCutter<L> {
 
     // ---- checks ----
 
-    fn program_for(&self, job: &CutJob) -> Result<Program, CutError> {
+    /// Reads the work offset for sure: the active coordinate system (`$G`) and its offset plus G92 from `$#`; a
+    /// controller that does not answer `$#` is polled until a status report carries `WCO:` (GRBL puts it in
+    /// only every 10th to 30th report).
+    fn read_work_offset(&mut self) -> Result<[f64; 3], CutError> {
+        match self.offsets_from_parameters() {
+            Ok(w) => {
+                self.machine.wco = Some(w);
+                return Ok(w);
+            }
+            Err(e) => tracing::warn!("`$#` gave no work offset ({e}); polling the status for WCO"),
+        }
+        for _ in 0..32 {
+            let s = self.status_now()?;
+            if let Some(w) = s.wco {
+                return Ok(w);
+            }
+        }
+        Err(CutError::Protocol(format!(
+            "{} reported no work offset (no WCO: in 32 status reports, no answer to `$#`): the job's position on \
+             the bed cannot be checked against the soft limits",
+            self.options.id
+        )))
+    }
+
+    fn offsets_from_parameters(&mut self) -> Result<[f64; 3], CutError> {
+        let mut system = "G54".to_string();
+        for r in self.command("$G")? {
+            if let Response::Feedback { name, value } = r {
+                if name == "GC" {
+                    if let Some(g) = value
+                        .split_whitespace()
+                        .find(|w| matches!(*w, "G54" | "G55" | "G56" | "G57" | "G58" | "G59"))
+                    {
+                        system = g.to_string();
+                    }
+                    self.machine.parser_state = value;
+                }
+            }
+        }
+        let scale = if self.machine.settings.report_inches() {
+            25.4
+        } else {
+            1.0
+        };
+        let (mut coord, mut g92) = (None, None);
+        for r in self.command("$#")? {
+            if let Response::Feedback { name, value } = r {
+                let v = parse_xyz(&value).map(|v| v.map(|x| x * scale));
+                if name == system {
+                    coord = v;
+                } else if name == "G92" {
+                    g92 = v;
+                }
+            }
+        }
+        let (Some(c), Some(g)) = (coord, g92) else {
+            return Err(CutError::Protocol(format!(
+                "the answer to `$#` had no readable {system} and G92 offsets"
+            )));
+        };
+        Ok([c[0] + g[0], c[1] + g[1], c[2] + g[2]])
+    }
+
+    /// The program a job becomes on this machine: its `$30` for the power, its `$110`/`$111`, `$120`/`$121`,
+    /// `$11` and planner size for the time estimate.
+    pub fn program(&self, job: &CutJob) -> Result<Program, CutError> {
         let s_max = self.machine.settings.s_max().unwrap_or_else(|| {
             tracing::warn!("the machine did not report $30; assuming S max 1000");
             1000.0
         });
+        let (motion, missing) =
+            Motion::from_settings(&self.machine.settings, self.machine.build.blocks);
+        if !missing.is_empty() {
+            tracing::warn!(
+                ?missing,
+                "the machine did not report these motion settings; the time estimate assumes typical values"
+            );
+        }
         gcode::program(
             job,
             &GcodeOptions {
                 s_max,
+                motion,
                 ..self.options.gcode.clone()
             },
         )
@@ -467,13 +678,20 @@ impl<L: Link> GrblCutter<L> {
             if !self.options.allow_enable_laser_mode {
                 return Err(CutError::NotReady(
                     "laser mode is off ($32=0): the beam would stay on between strokes and at every stop; set `$32=1` \
-                     on the machine or let FoldMold switch it on"
+                     on the machine, or run `foldmold cut` with --enable-laser-mode once to let FoldMold write it"
                         .into(),
                 ));
             }
             self.command("$32=1")?;
             self.machine.settings.0.insert(32, 1.0);
             tracing::info!("switched laser mode on ($32=1)");
+        }
+        let s = &self.machine.settings;
+        if s.soft_limits() && s.homing() {
+            self.read_work_offset()?;
+        } else if let Ok(w) = self.offsets_from_parameters() {
+            // Not needed for the check, but for the work position the time left is counted from.
+            self.machine.wco = Some(w);
         }
         self.check_fit(program)?;
         if let Some(rate) = self.machine.settings.max_rate_xy() {
@@ -550,10 +768,14 @@ impl<L: Link> GrblCutter<L> {
         progress: &mut dyn FnMut(&GrblProgress),
     ) -> Result<CutReport, CutError> {
         let started = Instant::now();
-        let program = self.program_for(job)?;
+        let program = self.program(job)?;
         self.preflight(&program, true)?;
         let sent_before = self.bytes_sent;
-        self.stream(&program, control, progress)?;
+        self.job_page = Some(job.plan.page);
+        self.lines_done = (0, program.lines.len());
+        let streamed = self.stream(&program, control, progress);
+        self.job_page = None;
+        streamed?;
         Ok(CutReport {
             bytes_sent: self.bytes_sent - sent_before,
             strokes: program.strokes,
@@ -592,7 +814,8 @@ impl<L: Link> GrblCutter<L> {
                 )))
             }
         };
-        let program = gcode::frame_program(bounds, speed, s)?;
+        let (motion, _) = Motion::from_settings(&self.machine.settings, self.machine.build.blocks);
+        let program = gcode::frame_program_for(bounds, speed, s, &motion)?;
         self.preflight(&program, s > 0.0)?;
         self.stream(&program, &CutControl::new(), &mut |_| {})
     }
@@ -609,41 +832,43 @@ impl<L: Link> GrblCutter<L> {
             .saturating_sub(1)
             .max(1);
         let estimate_total = program.estimate_s();
+        let mut clock = Timeline::new(program);
         let mut in_flight: VecDeque<(usize, usize)> = VecDeque::new();
         let mut bytes_in_flight = 0usize;
         let (mut next, mut acked, mut strokes_done) = (0usize, 0usize, 0usize);
-        let mut estimate_done = 0.0;
         let mut paused = false;
         let mut last_poll: Option<Instant> = None;
         let mut idle_reports = 0u32;
         let mut last_ack = Instant::now();
+        // Since when the controller has said Idle with lines unacknowledged (a single Idle report proves
+        // nothing: the `ok` of a command that waited for the planner can follow it).
+        let mut idle_unacked_since: Option<Instant> = None;
         let sent_at_start = self.bytes_sent;
         self.last_rx = Instant::now();
         // Bytes that parse as nothing GRBL says (noise) keep `last_rx` fresh but are no sign of life.
         let mut last_understood = Instant::now();
-        let mut report =
-            |me: &Self, acked: usize, strokes_done: usize, estimate_done: f64, paused: bool| {
-                let p = GrblProgress {
-                    progress: Progress {
-                        fraction: if total == 0 {
-                            1.0
-                        } else {
-                            acked as f64 / total as f64
-                        },
-                        strokes_done,
-                        strokes_total: program.strokes,
-                        bytes_sent: me.bytes_sent - sent_at_start,
-                        seconds_left: (estimate_total - estimate_done).max(0.0),
-                        paused: paused || matches!(me.machine.state(), Some(MachineState::Hold(_))),
+        let mut report = |me: &Self, acked: usize, strokes_done: usize, left: f64, paused: bool| {
+            let p = GrblProgress {
+                progress: Progress {
+                    fraction: if total == 0 {
+                        1.0
+                    } else {
+                        acked as f64 / total as f64
                     },
-                    lines_acked: acked,
-                    lines_total: total,
-                    state: me.machine.state(),
-                    work_position: me.machine.work_position(),
-                };
-                progress(&p);
+                    strokes_done,
+                    strokes_total: program.strokes,
+                    bytes_sent: me.bytes_sent - sent_at_start,
+                    seconds_left: left.max(0.0),
+                    paused: paused || matches!(me.machine.state(), Some(MachineState::Hold(_))),
+                },
+                lines_acked: acked,
+                lines_total: total,
+                state: me.machine.state(),
+                work_position: me.machine.work_position(),
             };
-        report(self, 0, 0, 0.0, false);
+            progress(&p);
+        };
+        report(self, 0, 0, estimate_total, false);
         let stop = loop {
             if control.is_cancelled() {
                 self.abort()?;
@@ -652,7 +877,7 @@ impl<L: Link> GrblCutter<L> {
             if control.is_paused() != paused {
                 paused = !paused;
                 self.write(if paused { b"!" } else { b"~" })?;
-                report(self, acked, strokes_done, estimate_done, paused);
+                report(self, acked, strokes_done, clock.left(), paused);
             }
             if !paused && next < total {
                 let mut batch = Vec::new();
@@ -683,7 +908,7 @@ impl<L: Link> GrblCutter<L> {
             }
             if now.duration_since(self.last_rx) > self.options.silence_timeout {
                 self.stop_unheard();
-                return Err(CutError::Protocol(format!(
+                return Err(CutError::Silent(format!(
                     "{} sent nothing for {:?} (no acknowledgement, no status) after {acked} of {total} lines: a feed \
                      hold and a soft reset were sent in case it still listens; check the machine and the cable",
                     self.options.id, self.options.silence_timeout
@@ -716,12 +941,14 @@ impl<L: Link> GrblCutter<L> {
                     bytes_in_flight -= len;
                     acked += 1;
                     last_ack = Instant::now();
-                    estimate_done += lines[i].estimate_s;
+                    idle_unacked_since = None;
+                    self.lines_done = (acked, total);
+                    clock.acked = i + 1;
                     if let Some(s) = lines[i].ends_stroke {
                         strokes_done = s + 1;
                     }
                     idle_reports = 0;
-                    report(self, acked, strokes_done, estimate_done, paused);
+                    report(self, acked, strokes_done, clock.left(), paused);
                 }
                 Response::Error(n) => {
                     let i = in_flight
@@ -740,22 +967,28 @@ impl<L: Link> GrblCutter<L> {
                 Response::Status(s) => {
                     let idle = s.state == MachineState::Idle;
                     self.note(&Response::Status(s));
-                    if idle
-                        && !paused
-                        && !in_flight.is_empty()
-                        && last_ack.elapsed() > self.options.lost_ack_timeout
-                    {
-                        break Stop::Lost(in_flight.len());
+                    if idle && !paused && !in_flight.is_empty() {
+                        let since = *idle_unacked_since.get_or_insert_with(Instant::now);
+                        if since.elapsed() > self.options.lost_ack_timeout
+                            && last_ack.elapsed() > self.options.lost_ack_timeout
+                        {
+                            break Stop::Lost(in_flight.len());
+                        }
+                    } else {
+                        idle_unacked_since = None;
                     }
                     if next == total && in_flight.is_empty() {
                         idle_reports = if idle { idle_reports + 1 } else { 0 };
                         // Two idle reports after the last `ok`: the planner has run dry (cncjs waits 500 ms).
                         if idle_reports >= 2 {
-                            report(self, acked, strokes_done, estimate_total, paused);
+                            report(self, acked, strokes_done, 0.0, paused);
                             return Ok(());
                         }
                     }
-                    report(self, acked, strokes_done, estimate_done, paused);
+                    if let Some(p) = self.machine.work_position() {
+                        clock.at(p);
+                    }
+                    report(self, acked, strokes_done, clock.left(), paused);
                 }
                 other => self.note(&other),
             }
@@ -779,13 +1012,20 @@ impl<L: Link> GrblCutter<L> {
             }
             Stop::Alarm(n) => {
                 // GRBL has already stopped motion and switched the laser off; a reset makes it talk again.
-                let reset = self.reset_and_wait();
+                let reset = self.reset_after_alarm(n);
                 let mut msg = format!(
                     "ALARM:{n}: {}; the job stopped after {acked} of {total} lines and the laser is off",
                     alarm_meaning(n)
                 );
-                if let Err(e) = reset {
-                    msg.push_str(&format!(" (the reset after the alarm failed: {e})"));
+                match reset {
+                    Ok(()) => msg.push_str(
+                        "; the controller was reset and stays in alarm: check the machine, then home it ($H) or \
+                         unlock it ($X) before the next job",
+                    ),
+                    Err(e) => msg.push_str(&format!(
+                        "; the reset after the alarm failed ({e}): press the controller's reset button or power \
+                         it off and on"
+                    )),
                 }
                 Err(CutError::Device(msg))
             }
@@ -811,6 +1051,33 @@ impl<L: Link> GrblCutter<L> {
                 )))
             }
         }
+    }
+
+    /// The reset after `ALARM:n`. After a hard or soft limit GRBL waits 500 ms, prints `[MSG:Reset to continue]`,
+    /// throws away any reset that came before and then waits for a new one (answering nothing meanwhile): so
+    /// wait for that message, then reset.
+    fn reset_after_alarm(&mut self, n: u16) -> Result<(), CutError> {
+        if alarm_is_critical(n) {
+            let end = Instant::now() + self.options.reply_timeout;
+            let mut asked = false;
+            while let Some(wait) = end.checked_duration_since(Instant::now()) {
+                match self.next_line(wait)? {
+                    Some(Response::Message(m)) if m.contains("Reset to continue") => {
+                        asked = true;
+                        break;
+                    }
+                    Some(r) => self.note(&r),
+                    None => break,
+                }
+            }
+            if !asked {
+                tracing::warn!(
+                    alarm = n,
+                    "no [MSG:Reset to continue] after the alarm; resetting anyway"
+                );
+            }
+        }
+        self.reset_and_wait()
     }
 
     /// Feed hold, wait until the machine is at rest, soft reset, laser off.
@@ -848,7 +1115,10 @@ impl<L: Link> GrblCutter<L> {
         if !at_rest {
             tracing::warn!("the feed hold did not come to rest in time; resetting anyway");
         }
-        self.reset_and_wait()?;
+        match self.machine.alarm {
+            Some(n) if n > 0 => self.reset_after_alarm(n)?,
+            _ => self.reset_and_wait()?,
+        }
         // After a reset GRBL is in M5 with S0; say so explicitly when it takes G-code.
         if self.machine.alarm.is_none() {
             self.command("M5 S0")?;
