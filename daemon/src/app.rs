@@ -8,9 +8,14 @@ use crate::config::{Config, ToolDefaults};
 use crate::devices::{state_name, Device};
 use crate::error::Error;
 use crate::files::Files;
+use crate::generate::{run_child, ChildAnswer, ChildError, ChildLimits, ChildMode, ChildRequest};
+use crate::limits::WorkLimits;
 use crate::metrics::Metrics;
 use crate::model::{now, Event, Job, JobState, Person, Role, SYSTEM};
-use crate::store::{CutAsk, DeviceRow, JobUpdate, NewEvent, NewJob, PatternRef, Store, StoreError};
+use crate::store::{
+    CutAsk, DeviceRow, JobUpdate, NewEvent, NewJob, PatternRef, Store, StoreError,
+    STOPPED_DURING_GENERATION,
+};
 use foldmold_core::pattern::Pattern;
 use foldmold_core::plan::{Plan, PlanOptions};
 use foldmold_drivers::{CutControl, CutError, CutJob, DeviceState, Progress, ToolSettings};
@@ -39,6 +44,15 @@ pub struct App {
     pub shutdown: CancellationToken,
     wake_generation: Notify,
     cuts: TaskTracker,
+    /// Generation tasks, waited for at shutdown (their processes are killed).
+    pub(crate) generations: TaskTracker,
+    /// Mesh checks running at once.
+    checks: Semaphore,
+    /// PNG renders running at once.
+    pub(crate) renders: Semaphore,
+    /// Held while a file is stored and the job naming it is recorded, and while an unused file is removed: a file
+    /// is never removed between the two.
+    pub(crate) file_gate: Arc<tokio::sync::Mutex<()>>,
     /// Wake-ups of the multi-daemon tasks (see `workshop`).
     pub(crate) remote: crate::workshop::Remote,
 }
@@ -83,6 +97,9 @@ impl App {
         files: Files,
         devices: Vec<Arc<Device>>,
     ) -> App {
+        crate::limits::set_message_bytes(config.limits.max_message_bytes);
+        let checks = Semaphore::new(config.limits.generation_workers.max(1) + 1);
+        let renders = Semaphore::new(config.limits.max_renders.max(1));
         App {
             config,
             store,
@@ -93,6 +110,10 @@ impl App {
             shutdown: CancellationToken::new(),
             wake_generation: Notify::new(),
             cuts: TaskTracker::new(),
+            generations: TaskTracker::new(),
+            checks,
+            renders,
+            file_gate: Arc::new(tokio::sync::Mutex::new(())),
             remote: crate::workshop::Remote::default(),
         }
     }
@@ -145,6 +166,15 @@ impl App {
         settings: &foldmold_core::settings::Settings,
     ) -> Result<Job, Error> {
         let size = bytes.len() as i64;
+        // Bounded before anything is stored or queued: corners per face, faces after subdivision.
+        self.check_mesh(&file, &bytes, settings).await?;
+        self.check_storage(
+            person,
+            &crate::files::sha256_hex(&bytes),
+            bytes.len() as u64,
+        )
+        .await?;
+        let gate = self.file_gate.lock().await;
         let files = self.files.clone();
         let (sha, bytes) =
             tokio::task::spawn_blocking(move || files.put_upload(&bytes).map(|sha| (sha, bytes)))
@@ -153,21 +183,111 @@ impl App {
         self.share(&sha, &bytes).await?;
         let settings =
             serde_json::to_value(settings).map_err(|e| Error::Internal(e.to_string()))?;
-        self.submit(NewJob {
-            state: JobState::Queued,
-            owner: person.name.clone(),
-            mesh: Some(crate::model::MeshRef {
-                file,
-                sha256: sha,
-                bytes: size,
-            }),
-            settings,
-            pattern: None,
-            // Checked again as the job is stored: the early check before the upload cannot see
-            // submissions running at the same time.
-            open_limit: Some(self.config.limits.queued_jobs_of(&person.name)),
-        })
-        .await
+        let submitted = self
+            .submit(NewJob {
+                state: JobState::Queued,
+                owner: person.name.clone(),
+                mesh: Some(crate::model::MeshRef {
+                    file,
+                    sha256: sha.clone(),
+                    bytes: size,
+                }),
+                settings,
+                pattern: None,
+                // Checked again as the job is stored: the early check before the upload cannot see
+                // submissions running at the same time.
+                open_limit: Some(self.config.limits.queued_jobs_of(&person.name)),
+            })
+            .await;
+        if submitted.is_err() {
+            self.forget_unused(&[sha]).await;
+        }
+        drop(gate);
+        submitted
+    }
+
+    /// Checks that what `person`'s jobs keep stored (uploads and patterns, each file once), with a new file of
+    /// `adding` bytes (`sha256`, not counted when they already have it), stays within their storage quota.
+    pub async fn check_storage(
+        &self,
+        person: &Person,
+        sha256: &str,
+        adding: u64,
+    ) -> Result<(), Error> {
+        let (stored, files) = self.stored_by(&person.name).await?;
+        let adding = if files.contains(sha256) { 0 } else { adding };
+        let quota = self.config.limits.stored_bytes_of(&person.name);
+        if stored.saturating_add(adding) > quota {
+            return Err(Error::TooLarge(format!(
+                "{}'s jobs keep {:.1} MiB of meshes and patterns; with this {:.1} MiB that is over the quota of \
+                 {} MiB (limits.max_stored_mib): delete jobs you no longer need",
+                person.name,
+                stored as f64 / 1048576.0,
+                adding as f64 / 1048576.0,
+                quota >> 20
+            )));
+        }
+        Ok(())
+    }
+
+    /// The bytes `owner`'s jobs keep stored (each upload and pattern once) and those files' hashes.
+    pub async fn stored_by(
+        &self,
+        owner: &str,
+    ) -> Result<(u64, std::collections::BTreeSet<String>), Error> {
+        let mut seen = std::collections::BTreeSet::new();
+        let mut total = 0u64;
+        let mut offset = 0;
+        loop {
+            let filter = crate::store::JobFilter {
+                states: Vec::new(),
+                owner: Some(owner.to_string()),
+                device: None,
+                limit: 500,
+                offset,
+            };
+            let (jobs, all) = self.store.jobs(&filter).await?;
+            for job in &jobs {
+                if let Some(m) = &job.mesh {
+                    if seen.insert(m.sha256.clone()) {
+                        total = total.saturating_add(m.bytes.max(0) as u64);
+                    }
+                }
+                if let Some(p) = &job.pattern_sha256 {
+                    if seen.insert(p.clone()) {
+                        total = total.saturating_add(self.files.pattern_len(p));
+                    }
+                }
+            }
+            offset += jobs.len() as i64;
+            if jobs.is_empty() || offset >= all {
+                break;
+            }
+        }
+        Ok((total, seen))
+    }
+
+    /// Removes the files of `shas` no job names any more (uploads, patterns and their renders). The caller
+    /// holds the file gate.
+    pub(crate) async fn forget_unused(&self, shas: &[String]) {
+        for sha in shas {
+            match self.store.file_in_use(sha).await {
+                Ok(false) => {
+                    let files = self.files.clone();
+                    let sha = sha.clone();
+                    let removed = tokio::task::spawn_blocking(move || {
+                        files.remove_upload(&sha)?;
+                        files.remove_pattern(&sha)
+                    })
+                    .await;
+                    if !matches!(removed, Ok(Ok(()))) {
+                        tracing::warn!("could not remove an unused file: {removed:?}");
+                    }
+                }
+                Ok(true) => {}
+                Err(e) => tracing::warn!("could not tell whether a file is still used: {e}"),
+            }
+        }
     }
 
     /// Checks the person's queued-jobs limit.
@@ -177,6 +297,15 @@ impl App {
         if open >= i64::from(limit) {
             return Err(Error::TooMany(format!(
                 "{} has {open} jobs queued or ready, the limit is {limit}: wait for some to be cut or cancel some",
+                person.name
+            )));
+        }
+        let failed = self.store.failed_jobs_of(&person.name).await?;
+        let most = self.config.limits.max_failed_jobs;
+        if failed >= i64::from(most) {
+            return Err(Error::TooMany(format!(
+                "{} has {failed} failed jobs kept, the limit is {most} (limits.max_failed_jobs): read why they \
+                 failed, then delete them (DELETE /api/v1/jobs/ID or the job's page)",
                 person.name
             )));
         }
@@ -241,6 +370,12 @@ impl App {
         message: Option<String>,
         update: JobUpdate,
     ) -> Result<Job, StoreError> {
+        // Stored, listed and sent with every event: never more than an excerpt of what it quotes.
+        let message = message.map(|m| crate::limits::excerpt(&m));
+        let mut update = update;
+        if let Some(Some(error)) = &update.error {
+            update.error = Some(Some(crate::limits::excerpt(error)));
+        }
         let (job, _) = self
             .store
             .transition(id, from, to, actor, message, update)
@@ -260,6 +395,7 @@ impl App {
         req: CutRequest,
     ) -> Result<Job, Error> {
         require(person, Role::Operator, "start a cut")?;
+        check_overrides(&req.overrides)?;
         let job = self.job(id).await?;
         if !matches!(job.state, JobState::Ready | JobState::Interrupted) {
             return Err(Error::Conflict(format!(
@@ -380,17 +516,7 @@ impl App {
             .pattern_sha256
             .clone()
             .ok_or_else(|| Error::Conflict(format!("job {id} has no pattern")))?;
-        let text = self.pattern_text(&sha).await?;
-        let pattern = Pattern::from_json(&text)
-            .map_err(|e| Error::Internal(format!("the stored pattern is unreadable: {e}")))?;
         let tools = merge_tools(&device.tools, overrides);
-        let plan = Plan::build(&pattern, page as usize, &PlanOptions::default());
-        let cut_job = CutJob {
-            plan,
-            draw: tools.draw,
-            score: tools.score,
-            cut: tools.cut,
-        };
 
         let control = CutControl::new();
         {
@@ -445,7 +571,7 @@ impl App {
                     pages,
                     pages_cut: job.pages_cut,
                 },
-                cut_job,
+                (sha, tools),
                 control,
             )
             .await
@@ -457,13 +583,84 @@ impl App {
         self: Arc<Self>,
         device: Arc<Device>,
         at: JobPage,
-        job: CutJob,
+        (sha, tools): (String, ToolDefaults),
         control: CutControl,
     ) {
+        let started = Instant::now();
+        // Planned here, off the request and off every lock: a cancel or a stop ends the wait at once.
+        let outcome = match self.plan_cut(&sha, at.page, &control).await {
+            Ok(plan) => {
+                let job = CutJob {
+                    plan,
+                    draw: tools.draw,
+                    score: tools.score,
+                    cut: tools.cut,
+                };
+                self.drive_cut(&device, at, job, &control).await
+            }
+            Err(e) => Ok(Err(e)),
+        };
+        self.end_cut(device, at, outcome, started).await
+    }
+
+    /// Reads, checks and plans a page of a stored pattern on a thread of its own (the plan's cost grows faster
+    /// than its paths); `Cancelled` as soon as the cut is cancelled or the daemon stops, leaving the thread to
+    /// finish on its own (its work is bounded by the pattern limits).
+    async fn plan_cut(&self, sha: &str, page: i64, control: &CutControl) -> Result<Plan, CutError> {
+        let text = self
+            .pattern_text(sha)
+            .await
+            .map_err(|e| CutError::NotReady(format!("the pattern could not be read: {e}")))?;
+        let limits = WorkLimits::from(&self.config.limits);
+        let (tx, mut rx) = tokio::sync::oneshot::channel();
+        std::thread::Builder::new()
+            .name("foldmold-plan".into())
+            .spawn(move || {
+                let planned = std::panic::catch_unwind(move || {
+                    let pattern = Pattern::from_json(&text)
+                        .map_err(|e| format!("the stored pattern is unreadable: {e}"))?;
+                    drop(text);
+                    crate::limits::check_pattern(&pattern, &limits).map_err(|r| r.message)?;
+                    Ok::<_, String>(Plan::build(
+                        &pattern,
+                        page as usize,
+                        &PlanOptions::default(),
+                    ))
+                });
+                let _ = tx.send(planned);
+            })
+            .map_err(|e| CutError::NotReady(format!("could not start planning: {e}")))?;
+        loop {
+            tokio::select! {
+                planned = &mut rx => {
+                    return match planned {
+                        Ok(Ok(Ok(plan))) => Ok(plan),
+                        Ok(Ok(Err(message))) => Err(CutError::NotReady(message)),
+                        Ok(Err(_)) | Err(_) => Err(CutError::NotReady(
+                            "planning the cut crashed (a bug in FoldMold, please report it)".into(),
+                        )),
+                    };
+                }
+                _ = tokio::time::sleep(Duration::from_millis(50)) => {
+                    if control.is_cancelled() || self.shutdown.is_cancelled() {
+                        return Err(CutError::Cancelled);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Runs a planned cut on the device, passing its progress on.
+    async fn drive_cut(
+        self: &Arc<Self>,
+        device: &Arc<Device>,
+        at: JobPage,
+        job: CutJob,
+        control: &CutControl,
+    ) -> Result<Result<foldmold_drivers::CutReport, CutError>, tokio::task::JoinError> {
         let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel::<Progress>();
         let cutter = device.cutter.clone();
         let ctl = control.clone();
-        let started = Instant::now();
         let handle = tokio::task::spawn_blocking(move || {
             let mut guard = cutter.lock().unwrap_or_else(|p| p.into_inner());
             let Some(c) = guard.as_mut() else {
@@ -503,7 +700,17 @@ impl App {
                 self.share_progress(&note).await;
             }
         }
-        let outcome = handle.await;
+        handle.await
+    }
+
+    /// Records the end of a cut (or of its planning) and frees the device.
+    async fn end_cut(
+        self: Arc<Self>,
+        device: Arc<Device>,
+        at: JobPage,
+        outcome: Result<Result<foldmold_drivers::CutReport, CutError>, tokio::task::JoinError>,
+        started: Instant,
+    ) {
         let seconds = started.elapsed().as_secs_f64();
         let cancel_by = device.status().cancel_by.clone();
         // The link failed or the driver crashed: the cutter must be opened again before it is used.
@@ -784,7 +991,17 @@ impl App {
                 "job {id} is cutting; cancel the cut first"
             )));
         }
+        let gate = self.file_gate.lock().await;
         let event = self.store.delete_job(id, &person.name).await?;
+        let shas: Vec<String> = job
+            .mesh
+            .iter()
+            .map(|m| m.sha256.clone())
+            .chain(job.pattern_sha256.clone())
+            .collect();
+        // Its upload and pattern go with it, unless another job has the same content.
+        self.forget_unused(&shas).await;
+        drop(gate);
         self.stored();
         Ok(event)
     }
@@ -857,7 +1074,8 @@ impl App {
                 Ok(Some((job, _))) => {
                     self.stored();
                     let app = self.clone();
-                    tokio::spawn(async move { app.generate_one(job, permit).await });
+                    self.generations
+                        .spawn(async move { app.generate_one(job, permit).await });
                 }
                 Ok(None) => {
                     drop(permit);
@@ -877,47 +1095,37 @@ impl App {
     }
 
     async fn generate_one(self: Arc<Self>, job: Job, permit: tokio::sync::OwnedSemaphorePermit) {
+        // The permit is held until the process has ended: the worker is free when its process is gone.
+        let _permit = permit;
         let started = Instant::now();
-        let limit = Duration::from_secs(self.config.limits.generation_seconds.max(1));
-        let files = self.files.clone();
-        let (mesh, settings) = (job.mesh.clone(), job.settings.clone());
         tracing::info!(job = job.id, "generating");
-        let upload = match &mesh {
-            Some(m) => Some(
-                self.upload_bytes(&m.sha256)
+        let outcome = tokio::select! {
+            o = self.make_pattern(&job) => o,
+            _ = self.shutdown.cancelled() => {
+                // The process is killed as its future is dropped; the job is made again after the restart.
+                let update = JobUpdate { progress: Some(0.0), ..JobUpdate::default() };
+                if let Err(e) = self
+                    .transition(job.id, &[JobState::Generating], JobState::Queued, SYSTEM,
+                        Some(STOPPED_DURING_GENERATION.into()), update)
                     .await
-                    .map_err(|e| format!("the uploaded mesh is missing: {e}")),
-            ),
-            None => None,
-        };
-        let work = crate::generate::in_background(move || {
-            // The permit is held by the thread, so a job past its time limit still counts until it ends.
-            let _permit = permit;
-            let mesh = mesh.ok_or("the job has no mesh")?;
-            let bytes = upload.ok_or("the job has no mesh")??;
-            let settings: foldmold_core::settings::Settings = serde_json::from_value(settings)
-                .map_err(|e| format!("the stored settings are unreadable: {e}"))?;
-            let made = crate::generate::generate(&mesh.file, &bytes, &settings)?;
-            // Streamed into its file: the document's text is never held whole.
-            let sha = files
-                .write_pattern(|w| made.pattern.write_json(w))
-                .map_err(|e| format!("could not save the pattern: {e}"))?;
-            Ok::<_, String>((made, sha))
-        });
-        let outcome = match tokio::time::timeout(limit, work).await {
-            Err(_) => Err(format!(
-                "making the pattern took longer than the limit of {} s; try a simpler mesh (fewer faces) or ask for a \
-                 larger limits.generation_seconds",
-                limit.as_secs()
-            )),
-            Ok(Err(crash)) => Err(format!("making the pattern crashed (a bug in FoldMold, please report it): {crash}")),
-            Ok(Ok(r)) => r,
+                {
+                    tracing::warn!(job = job.id, "could not queue the job again: {e}");
+                }
+                return;
+            }
         };
         let seconds = started.elapsed().as_secs_f64();
         self.metrics.generation(seconds);
+        // A pattern put in place is named by its job before any removal of unused files may look at it.
+        let (outcome, gate) = match outcome {
+            Ok((made, gate)) => (Ok(made), gate),
+            Err(e) => (Err(e), self.file_gate.clone().lock_owned().await),
+        };
+        // The pattern made, to remove if no job ends up naming it.
+        let made_sha = outcome.as_ref().ok().map(|m| m.sha256.clone());
         let outcome = match outcome {
-            Ok((made, sha)) => match self.share_pattern(&sha).await {
-                Ok(()) => Ok((made, sha)),
+            Ok(made) => match self.share_pattern(&made.sha256).await {
+                Ok(()) => Ok(made),
                 Err(e) => Err(format!(
                     "could not share the pattern with the other daemons: {e}"
                 )),
@@ -925,18 +1133,12 @@ impl App {
             Err(e) => Err(e),
         };
         let result = match outcome {
-            Ok((made, sha)) => {
-                let warnings = made
-                    .pattern
-                    .warnings
-                    .iter()
-                    .filter_map(|w| serde_json::to_value(w).ok())
-                    .collect();
+            Ok(made) => {
                 let update = JobUpdate {
                     pattern: Some(PatternRef {
-                        sha256: sha,
-                        pages: made.pattern.pages as i64,
-                        warnings,
+                        sha256: made.sha256,
+                        pages: made.pages,
+                        warnings: made.warnings,
                     }),
                     report: Some(made.report),
                     generated_at: Some(now()),
@@ -944,7 +1146,7 @@ impl App {
                     progress: Some(0.0),
                     ..JobUpdate::default()
                 };
-                let msg = format!("{} pages", made.pattern.pages);
+                let msg = format!("{} pages", made.pages);
                 self.transition(
                     job.id,
                     &[JobState::Generating],
@@ -956,6 +1158,7 @@ impl App {
                 .await
             }
             Err(message) => {
+                let message = crate::limits::excerpt(&message);
                 tracing::info!(job = job.id, "generation failed: {message}");
                 let update = JobUpdate {
                     error: Some(Some(message.clone())),
@@ -974,9 +1177,192 @@ impl App {
                 .await
             }
         };
+        let named = matches!(&result, Ok(j) if j.pattern_sha256.is_some());
         match result {
             Ok(_) | Err(StoreError::Conflict { .. }) | Err(StoreError::NoJob(_)) => {}
             Err(e) => tracing::error!(job = job.id, "could not record the generation: {e}"),
+        }
+        if !named {
+            // Cancelled or deleted meanwhile, or not shared: a pattern made for nobody is not kept.
+            if let Some(sha) = made_sha {
+                self.forget_unused(&[sha]).await;
+            }
+        }
+        drop(gate);
+    }
+
+    /// The resources of one generation process.
+    pub fn child_limits(&self, wall: Duration) -> ChildLimits {
+        let l = &self.config.limits;
+        let program = self.config.generator.clone().unwrap_or_else(|| {
+            // The running executable even when it was replaced on disk since (an upgrade).
+            let own = std::path::PathBuf::from("/proc/self/exe");
+            if own.exists() {
+                own
+            } else {
+                std::env::current_exe().unwrap_or_else(|_| "foldmold".into())
+            }
+        });
+        ChildLimits {
+            program,
+            memory_bytes: l.generation_memory_mib.max(64).saturating_mul(1 << 20),
+            cpu_seconds: wall.as_secs().saturating_add(5),
+            wall,
+        }
+    }
+
+    /// Checks an uploaded mesh against the limits before it is stored (in a process of its own: parsing a
+    /// hostile file must not cost the daemon its memory): a 422 naming the limit it is over.
+    pub async fn check_mesh(
+        &self,
+        file: &str,
+        bytes: &[u8],
+        settings: &foldmold_core::settings::Settings,
+    ) -> Result<u64, Error> {
+        let _turn = self
+            .checks
+            .acquire()
+            .await
+            .map_err(|_| Error::Internal("the daemon is stopping".into()))?;
+        let request = ChildRequest {
+            mode: ChildMode::Check,
+            file: file.to_string(),
+            settings: serde_json::to_value(settings).map_err(|e| Error::Internal(e.to_string()))?,
+            limits: WorkLimits::from(&self.config.limits),
+            out: None,
+            render: None,
+        };
+        let wall = Duration::from_secs(self.config.limits.generation_seconds.clamp(1, 60));
+        match run_child(&request, bytes, &self.child_limits(wall)).await {
+            Ok(ChildAnswer::Checked { faces }) => Ok(faces),
+            Ok(ChildAnswer::Refused(r)) => Err(r.into()),
+            Ok(other) => Err(Error::Internal(format!(
+                "the mesh check answered {other:?}"
+            ))),
+            Err(e @ ChildError::Spawn { .. }) => Err(Error::Internal(e.to_string())),
+            Err(e) => Err(Error::invalid(
+                "mesh",
+                format!("reading the mesh went past its limits: {e}"),
+            )),
+        }
+    }
+
+    /// The PNG of a stored pattern (one page, or all) at `dpi`: from the render cache, else drawn in a process of
+    /// its own, at most `limits.max_renders` at once, within the pixel and memory limits. Dropping the future (the
+    /// client went away) stops the drawing.
+    pub async fn render_png(
+        &self,
+        sha256: &str,
+        page: Option<usize>,
+        dpi: f64,
+    ) -> Result<Vec<u8>, Error> {
+        let cached = self.files.render_path(sha256, page, dpi)?;
+        if let Ok(bytes) = tokio::fs::read(&cached).await {
+            return Ok(bytes);
+        }
+        let pattern = self.files.pattern_file(sha256)?;
+        if !pattern.exists() {
+            // Made by another daemon of the workshop: fetched and kept here.
+            self.pattern_text(sha256).await?;
+        }
+        let _turn = self
+            .renders
+            .acquire()
+            .await
+            .map_err(|_| Error::Internal("the daemon is stopping".into()))?;
+        if let Ok(bytes) = tokio::fs::read(&cached).await {
+            return Ok(bytes);
+        }
+        let tmp = TempFile(self.files.temp_path()?);
+        let request = ChildRequest {
+            mode: ChildMode::Render,
+            file: String::new(),
+            settings: serde_json::json!({}),
+            limits: WorkLimits::from(&self.config.limits),
+            out: Some(tmp.0.clone()),
+            render: Some(crate::generate::RenderAsk {
+                pattern,
+                page,
+                dpi,
+                max_pixels: self.config.limits.max_render_pixels,
+            }),
+        };
+        let wall = Duration::from_secs(self.config.limits.generation_seconds.clamp(1, 120));
+        match run_child(&request, &[], &self.child_limits(wall)).await {
+            Ok(ChildAnswer::Rendered { .. }) => {
+                let bytes = tokio::fs::read(&tmp.0).await?;
+                if let Err(e) = tokio::fs::rename(&tmp.0, &cached).await {
+                    tracing::warn!("could not cache a render: {e}");
+                }
+                Ok(bytes)
+            }
+            Ok(ChildAnswer::Refused(r)) => Err(match r.field.as_str() {
+                "pattern" => Error::Conflict(r.message),
+                "internal" => Error::Internal(r.message),
+                _ => r.into(),
+            }),
+            Ok(other) => Err(Error::Internal(format!("the render answered {other:?}"))),
+            Err(e @ ChildError::Spawn { .. }) => Err(Error::Internal(e.to_string())),
+            Err(e) => Err(Error::invalid(
+                "dpi",
+                format!("the render went past its limits: {e}; lower the dpi or ask for one page"),
+            )),
+        }
+    }
+
+    /// Makes a job's pattern in a generation process and puts it in place; the message when it could not.
+    async fn make_pattern(
+        &self,
+        job: &Job,
+    ) -> Result<(MadePattern, tokio::sync::OwnedMutexGuard<()>), String> {
+        let mesh = job.mesh.clone().ok_or("the job has no mesh")?;
+        let bytes = self
+            .upload_bytes(&mesh.sha256)
+            .await
+            .map_err(|e| format!("the uploaded mesh is missing: {e}"))?;
+        let tmp = TempFile(
+            self.files
+                .temp_path()
+                .map_err(|e| format!("no room for the pattern: {e}"))?,
+        );
+        let request = ChildRequest {
+            mode: ChildMode::Generate,
+            file: mesh.file,
+            settings: job.settings.clone(),
+            limits: WorkLimits::from(&self.config.limits),
+            out: Some(tmp.0.clone()),
+            render: None,
+        };
+        let wall = Duration::from_secs(self.config.limits.generation_seconds.max(1));
+        let answer = run_child(&request, &bytes, &self.child_limits(wall)).await;
+        drop(bytes);
+        match answer {
+            Ok(ChildAnswer::Made {
+                sha256,
+                pages,
+                warnings,
+                report,
+                ..
+            }) => {
+                let gate = self.file_gate.clone().lock_owned().await;
+                let files = self.files.clone();
+                let path = tmp.0.clone();
+                let sha = sha256.clone();
+                tokio::task::spawn_blocking(move || files.adopt_pattern(&path, &sha))
+                    .await
+                    .map_err(|e| e.to_string())?
+                    .map_err(|e| format!("could not save the pattern: {e}"))?;
+                let made = MadePattern {
+                    sha256,
+                    pages,
+                    warnings,
+                    report,
+                };
+                Ok((made, gate))
+            }
+            Ok(ChildAnswer::Refused(r)) => Err(r.message),
+            Ok(other) => Err(format!("the pattern maker answered {other:?}")),
+            Err(e) => Err(e.to_string()),
         }
     }
 
@@ -991,6 +1377,23 @@ impl App {
         if tokio::time::timeout(wait, self.cuts.wait()).await.is_err() {
             tracing::warn!("a cutter did not stop within {} s", wait.as_secs());
         }
+    }
+}
+
+/// A pattern a generation process made, in place under its hash.
+struct MadePattern {
+    sha256: String,
+    pages: i64,
+    warnings: Vec<serde_json::Value>,
+    report: serde_json::Value,
+}
+
+/// A temporary file removed when dropped (a generation's output when it is not kept).
+struct TempFile(std::path::PathBuf);
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.0);
     }
 }
 
@@ -1026,6 +1429,40 @@ fn overrides_json(o: &Overrides) -> serde_json::Value {
         }
     }
     serde_json::Value::Object(map)
+}
+
+/// The most passes a cut may ask for.
+const MAX_PASSES: u32 = 10;
+
+/// Checks what every device needs of a cut's tool settings, before any device sees them (the simulator checks
+/// nothing, and a cut of zero passes would end `done` with nothing cut): at least one pass and at most
+/// [`MAX_PASSES`], a speed that is a positive number, a power from 0 to 100 %. Each driver checks its machine's own
+/// ranges on top.
+pub fn check_overrides(o: &Overrides) -> Result<(), Error> {
+    for (kind, tools) in [("draw", &o.draw), ("score", &o.score), ("cut", &o.cut)] {
+        let Some(t) = tools else { continue };
+        if !(1..=MAX_PASSES).contains(&t.passes) {
+            return Err(Error::invalid(
+                &format!("overrides.{kind}.passes"),
+                format!("{} passes: give 1 to {MAX_PASSES}", t.passes),
+            ));
+        }
+        if !(t.speed.is_finite() && t.speed > 0.0) {
+            return Err(Error::invalid(
+                &format!("overrides.{kind}.speed"),
+                format!("speed {}: give a positive number", t.speed),
+            ));
+        }
+        if let Some(p) = t.power_pct {
+            if !(p.is_finite() && (0.0..=100.0).contains(&p)) {
+                return Err(Error::invalid(
+                    &format!("overrides.{kind}.power_pct"),
+                    format!("power {p} %: give 0 to 100"),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 fn merge_tools(defaults: &ToolDefaults, o: &Overrides) -> ToolDefaults {

@@ -13,6 +13,8 @@ pub enum Live {
     Stored,
     /// Progress of a generating or cutting job (not history, sent without an id).
     Progress(ProgressNote),
+    /// A token was revoked: streams check that theirs still holds.
+    Revoked,
 }
 
 /// The progress of one job.
@@ -48,6 +50,10 @@ impl Bus {
     /// Tells listeners that events were stored.
     pub fn stored(&self) {
         let _ = self.tx.send(Live::Stored);
+    }
+    /// Tells listeners that a token was revoked.
+    pub fn revoked(&self) {
+        let _ = self.tx.send(Live::Revoked);
     }
     /// Sends a progress note.
     pub fn progress(&self, note: ProgressNote) {

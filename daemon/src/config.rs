@@ -36,6 +36,9 @@ pub struct Config {
     /// Seconds a daemon's device registration lasts without a heartbeat (heartbeats come every third of it).
     /// When it runs out, the other daemons show its devices offline and mark its cutting jobs interrupted.
     pub lease_seconds: f64,
+    /// The program that makes patterns, one child process per job (`PROGRAM __generate ...`); default: this
+    /// `foldmold` executable itself. Tests that run the daemon inside their own process name a helper here.
+    pub generator: Option<PathBuf>,
 }
 
 /// Which database the daemon keeps its state in.
@@ -97,6 +100,7 @@ impl Default for Config {
             database: None,
             daemon_id: None,
             lease_seconds: 15.0,
+            generator: None,
         }
     }
 }
@@ -247,6 +251,30 @@ pub struct Limits {
     pub generation_workers: usize,
     /// Seconds one generation may take before it is failed.
     pub generation_seconds: u64,
+    /// Faces of the mesh to unfold, after subdivision: a submission over it is refused before any work.
+    pub max_faces: u64,
+    /// Corners of one face of a mesh file (a polygon's cleaning costs the square of its corners).
+    pub max_face_corners: u64,
+    /// Paths of a pattern (submitted or made).
+    pub max_pattern_paths: u64,
+    /// Points of one path of a pattern.
+    pub max_path_points: u64,
+    /// Points of all the paths of a pattern together.
+    pub max_pattern_points: u64,
+    /// Pixels of one PNG render (all pages together).
+    pub max_render_pixels: u64,
+    /// PNG renders running at once (each holds its pixels in memory).
+    pub max_renders: usize,
+    /// Bytes of the `settings` of a submission.
+    pub max_settings_bytes: u64,
+    /// Bytes of one message stored or sent back (an error quoting its input quotes a short excerpt of it).
+    pub max_message_bytes: usize,
+    /// Address space of one generation process, MiB: past it the generation fails, the daemon goes on.
+    pub generation_memory_mib: u64,
+    /// Failed jobs a person may keep; past it the oldest failed job is deleted when a new one fails.
+    pub max_failed_jobs: u32,
+    /// Everything a person's jobs keep stored (uploads and patterns, each counted once per person), MiB.
+    pub max_stored_mib: u64,
     /// Per-person overrides, by name.
     pub people: BTreeMap<String, PersonLimits>,
 }
@@ -258,6 +286,18 @@ impl Default for Limits {
             max_upload_mib: 64,
             generation_workers: 1,
             generation_seconds: 300,
+            max_faces: 250_000,
+            max_face_corners: 1_000,
+            max_pattern_paths: 100_000,
+            max_path_points: 100_000,
+            max_pattern_points: 5_000_000,
+            max_render_pixels: 100_000_000,
+            max_renders: 2,
+            max_settings_bytes: 64 << 10,
+            max_message_bytes: 1_000,
+            generation_memory_mib: 3_072,
+            max_failed_jobs: 20,
+            max_stored_mib: 512,
             people: BTreeMap::new(),
         }
     }
@@ -273,6 +313,9 @@ pub struct PersonLimits {
     /// Largest upload, in MiB.
     #[serde(default)]
     pub max_upload_mib: Option<u64>,
+    /// Everything their jobs keep stored, in MiB.
+    #[serde(default)]
+    pub max_stored_mib: Option<u64>,
 }
 
 impl Limits {
@@ -289,6 +332,14 @@ impl Limits {
             .get(name)
             .and_then(|p| p.max_upload_mib)
             .unwrap_or(self.max_upload_mib)
+            .saturating_mul(1 << 20)
+    }
+    /// What `name`'s jobs may keep stored, in bytes.
+    pub fn stored_bytes_of(&self, name: &str) -> u64 {
+        self.people
+            .get(name)
+            .and_then(|p| p.max_stored_mib)
+            .unwrap_or(self.max_stored_mib)
             .saturating_mul(1 << 20)
     }
     /// The largest upload of anyone, in bytes.
@@ -321,7 +372,7 @@ pub struct TokenConfig {
 #[error("configuration: {0}")]
 pub struct ConfigError(#[from] Box<figment::Error>);
 
-const TOP_LEVEL: [&str; 9] = [
+const TOP_LEVEL: [&str; 10] = [
     "listen",
     "data_dir",
     "log",
@@ -331,6 +382,7 @@ const TOP_LEVEL: [&str; 9] = [
     "database",
     "daemon_id",
     "lease_seconds",
+    "generator",
 ];
 
 impl Config {

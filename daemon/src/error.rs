@@ -48,9 +48,10 @@ pub enum Error {
 impl Error {
     /// A field with a bad value.
     pub fn invalid(field: &str, message: impl Into<String>) -> Error {
+        // Both may quote the request (an unknown part's name, a number as long as the file): excerpts only.
         Error::Invalid {
-            field: field.to_string(),
-            message: message.into(),
+            field: crate::limits::excerpt_to(field, 100),
+            message: crate::limits::excerpt(&message.into()),
         }
     }
 }

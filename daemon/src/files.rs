@@ -13,9 +13,11 @@ pub struct Files {
 impl Files {
     /// The layout under `root`, creating its directories.
     pub fn open(root: &Path) -> std::io::Result<Files> {
-        for sub in ["uploads", "patterns", "tmp"] {
+        for sub in ["uploads", "patterns", "tmp", "renders"] {
             std::fs::create_dir_all(root.join(sub))?;
         }
+        // People's meshes, patterns and the database are not for other users of the machine, whatever the umask.
+        private(root)?;
         Ok(Files {
             root: root.to_path_buf(),
         })
@@ -86,6 +88,107 @@ impl Files {
         stored
     }
 
+    /// A new temporary file name in the data directory's `tmp` (not made): where a generation process writes.
+    pub fn temp_path(&self) -> std::io::Result<PathBuf> {
+        tempfile_in(&self.root.join("tmp"))
+    }
+
+    /// Streams a pattern document into `tmp` (flushed to disk) and returns its SHA-256 and length; the file is
+    /// not put in place (see [`Files::adopt_pattern`]). What a generation process does.
+    pub fn write_pattern_to(
+        tmp: &Path,
+        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+    ) -> std::io::Result<(String, u64)> {
+        let mut out = Hashing {
+            inner: std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(tmp)?),
+            hash: Sha256::new(),
+        };
+        write(&mut out)?;
+        let file = out.inner.into_inner().map_err(|e| e.into_error())?;
+        file.sync_all()?;
+        let len = file.metadata()?.len();
+        Ok((hex::encode(out.hash.finalize()), len))
+    }
+
+    /// Puts a pattern a generation process wrote to `tmp` in place under `sha256` (checked against the file's
+    /// content); the temporary file is gone afterwards either way.
+    pub fn adopt_pattern(&self, tmp: &Path, sha256: &str) -> std::io::Result<()> {
+        let adopted = (|| {
+            let sha = safe(sha256)?;
+            let mut hash = Sha256::new();
+            std::io::copy(&mut std::fs::File::open(tmp)?, &mut hash)?;
+            if hex::encode(hash.finalize()) != sha {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    "the pattern written does not match its hash",
+                ));
+            }
+            let path = self.pattern_path(&sha);
+            if path.exists() {
+                return std::fs::remove_file(tmp);
+            }
+            std::fs::rename(tmp, &path)?;
+            if let Some(dir) = path.parent() {
+                std::fs::File::open(dir)?.sync_all()?;
+            }
+            Ok(())
+        })();
+        if adopted.is_err() {
+            let _ = std::fs::remove_file(tmp);
+        }
+        adopted
+    }
+
+    /// The length of a stored pattern, bytes (0 when it is not here).
+    pub fn pattern_len(&self, sha256: &str) -> u64 {
+        safe(sha256)
+            .ok()
+            .and_then(|s| std::fs::metadata(self.pattern_path(&s)).ok())
+            .map_or(0, |m| m.len())
+    }
+
+    /// Removes a stored upload (when no job uses it any more).
+    pub fn remove_upload(&self, sha256: &str) -> std::io::Result<()> {
+        remove_if_there(&self.upload_path(&safe(sha256)?))
+    }
+
+    /// Removes a stored pattern and its cached renders (when no job uses it any more).
+    pub fn remove_pattern(&self, sha256: &str) -> std::io::Result<()> {
+        let sha = safe(sha256)?;
+        remove_if_there(&self.pattern_path(&sha))?;
+        for entry in std::fs::read_dir(self.root.join("renders"))? {
+            let entry = entry?;
+            if entry
+                .file_name()
+                .to_string_lossy()
+                .starts_with(&format!("{sha}-"))
+            {
+                remove_if_there(&entry.path())?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The file of a stored pattern (it may not be here).
+    pub fn pattern_file(&self, sha256: &str) -> std::io::Result<PathBuf> {
+        Ok(self.pattern_path(&safe(sha256)?))
+    }
+
+    /// Where the PNG render of a pattern (one page, or all) at a resolution is cached.
+    pub fn render_path(
+        &self,
+        sha256: &str,
+        page: Option<usize>,
+        dpi: f64,
+    ) -> std::io::Result<PathBuf> {
+        let page = page.map_or("all".to_string(), |p| p.to_string());
+        Ok(self.root.join("renders").join(format!(
+            "{}-{page}-{}.png",
+            safe(sha256)?,
+            dpi.to_bits()
+        )))
+    }
+
     fn stream_into_place(
         &self,
         tmp: &Path,
@@ -153,6 +256,24 @@ impl<W: Write> Write for Hashing<W> {
     }
     fn flush(&mut self) -> std::io::Result<()> {
         self.inner.flush()
+    }
+}
+
+/// Takes the group's write and every permission of others off a file or directory.
+pub fn private(path: &Path) -> std::io::Result<()> {
+    use std::os::unix::fs::PermissionsExt;
+    let mode = std::fs::metadata(path)?.permissions().mode();
+    let wanted = mode & !0o027;
+    if wanted != mode {
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(wanted))?;
+    }
+    Ok(())
+}
+
+fn remove_if_there(path: &Path) -> std::io::Result<()> {
+    match std::fs::remove_file(path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+        _ => Ok(()),
     }
 }
 
@@ -264,6 +385,18 @@ mod tests {
                 .count(),
             1
         );
+    }
+
+    #[test]
+    fn the_data_directory_is_not_readable_by_others_whatever_the_umask() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("data");
+        std::fs::create_dir(&root).unwrap();
+        std::fs::set_permissions(&root, std::fs::Permissions::from_mode(0o777)).unwrap();
+        Files::open(&root).unwrap();
+        let mode = std::fs::metadata(&root).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o750);
     }
 
     #[test]

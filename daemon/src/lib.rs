@@ -20,6 +20,7 @@ pub mod error;
 pub mod export;
 pub mod files;
 pub mod generate;
+pub mod limits;
 pub mod metrics;
 pub mod model;
 pub mod store;
@@ -31,7 +32,7 @@ pub use store::{PgStore, SqliteStore, Store};
 use app::App;
 use devices::Device;
 use foldmold_drivers::Cutter;
-use std::future::Future;
+use std::future::{Future, IntoFuture};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -72,7 +73,22 @@ pub async fn open_store(config: &Config) -> Result<Arc<dyn Store>, ServeError> {
                 .to_path_buf();
             std::fs::create_dir_all(&dir)
                 .map_err(|source| ServeError::DataDir { path: dir, source })?;
-            Ok(Arc::new(SqliteStore::open(&path).await?))
+            let store = SqliteStore::open(&path).await?;
+            // The database holds token hashes and everyone's jobs: not for other users, whatever the umask.
+            let beside = |suffix: &str| {
+                let mut name = path.clone().into_os_string();
+                name.push(suffix);
+                std::path::PathBuf::from(name)
+            };
+            for file in [path.clone(), beside("-wal"), beside("-shm")] {
+                if file.exists() {
+                    files::private(&file).map_err(|source| ServeError::DataDir {
+                        path: file.clone(),
+                        source,
+                    })?;
+                }
+            }
+            Ok(Arc::new(store))
         }
         config::Database::Postgres(url) => {
             let store = PgStore::open(&url, &config.daemon_id())
@@ -178,16 +194,40 @@ async fn run(
     });
     let router = api::router(app.clone());
     let token = app.shutdown.clone();
-    axum::serve(listener, router)
+    let server = axum::serve(listener, router)
         .with_graceful_shutdown(async move { token.cancelled().await })
-        .await?;
+        .into_future();
+    // Open requests get a few seconds to finish once the daemon is stopping, never more: the stop must end within
+    // systemd's TimeoutStopSec whatever a client does.
+    let drained = async {
+        app.shutdown.cancelled().await;
+        tokio::time::sleep(REQUEST_DRAIN).await;
+    };
+    tokio::select! {
+        served = server => served?,
+        () = drained => tracing::warn!(
+            "requests were still open {} s after the stop began; they are dropped",
+            REQUEST_DRAIN.as_secs()
+        ),
+    }
     app.stop_cuts(Duration::from_secs(30)).await;
+    // Generation processes are killed as their tasks see the stop; their jobs go back to the queue.
+    app.generations.close();
+    if tokio::time::timeout(Duration::from_secs(5), app.generations.wait())
+        .await
+        .is_err()
+    {
+        tracing::warn!("a generation task did not end within 5 s of the stop");
+    }
     // Whatever is still generating or cutting now goes where a restart would put it.
     app.store.recover().await?;
     app.leave_workshop().await;
     tracing::info!("stopped");
     Ok(())
 }
+
+/// How long open requests may go on once the daemon is stopping.
+const REQUEST_DRAIN: Duration = Duration::from_secs(5);
 
 /// Tells systemd (when it started us with `Type=notify`) that we are ready, and pings its watchdog.
 fn notify_ready() {

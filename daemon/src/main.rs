@@ -30,6 +30,9 @@ enum Command {
     /// Manage people's access tokens.
     #[command(subcommand)]
     Token(cli::token::Command),
+    /// The daemon's pattern maker: one process per job, run by `serve` (not for people).
+    #[command(name = "__generate", hide = true)]
+    Generate,
 }
 
 fn main() -> std::process::ExitCode {
@@ -40,6 +43,7 @@ fn main() -> std::process::ExitCode {
         Command::Devices(args) => cli::devices::run(args),
         Command::Serve(args) => cli::serve::run(args),
         Command::Token(cmd) => cli::token::run(cmd),
+        Command::Generate => return foldmold_daemon::generate::child_main(),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -394,6 +394,9 @@ fn the_systemd_unit_passes_systemd_analyze_verify() {
         "NoNewPrivileges=yes",
         "SupplementaryGroups=dialout plugdev",
         "StateDirectory=foldmold",
+        "MemoryMax=",
+        "MemoryHigh=",
+        "SystemCallFilter=setrlimit prlimit64 setpriority",
     ] {
         assert!(unit.contains(needed), "the unit has {needed}");
     }

@@ -69,6 +69,9 @@ impl TestDaemon {
         let dir = tempfile::tempdir().expect("temp dir");
         let mut config = Config::from_toml(&options.toml).expect("test configuration");
         config.data_dir = dir.path().to_path_buf();
+        if config.generator.is_none() {
+            config.generator = Some(generator());
+        }
         if options.database.is_some() {
             config.database = options.database.clone();
         }
@@ -188,6 +191,25 @@ impl TestDaemon {
         }
         self.dir
     }
+}
+
+/// The pattern maker a daemon running inside a test (or tool) process runs for each job: `generate-child` (this
+/// crate's binary) or `foldmold`, found next to the running executable (`target/PROFILE/` or its `deps/`).
+pub fn generator() -> std::path::PathBuf {
+    let exe = std::env::current_exe().expect("the test's own path");
+    let dirs: Vec<&std::path::Path> = exe.ancestors().skip(1).take(2).collect();
+    for dir in &dirs {
+        for name in ["generate-child", "foldmold"] {
+            let candidate = dir.join(name);
+            if candidate.is_file() {
+                return candidate;
+            }
+        }
+    }
+    panic!(
+        "no generate-child or foldmold binary next to {}: build them (cargo build -p foldmold-tests --bins)",
+        exe.display()
+    )
 }
 
 /// Makes a token directly in the store of a data directory.

@@ -127,6 +127,20 @@ pub fn subdivide(mesh: &Mesh, rounds: u32) -> Mesh {
     m
 }
 
+/// How many faces [`subdivide`] makes of faces with these corner counts in `rounds` rounds, without making them
+/// (saturating): a bound to check before the work. A triangle becomes 4 triangles, a polygon of `k` corners `k`
+/// quads, and every later round multiplies by 4.
+pub fn faces_after_subdivision(corners: impl IntoIterator<Item = usize>, rounds: u32) -> u64 {
+    if rounds == 0 {
+        return corners.into_iter().count() as u64;
+    }
+    let later = 4u64.saturating_pow(rounds - 1);
+    corners
+        .into_iter()
+        .map(|k| if k == 3 { 4u64 } else { k as u64 }.saturating_mul(later))
+        .fold(0u64, u64::saturating_add)
+}
+
 fn subdivide_once(mesh: &Mesh) -> Mesh {
     let mut positions = mesh.positions.clone();
     let mut mid: HashMap<[u32; 2], u32> = HashMap::new();
@@ -369,4 +383,50 @@ pub fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
     }
     let (v, w) = (vb / denom, vc / denom);
     a + ab * v + ac * w
+}
+
+#[cfg(test)]
+mod subdivision_count_tests {
+    use super::*;
+
+    #[test]
+    fn the_face_count_after_subdivision_is_the_count_subdivide_makes() {
+        let mesh = Mesh {
+            file: "t.obj".into(),
+            positions: vec![
+                DVec3::ZERO,
+                DVec3::X,
+                DVec3::Y,
+                DVec3::new(1.0, 1.0, 0.0),
+                DVec3::new(2.0, 0.5, 0.0),
+            ],
+            faces: vec![
+                MeshFace {
+                    verts: vec![0, 1, 2],
+                    source: 0,
+                    group: 0,
+                    material: 0,
+                },
+                MeshFace {
+                    verts: vec![1, 4, 3, 2],
+                    source: 1,
+                    group: 0,
+                    material: 0,
+                },
+            ],
+            groups: vec![String::new()],
+            materials: vec![String::new()],
+            input_vertex: vec![0, 1, 2, 3, 4],
+            input_faces: 2,
+            scale: 1.0,
+            conflict_edges: Vec::new(),
+        };
+        for rounds in 0..4 {
+            let made = subdivide(&mesh, rounds).faces.len() as u64;
+            let counted = faces_after_subdivision(mesh.faces.iter().map(|f| f.verts.len()), rounds);
+            assert_eq!(counted, made, "{rounds} rounds");
+        }
+        assert_eq!(faces_after_subdivision([3; 100_000], 4), 25_600_000);
+        assert_eq!(faces_after_subdivision([usize::MAX], 40), u64::MAX);
+    }
 }

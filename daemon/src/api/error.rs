@@ -49,9 +49,10 @@ impl IntoResponse for Error {
             Error::Invalid { field, .. } => Some(field.clone()),
             _ => None,
         };
+        // Whatever the message quotes of the request, a short excerpt of it at most.
         let body = ErrorBody {
             error: code,
-            message: self.to_string(),
+            message: crate::limits::excerpt(&self.to_string()),
             field,
         };
         let mut response = (status, axum::Json(body)).into_response();

@@ -38,8 +38,18 @@ pub async fn stream(
     headers: HeaderMap,
     axum::extract::Query(q): axum::extract::Query<BTreeMap<String, String>>,
 ) -> Result<Sse<impl Stream<Item = Result<SseEvent, Infallible>>>, Error> {
-    open(app, &headers, &q).await
+    let token = headers
+        .get(axum::http::header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(crate::auth::bearer)
+        .ok_or(Error::Unauthorized)?;
+    let sha = crate::auth::hash_token(token);
+    open(app, &headers, &q, sha).await
 }
+
+/// How often an open stream checks that its token still holds (a revocation here is seen at once; one made by
+/// `foldmold token revoke` or another daemon within this).
+const TOKEN_CHECK: std::time::Duration = std::time::Duration::from_secs(5);
 
 /// The event stream of `/api/v1/events` for a caller already let in (the dashboard's cookie-authenticated
 /// `/dashboard/events` uses it too): replays after `Last-Event-ID` (or `?after=`), then goes live.
@@ -47,6 +57,7 @@ pub(crate) async fn open(
     app: State,
     headers: &HeaderMap,
     q: &BTreeMap<String, String>,
+    token_sha256: String,
 ) -> Result<Sse<impl Stream<Item = Result<SseEvent, Infallible>>>, Error> {
     let given = headers
         .get("last-event-id")
@@ -66,6 +77,9 @@ pub(crate) async fn open(
     let app = app.clone();
     tokio::spawn(async move {
         let mut last = after;
+        let mut check = tokio::time::interval(TOKEN_CHECK);
+        check.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        check.tick().await;
         loop {
             loop {
                 let batch = match app.store.events_after(last, BATCH).await {
@@ -94,12 +108,34 @@ pub(crate) async fn open(
                             return;
                         }
                     }
+                    Ok(Live::Revoked) => {
+                        if !still_holds(&app, &token_sha256).await {
+                            return;
+                        }
+                    }
                     Err(RecvError::Closed) => return,
                 },
+                _ = check.tick() => {
+                    if !still_holds(&app, &token_sha256).await {
+                        return;
+                    }
+                }
                 _ = app.shutdown.cancelled() => return,
                 _ = tx.closed() => return,
             }
         }
     });
     Ok(Sse::new(tokio_stream::wrappers::ReceiverStream::new(rx)).keep_alive(KeepAlive::default()))
+}
+
+/// Whether the token of a stream still lets its holder in (a store error keeps the stream: it is not a
+/// revocation).
+async fn still_holds(app: &State, token_sha256: &str) -> bool {
+    match app.store.person_by_token(token_sha256).await {
+        Ok(person) => person.is_some(),
+        Err(e) => {
+            tracing::warn!("events stream: could not check its token: {e}");
+            true
+        }
+    }
 }

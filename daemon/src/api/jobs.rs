@@ -5,6 +5,7 @@ use super::{upload, Caller, State};
 use crate::app::{require, CutRequest};
 use crate::error::Error;
 use crate::export::Format;
+use crate::limits::WorkLimits;
 use crate::model::{Event, Job, JobState, Role};
 use crate::store::{JobFilter, NewJob, PatternRef};
 use axum::body::Bytes;
@@ -108,8 +109,16 @@ pub async fn submit(
         let pattern =
             Pattern::from_json(&text).map_err(|e| Error::invalid("pattern", e.to_string()))?;
         check_pattern(&submission.pattern, &pattern)?;
-        let files = app.files.clone();
+        crate::limits::check_pattern(&pattern, &WorkLimits::from(&app.config.limits))?;
         let json = pattern.to_json();
+        app.check_storage(
+            &person,
+            &crate::files::sha256_hex(json.as_bytes()),
+            json.len() as u64,
+        )
+        .await?;
+        let gate = app.file_gate.clone().lock_owned().await;
+        let files = app.files.clone();
         let (sha, json) =
             tokio::task::spawn_blocking(move || files.put_pattern(&json).map(|sha| (sha, json)))
                 .await
@@ -127,14 +136,18 @@ pub async fn submit(
                 mesh: None,
                 settings: serde_json::json!({}),
                 pattern: Some(PatternRef {
-                    sha256: sha,
+                    sha256: sha.clone(),
                     pages: pattern.pages as i64,
                     warnings,
                 }),
                 open_limit: Some(app.config.limits.queued_jobs_of(&person.name)),
             })
-            .await?;
-        return Ok(accepted(job));
+            .await;
+        if job.is_err() {
+            app.forget_unused(&[sha]).await;
+        }
+        drop(gate);
+        return Ok(accepted(job?));
     }
     if !content_type.starts_with("multipart/form-data") {
         return Err(Error::UnsupportedMediaType(
@@ -151,6 +164,7 @@ pub async fn submit(
     }
     let ((file, bytes), settings_text) = form?;
     let text = settings_text.unwrap_or_else(|| "{}".into());
+    crate::limits::check_settings_size(text.len(), &app.config.limits)?;
     match serde_json::from_str::<serde_json::Value>(&text) {
         Ok(serde_json::Value::Object(_)) => {}
         Ok(_) if text.trim().is_empty() => {}
@@ -196,6 +210,18 @@ async fn mesh_form(
         };
         let name = field.name().unwrap_or("").to_string();
         match name.as_str() {
+            "mesh" if mesh.is_some() => {
+                return Err(Error::invalid(
+                    "mesh",
+                    "the body has two `mesh` parts: send one mesh a submission",
+                ));
+            }
+            "settings" if settings_text.is_some() => {
+                return Err(Error::invalid(
+                    "settings",
+                    "the body has two `settings` parts: send one",
+                ));
+            }
             "mesh" => {
                 let file = field.file_name().map(base_name).unwrap_or_default();
                 if file.is_empty() {
@@ -282,16 +308,25 @@ fn check_pattern(sent: &serde_json::Value, read: &Pattern) -> Result<(), Error> 
             format!("the sheet is {w} × {h} mm; sheets of at most {MAX_SHEET_MM} mm a side are accepted"),
         ));
     }
-    let reach = 2.0 * MAX_SHEET_MM;
-    if let Some(i) = read
-        .paths
-        .iter()
-        .position(|p| p.points.iter().flatten().any(|c| c.abs() > reach))
-    {
-        return Err(Error::invalid(
-            "pattern",
-            format!("path {i} has a point more than {reach} mm from the sheet's corner"),
-        ));
+    // Every point on its sheet: a cutter cannot reach past it (the Cameo would clamp the path to the edge, a
+    // distorted cut). A hundredth of a millimetre of rounding is let through.
+    let slack = 0.01;
+    for (i, p) in read.paths.iter().enumerate() {
+        if let Some(pt) = p.points.iter().find(|pt| {
+            !(pt[0].is_finite()
+                && pt[1].is_finite()
+                && (-slack..=w + slack).contains(&pt[0])
+                && (-slack..=h + slack).contains(&pt[1]))
+        }) {
+            return Err(Error::invalid(
+                "pattern",
+                format!(
+                    "path {i} has a point at ({}, {}) mm, off its {w} × {h} mm sheet: every point must be within \
+                     0–{w} mm across and 0–{h} mm down",
+                    pt[0], pt[1]
+                ),
+            ));
+        }
     }
     if read.pages > MAX_PATTERN_PAGES {
         return Err(Error::invalid(
@@ -333,7 +368,12 @@ const MAX_NAME_CHARS: usize = 120;
 /// ever data (uploads are stored by content hash), but it is shown in lists and messages.
 pub(crate) fn base_name(name: &str) -> String {
     let last = name.rsplit(['/', '\\']).next().unwrap_or("");
-    let clean: String = last.chars().filter(|c| !c.is_control()).collect();
+    // Control characters, and the bidirectional controls that make a shown name read other than it is
+    // (U+202E turns `cup\u{202e}jbo.exe` into `cupexe.obj` on screen).
+    let clean: String = last
+        .chars()
+        .filter(|c| !c.is_control() && !is_bidi_control(*c))
+        .collect();
     let clean = clean.trim();
     if clean == "." || clean == ".." {
         return String::new();
@@ -351,6 +391,12 @@ pub(crate) fn base_name(name: &str) -> String {
     let keep = MAX_NAME_CHARS - ext.chars().count() - 1;
     let stem: String = stem.chars().take(keep).collect();
     format!("{stem}.{ext}")
+}
+
+/// The invisible characters that reorder text around them (bidirectional embeddings, overrides, isolates and
+/// marks).
+fn is_bidi_control(c: char) -> bool {
+    matches!(c, '\u{061c}' | '\u{200e}' | '\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}')
 }
 
 fn query_i64(
@@ -520,6 +566,10 @@ pub async fn download(
             job.id, job.state
         ))
     })?;
+    if let Some(Format::Png { dpi, page }) = format {
+        let bytes = app.render_png(&sha, page, dpi).await?;
+        return Ok(([(header::CONTENT_TYPE, "image/png")], bytes).into_response());
+    }
     let text = app.pattern_text(&sha).await?;
     let Some(format) = format else {
         return Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response());
@@ -634,5 +684,7 @@ mod tests {
         assert_eq!(stored.chars().count(), MAX_NAME_CHARS);
         assert!(stored.ends_with("é.obj"), "{stored}");
         assert_eq!(base_name(&"x".repeat(300)).len(), MAX_NAME_CHARS);
+        assert_eq!(base_name("cup\u{202e}jbo.exe"), "cupjbo.exe");
+        assert_eq!(base_name("\u{2066}a\u{2069}\u{200f}.obj"), "a.obj");
     }
 }

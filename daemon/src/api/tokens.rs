@@ -98,6 +98,8 @@ pub async fn revoke(
 ) -> Result<StatusCode, Error> {
     require(&caller.0, Role::Admin, "revoke tokens")?;
     if app.store.revoke_person(&name).await? {
+        // Their open event streams end now.
+        app.bus.revoked();
         Ok(StatusCode::NO_CONTENT)
     } else {
         Err(Error::NotFound(format!("{name} has no live token")))

@@ -62,7 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .enable_all()
         .build()
         .context("starting the runtime")?;
-    runtime.block_on(async move {
+    let served = runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind(config.listen)
             .await
             .with_context(|| {
@@ -73,7 +73,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             })?;
         foldmold_daemon::serve(listener, config, stop_signal()).await?;
         Ok(())
-    })
+    });
+    // Blocking work still running (a render, a plan left behind by a cancel) is not waited for: the stop must
+    // end within the service's stop timeout.
+    runtime.shutdown_timeout(std::time::Duration::from_secs(1));
+    served
 }
 
 async fn stop_signal() {

@@ -371,22 +371,28 @@ pub async fn sheet(
                 "there is no sheet {sheet:?}: sheets are numbered from 1"
             ))
         })?;
-    let (_, text) = pattern_of(&app, &id).await?;
-    let png = render(
-        text,
-        Format::Png {
-            dpi: PREVIEW_DPI,
-            page: Some(n - 1),
-        },
-    )
-    .await?;
+    let job = app.job(job_id(&id)?).await?;
+    let sha = job.pattern_sha256.clone().ok_or_else(|| {
+        Error::Conflict(format!(
+            "job {} has no pattern yet: it is {}",
+            job.id, job.state
+        ))
+    })?;
+    // Drawn as the API's renders are: cached, bounded, in a process of its own.
+    let png = app
+        .render_png(&sha, Some(n - 1), PREVIEW_DPI)
+        .await
+        .map_err(|e| match e {
+            Error::Invalid { field, message } if field == "page" => Error::NotFound(message),
+            other => other,
+        })?;
     Ok((
         [
-            (header::CONTENT_TYPE, png.content_type),
+            (header::CONTENT_TYPE, "image/png"),
             // A job's pattern never changes once made.
             (header::CACHE_CONTROL, "private, max-age=86400"),
         ],
-        png.bytes,
+        png,
     )
         .into_response())
 }

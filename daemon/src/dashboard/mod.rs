@@ -70,7 +70,9 @@ async fn events(
     headers: HeaderMap,
     Query(q): Query<BTreeMap<String, String>>,
 ) -> Result<Sse<impl Stream<Item = Result<SseEvent, Infallible>>>, page::PageError> {
-    Ok(crate::api::events::open(app, &headers, &q).await?)
+    let token = session::token(&headers).ok_or(crate::error::Error::Unauthorized)?;
+    let sha = crate::auth::hash_token(&token);
+    Ok(crate::api::events::open(app, &headers, &q, sha).await?)
 }
 
 /// The dashboard's routes, to merge into the daemon's router.

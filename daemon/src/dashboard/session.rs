@@ -74,11 +74,15 @@ pub fn logout_cookie(headers: &HeaderMap) -> String {
     format!("{COOKIE}=; HttpOnly; SameSite=Strict; Path=/; Max-Age=0{secure}")
 }
 
-/// Where a login sends the person back to: a path of this site, nothing else.
+/// Where a login sends the person back to: a path of this site, nothing else. Only visible ASCII is kept
+/// (anything else arrives percent-encoded from a real link): browsers drop tabs and line breaks from a
+/// `Location`, so `/\t/evil.example` would be `//evil.example`, another site, and a control character cannot be
+/// put in a header at all.
 pub fn local_path(next: Option<&str>) -> String {
     match next {
         Some(p)
             if p.starts_with('/')
+                && p.bytes().all(|b| b.is_ascii_graphic())
                 && !p.starts_with("//")
                 && !p.contains('\\')
                 && !p.contains("://") =>
@@ -145,11 +149,11 @@ impl FromRequestParts<State> for Viewer {
 #[derive(Debug, Clone, Copy)]
 pub struct SameOrigin;
 
-/// The host a request was sent to (as the browser saw it, when a proxy forwards it).
+/// The host a request was sent to: its `Host` header alone. `X-Forwarded-Host` is not read: anyone can send it,
+/// and a proxy in front of the daemon passes the browser's `Host` on (nginx: `proxy_set_header Host $host`).
 fn request_host(headers: &HeaderMap) -> Option<String> {
     headers
-        .get("x-forwarded-host")
-        .or_else(|| headers.get(header::HOST))
+        .get(header::HOST)
         .and_then(|v| v.to_str().ok())
         .map(|h| {
             h.split(',')
@@ -173,7 +177,13 @@ fn authority(url: &str) -> Option<String> {
 
 /// Why a post is refused as cross-origin, or `None` when it comes from this site.
 pub fn cross_origin(headers: &HeaderMap) -> Option<String> {
-    let host = request_host(headers)?;
+    let Some(host) = request_host(headers) else {
+        return Some(
+            "the form came without a Host header, so where it was sent cannot be checked; send it from the \
+             dashboard's own page"
+                .into(),
+        );
+    };
     let origin = headers
         .get(header::ORIGIN)
         .and_then(|v| v.to_str().ok())
@@ -283,6 +293,14 @@ mod tests {
                 ("referer", "http://127.0.0.1:8080.evil.example/"),
             ]),
             headers(&[("host", "127.0.0.1:8080")]),
+            // No Host: nothing to compare the origin with.
+            headers(&[("origin", "http://127.0.0.1:8080")]),
+            // A forwarded host the client chose is not believed.
+            headers(&[
+                ("host", "127.0.0.1:8080"),
+                ("x-forwarded-host", "evil.example"),
+                ("origin", "http://evil.example"),
+            ]),
         ] {
             assert!(cross_origin(&bad).is_some(), "{bad:?}");
         }
@@ -295,5 +313,20 @@ mod tests {
         assert_eq!(local_path(Some("https://evil.example/")), "/");
         assert_eq!(local_path(Some("/\\evil")), "/");
         assert_eq!(local_path(None), "/");
+        // What a browser makes of these is another site, or they cannot be a header at all.
+        for bad in [
+            "/\t/evil.example",
+            "/\n/evil.example",
+            "/\r\nSet-Cookie: x=1",
+            "/a\0b",
+            "/ /evil",
+            "/jobs/é",
+        ] {
+            assert_eq!(local_path(Some(bad)), "/", "{bad:?}");
+        }
+        assert_eq!(
+            local_path(Some("/jobs?state=ready&x=%09")),
+            "/jobs?state=ready&x=%09"
+        );
     }
 }

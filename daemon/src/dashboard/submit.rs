@@ -104,7 +104,7 @@ fn form(choices: &Choices, error: Option<(&str, &str)>) -> Markup {
                     @for (i, axis) in ["x", "y", "z"].iter().enumerate() {
                         div.field {
                             label for={ "ribs_" (axis) } { "Along " (axis.to_uppercase()) }
-                            input id={ "ribs_" (axis) } type="number" name={ "ribs_" (axis) } min="0" max="50" step="1"
+                            input id={ "ribs_" (axis) } type="number" name={ "ribs_" (axis) } min="0" max=(MAX_RIBS) step="1"
                                 inputmode="numeric" value=(choices.ribs[i]) aria-invalid=[invalid("ribs")];
                         }
                     }
@@ -131,6 +131,9 @@ pub async fn show(viewer: Viewer) -> Response {
     html_response(StatusCode::OK, page(&viewer.0, &Choices::default(), None))
 }
 
+/// The most ribs along one axis, as the API's settings allow.
+const MAX_RIBS: u32 = 20;
+
 fn parse_ribs(ribs: &[String; 3]) -> Result<[u32; 3], Error> {
     let mut out = [0u32; 3];
     for (i, text) in ribs.iter().enumerate() {
@@ -138,12 +141,15 @@ fn parse_ribs(ribs: &[String; 3]) -> Result<[u32; 3], Error> {
         out[i] = if t.is_empty() {
             0
         } else {
-            t.parse::<u32>().ok().filter(|n| *n <= 50).ok_or_else(|| {
-                Error::invalid(
-                    "ribs",
-                    format!("{t:?} is not a number of ribs from 0 to 50"),
-                )
-            })?
+            t.parse::<u32>()
+                .ok()
+                .filter(|n| *n <= MAX_RIBS)
+                .ok_or_else(|| {
+                    Error::invalid(
+                        "ribs",
+                        format!("{t:?} is not a number of ribs from 0 to {MAX_RIBS}"),
+                    )
+                })?
         };
     }
     Ok(out)
@@ -213,12 +219,18 @@ async fn take(
         "ribs": ribs,
     });
     if !choices.fit_size.is_empty() {
-        let size: f64 = choices.fit_size.parse().map_err(|_| {
-            Error::invalid(
-                "fit_size",
-                format!("{:?} is not a size in mm", choices.fit_size),
-            )
-        })?;
+        // `NaN` and `inf` parse as numbers; they are not sizes (and NaN would be dropped on the way to JSON).
+        let size: f64 = choices
+            .fit_size
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| {
+                Error::invalid(
+                    "fit_size",
+                    format!("{:?} is not a size in mm", choices.fit_size),
+                )
+            })?;
         settings["fit_size"] = json!(size);
     }
     let settings = Settings::from_json(&settings.to_string())
@@ -266,6 +278,12 @@ async fn read_form(
             }
         };
         let name = field.name().unwrap_or("").to_string();
+        if name == "mesh" && mesh.is_some() {
+            return Err(Error::invalid(
+                "mesh",
+                "the form has two mesh files: choose one",
+            ));
+        }
         if name == "mesh" {
             let file = field
                 .file_name()

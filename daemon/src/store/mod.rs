@@ -18,6 +18,42 @@ use crate::model::{Event, Job, JobState, Person, Role};
 use async_trait::async_trait;
 use std::time::Duration;
 
+/// The message of a job put back in the queue because its daemon was stopped (not crashed) while it was
+/// generating: such a stop does not count towards [`POISONED`].
+pub const STOPPED_DURING_GENERATION: &str =
+    "the daemon was stopped during generation; queued again";
+
+/// The message of a job that was generating during two crashes of its daemon in a row: not tried again.
+pub const POISONED: &str = "the daemon stopped twice while this pattern was being made (a crash or a kill each \
+     time), so it is not tried again: simplify the mesh or its settings and submit it again, and please report it";
+
+/// What a job put back in the queue after a crash needs: the job's earlier crash requeues (`crashes`, events
+/// `generating → queued` other than a clean stop's) decide between queued again and [`POISONED`].
+pub(crate) fn after_crash(crashes: i64) -> (JobState, JobUpdate, Option<&'static str>) {
+    if crashes >= 1 {
+        let update = JobUpdate {
+            error: Some(Some(POISONED.into())),
+            finished_at: Some(crate::model::now()),
+            ..JobUpdate::default()
+        };
+        (JobState::Failed, update, Some(POISONED))
+    } else {
+        let update = JobUpdate {
+            progress: Some(0.0),
+            ..JobUpdate::default()
+        };
+        (JobState::Queued, update, None)
+    }
+}
+
+/// Counts a job's earlier crash requeues (see [`after_crash`]); `?`-style placeholders become `$n` for
+/// PostgreSQL.
+pub(crate) const CRASH_REQUEUES_SQLITE: &str = "SELECT COUNT(*) FROM events WHERE subject = 'job' AND \
+     subject_id = ? AND from_state = 'generating' AND to_state = 'queued' AND COALESCE(message, '') <> ?";
+/// [`CRASH_REQUEUES_SQLITE`] for PostgreSQL.
+pub(crate) const CRASH_REQUEUES_PG: &str = "SELECT COUNT(*) FROM events WHERE subject = 'job' AND \
+     subject_id = $1 AND from_state = 'generating' AND to_state = 'queued' AND COALESCE(message, '') <> $2";
+
 /// Why a store call failed.
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
@@ -273,6 +309,10 @@ pub trait Store: Send + Sync {
     async fn delete_job(&self, id: i64, actor: &str) -> Result<Event, StoreError>;
     /// Jobs of `owner` in `queued`, `generating` or `ready`.
     async fn open_jobs_of(&self, owner: &str) -> Result<i64, StoreError>;
+    /// Jobs of `owner` in `failed`.
+    async fn failed_jobs_of(&self, owner: &str) -> Result<i64, StoreError>;
+    /// Whether any job names this upload or pattern (by its SHA-256).
+    async fn file_in_use(&self, sha256: &str) -> Result<bool, StoreError>;
     /// Number of jobs in each state (every state listed).
     async fn count_by_state(&self) -> Result<Vec<(JobState, i64)>, StoreError>;
     /// After a crash or restart: `generating → queued`, `cutting → interrupted`. Returns the events.

@@ -266,6 +266,19 @@ impl PgStore {
     }
 
     /// Moves the job to `to` when it is in `from` (no error when it is not: someone else got there first).
+    /// Where a job generating during a crash goes: queued again, or failed the second time in a row.
+    async fn crash_outcome(
+        tx: &mut Transaction<'_, Postgres>,
+        id: i64,
+    ) -> Result<(JobState, JobUpdate, Option<&'static str>), StoreError> {
+        let crashes: i64 = sqlx::query_scalar(super::CRASH_REQUEUES_PG)
+            .bind(id.to_string())
+            .bind(super::STOPPED_DURING_GENERATION)
+            .fetch_one(&mut **tx)
+            .await?;
+        Ok(super::after_crash(crashes))
+    }
+
     async fn settle_in(
         tx: &mut Transaction<'_, Postgres>,
         id: i64,
@@ -473,13 +486,6 @@ fn interrupted_update(message: &str, device: Option<String>) -> JobUpdate {
         error: Some(Some(message.into())),
         finished_at: Some(now()),
         queue_first: device,
-        ..JobUpdate::default()
-    }
-}
-
-fn requeue_update() -> JobUpdate {
-    JobUpdate {
-        progress: Some(0.0),
         ..JobUpdate::default()
     }
 }
@@ -759,6 +765,26 @@ impl Store for PgStore {
             .await?)
     }
 
+    async fn failed_jobs_of(&self, owner: &str) -> Result<i64, StoreError> {
+        Ok(
+            sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE owner = $1 AND state = 'failed'")
+                .bind(owner)
+                .fetch_one(&self.pool)
+                .await?,
+        )
+    }
+
+    async fn file_in_use(&self, sha256: &str) -> Result<bool, StoreError> {
+        let n: i64 = sqlx::query_scalar(
+            "SELECT COUNT(*) FROM jobs WHERE mesh_sha256 = $1 OR pattern_sha256 = $2",
+        )
+        .bind(sha256)
+        .bind(sha256)
+        .fetch_one(&self.pool)
+        .await?;
+        Ok(n > 0)
+    }
+
     async fn count_by_state(&self) -> Result<Vec<(JobState, i64)>, StoreError> {
         let rows = sqlx::query("SELECT state, COUNT(*) AS n FROM jobs GROUP BY state")
             .fetch_all(&self.pool)
@@ -790,13 +816,14 @@ impl Store for PgStore {
             let device: Option<String> = row.try_get("device")?;
             let mut tx = self.pool.begin().await?;
             let event = if state == "generating" {
+                let (to, update, poisoned) = Self::crash_outcome(&mut tx, id).await?;
                 Self::settle_in(
                     &mut tx,
                     id,
                     JobState::Generating,
-                    JobState::Queued,
-                    REQUEUE,
-                    &requeue_update(),
+                    to,
+                    poisoned.unwrap_or(REQUEUE),
+                    &update,
                 )
                 .await?
             } else {
@@ -1130,14 +1157,15 @@ impl Workshop for PgStore {
             let gen_msg =
                 format!("daemon {daemon} stopped answering during generation; queued again");
             for id in generating {
+                let (to, update, poisoned) = Self::crash_outcome(&mut tx, id).await?;
                 events.extend(
                     Self::settle_in(
                         &mut tx,
                         id,
                         JobState::Generating,
-                        JobState::Queued,
-                        &gen_msg,
-                        &requeue_update(),
+                        to,
+                        poisoned.unwrap_or(&gen_msg),
+                        &update,
                     )
                     .await?,
                 );

@@ -763,6 +763,26 @@ impl Store for SqliteStore {
             .await?)
     }
 
+    async fn failed_jobs_of(&self, owner: &str) -> Result<i64, StoreError> {
+        Ok(
+            sqlx::query_scalar("SELECT COUNT(*) FROM jobs WHERE owner = ? AND state = 'failed'")
+                .bind(owner)
+                .fetch_one(&self.pool)
+                .await?,
+        )
+    }
+
+    async fn file_in_use(&self, sha256: &str) -> Result<bool, StoreError> {
+        let n: i64 = sqlx::query_scalar(
+            "SELECT COUNT(*) FROM jobs WHERE mesh_sha256 = ? OR pattern_sha256 = ?",
+        )
+        .bind(sha256)
+        .bind(sha256)
+        .fetch_one(&self.pool)
+        .await?;
+        Ok(n > 0)
+    }
+
     async fn count_by_state(&self) -> Result<Vec<(JobState, i64)>, StoreError> {
         let rows = sqlx::query("SELECT state, COUNT(*) AS n FROM jobs GROUP BY state")
             .fetch_all(&self.pool)
@@ -789,15 +809,17 @@ impl Store for SqliteStore {
             let state: String = row.try_get("state")?;
             let device: Option<String> = row.try_get("device")?;
             let (from, to, update, message) = if state == "generating" {
-                let u = JobUpdate {
-                    progress: Some(0.0),
-                    ..JobUpdate::default()
-                };
+                let crashes: i64 = sqlx::query_scalar(super::CRASH_REQUEUES_SQLITE)
+                    .bind(id.to_string())
+                    .bind(super::STOPPED_DURING_GENERATION)
+                    .fetch_one(&self.pool)
+                    .await?;
+                let (to, u, poisoned) = super::after_crash(crashes);
                 (
                     JobState::Generating,
-                    JobState::Queued,
+                    to,
                     u,
-                    "the daemon restarted during generation; queued again",
+                    poisoned.unwrap_or("the daemon restarted during generation; queued again"),
                 )
             } else {
                 let msg = "the daemon stopped during the cut; check the material, then cut again or cancel";

@@ -140,6 +140,7 @@ fn main() {
     let dir = tempfile::tempdir().expect("temp dir");
     let mut config = Config::from_toml("").expect("default configuration");
     config.data_dir = dir.path().to_path_buf();
+    config.generator = Some(foldmold_tests::generator());
 
     // The daemon, on its own runtime as `foldmold serve` runs it.
     let daemon_rt = tokio::runtime::Builder::new_multi_thread()
