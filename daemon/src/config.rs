@@ -275,6 +275,12 @@ pub struct Limits {
     pub max_failed_jobs: u32,
     /// Everything a person's jobs keep stored (uploads and patterns, each counted once per person), MiB.
     pub max_stored_mib: u64,
+    /// Seconds one request may take to be answered (an upload included); past it the answer is 408.
+    pub request_seconds: u64,
+    /// Seconds a client may leave between two pieces of a request's body; past it the request is dropped.
+    pub body_idle_seconds: u64,
+    /// Requests handled at once; past it a request is answered 503 at once (open event streams do not count).
+    pub max_requests: usize,
     /// Per-person overrides, by name.
     pub people: BTreeMap<String, PersonLimits>,
 }
@@ -298,6 +304,9 @@ impl Default for Limits {
             generation_memory_mib: 3_072,
             max_failed_jobs: 20,
             max_stored_mib: 512,
+            request_seconds: 300,
+            body_idle_seconds: 30,
+            max_requests: 512,
             people: BTreeMap::new(),
         }
     }

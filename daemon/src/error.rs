@@ -40,6 +40,9 @@ pub enum Error {
     /// The device is offline or in error.
     #[error("{0}")]
     DeviceUnavailable(String),
+    /// Too many requests at once for the daemon.
+    #[error("{0}")]
+    Busy(String),
     /// A fault of the daemon (database, disk), not of the request.
     #[error("{0}")]
     Internal(String),

@@ -134,6 +134,20 @@ async fn logging_in_sets_an_http_only_strict_cookie_and_logging_out_clears_it() 
         .post("/login", &[("token", &token), ("next", "//evil.example/")])
         .await;
     assert_eq!(r.location, "/");
+    // Not by a tab or a line break a browser drops (`/%09/evil.example` is `//evil.example` to it), and a control
+    // character is no 500.
+    for next in [
+        "/\t/evil.example",
+        "/\n/evil.example",
+        "/\r\nSet-Cookie: a=b",
+        "/\0x",
+    ] {
+        let r = b.post("/login", &[("token", &token), ("next", next)]).await;
+        assert_eq!((r.status, r.location.as_str()), (303, "/"), "{next:?}");
+    }
+    let r = b.get("/login?next=/%09/evil.example").await;
+    assert_eq!(r.status, 200);
+    assert!(!r.body.contains("evil.example"), "{}", r.body);
     // With the cookie the queue shows, with the person's name.
     let me = Browserish::with_token(&d.base, &token);
     let page = me.get("/").await;

@@ -9,7 +9,7 @@ use serde::Serialize;
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct ErrorBody {
     /// A stable code: `bad_request`, `unauthorized`, `forbidden`, `not_found`, `conflict`, `too_large`,
-    /// `invalid`, `too_many_jobs`, `device_busy`, `device_unavailable`, `unsupported_media_type`, `internal`.
+    /// `invalid`, `too_many_jobs`, `device_busy`, `device_unavailable`, `unsupported_media_type`, `busy`, `internal`.
     pub error: &'static str,
     /// What is wrong and what to do.
     pub message: String,
@@ -34,6 +34,7 @@ impl Error {
             Error::Invalid { .. } => (StatusCode::UNPROCESSABLE_ENTITY, "invalid"),
             Error::TooMany(_) => (StatusCode::TOO_MANY_REQUESTS, "too_many_jobs"),
             Error::DeviceUnavailable(_) => (StatusCode::SERVICE_UNAVAILABLE, "device_unavailable"),
+            Error::Busy(_) => (StatusCode::SERVICE_UNAVAILABLE, "busy"),
             Error::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal"),
         }
     }

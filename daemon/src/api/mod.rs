@@ -19,9 +19,11 @@ use crate::error::Error;
 use crate::model::Person;
 use axum::extract::{DefaultBodyLimit, FromRequestParts};
 use axum::http::request::Parts;
+use axum::http::{header, HeaderValue};
 use axum::routing::{get, post};
 use axum::Router;
 use std::sync::Arc;
+use tower_http::set_header::SetResponseHeaderLayer;
 
 /// The state every handler gets.
 pub type State = Arc<App>;
@@ -79,6 +81,7 @@ pub fn router(app: State) -> Router {
         .route("/tokens", get(tokens::list).post(tokens::create))
         .route("/tokens/{name}", axum::routing::delete(tokens::revoke))
         .fallback(system::not_found);
+    let limits = app.config.limits.clone();
     Router::new()
         .route("/healthz", get(system::healthz))
         .route("/metrics", get(system::metrics))
@@ -86,4 +89,69 @@ pub fn router(app: State) -> Router {
         .merge(crate::dashboard::router(&app))
         .fallback(system::not_found)
         .with_state(app)
+        .layer(bounds(&limits))
+        // Headers on every answer: pages only load what the daemon serves and are never framed, and no answer is
+        // sniffed for another type than it says.
+        .layer(SetResponseHeaderLayer::if_not_present(
+            header::CONTENT_SECURITY_POLICY,
+            HeaderValue::from_static(
+                "default-src 'self'; img-src 'self'; object-src 'none'; base-uri 'none'; form-action 'self'; \
+                 frame-ancestors 'none'",
+            ),
+        ))
+        .layer(SetResponseHeaderLayer::if_not_present(
+            header::X_CONTENT_TYPE_OPTIONS,
+            HeaderValue::from_static("nosniff"),
+        ))
+        .layer(SetResponseHeaderLayer::if_not_present(
+            header::X_FRAME_OPTIONS,
+            HeaderValue::from_static("DENY"),
+        ))
+}
+
+/// The bounds of every request, from tower and tower-http: at most `limits.max_requests` handled at once (the
+/// rest answered 503 at once), each answered within `limits.request_seconds` (else 408), and a client that leaves
+/// more than `limits.body_idle_seconds` between two pieces of its body dropped.
+fn bounds(
+    limits: &crate::config::Limits,
+) -> tower::ServiceBuilder<
+    impl tower::Layer<
+            axum::routing::Route,
+            Service = impl tower::Service<
+                axum::extract::Request,
+                Response = axum::response::Response,
+                Error = std::convert::Infallible,
+                Future = impl Send + 'static,
+            > + Clone
+                          + Send
+                          + Sync
+                          + 'static,
+        > + Clone,
+> {
+    use axum::error_handling::HandleErrorLayer;
+    use axum::http::StatusCode;
+    use axum::response::IntoResponse;
+    use std::time::Duration;
+    tower::ServiceBuilder::new()
+        .layer(HandleErrorLayer::new(|_: tower::BoxError| async {
+            Error::Busy(
+                "the daemon is answering as many requests as it may at once; try again in a moment"
+                    .into(),
+            )
+            .into_response()
+        }))
+        .load_shed()
+        .concurrency_limit(limits.max_requests.max(1))
+        .layer(tower_http::timeout::TimeoutLayer::with_status_code(
+            StatusCode::REQUEST_TIMEOUT,
+            Duration::from_secs(limits.request_seconds.max(1)),
+        ))
+        .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
+            Duration::from_secs(limits.body_idle_seconds.max(1)),
+        ))
+        .map_request(
+            |r: axum::http::Request<tower_http::timeout::TimeoutBody<axum::body::Body>>| {
+                r.map(axum::body::Body::new)
+            },
+        )
 }

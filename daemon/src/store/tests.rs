@@ -72,7 +72,69 @@ on_both!(
     cut_queues_keep_their_order_per_device,
     an_interrupted_cut_waits_first_for_its_device_after_a_restart,
     concurrent_submissions_never_pass_the_job_limit,
+    a_job_generating_during_two_crashes_in_a_row_is_not_tried_again,
+    files_in_use_and_failed_jobs_are_counted,
 );
+
+async fn a_job_generating_during_two_crashes_in_a_row_is_not_tried_again(t: TestStore) {
+    let s = t.s();
+    let (a, _) = s.insert_job(new_job("ana")).await.unwrap();
+    let (b, _) = s.insert_job(new_job("bo")).await.unwrap();
+    // a: generating, then a crash: queued again.
+    assert_eq!(s.claim_queued().await.unwrap().unwrap().0.id, a.id);
+    s.recover().await.unwrap();
+    assert_eq!(s.job(a.id).await.unwrap().unwrap().state, JobState::Queued);
+    // b: generating, then a clean stop (the daemon queues it itself): that is no crash.
+    assert_eq!(s.claim_queued().await.unwrap().unwrap().0.id, a.id);
+    assert_eq!(s.claim_queued().await.unwrap().unwrap().0.id, b.id);
+    s.transition(
+        b.id,
+        &[JobState::Generating],
+        JobState::Queued,
+        SYSTEM,
+        Some(crate::store::STOPPED_DURING_GENERATION.into()),
+        JobUpdate::default(),
+    )
+    .await
+    .unwrap();
+    // The second crash while a is generating: a is failed for good, saying why.
+    let events = s.recover().await.unwrap();
+    assert_eq!(events.len(), 1);
+    let a = s.job(a.id).await.unwrap().unwrap();
+    assert_eq!(a.state, JobState::Failed);
+    assert_eq!(a.error.as_deref(), Some(crate::store::POISONED));
+    assert!(a.timings.finished_at.is_some());
+    // b, stopped cleanly once, crashes once: queued again.
+    assert_eq!(s.claim_queued().await.unwrap().unwrap().0.id, b.id);
+    s.recover().await.unwrap();
+    assert_eq!(s.job(b.id).await.unwrap().unwrap().state, JobState::Queued);
+}
+
+async fn files_in_use_and_failed_jobs_are_counted(t: TestStore) {
+    let s = t.s();
+    let sha = "ab".repeat(32);
+    assert!(!s.file_in_use(&sha).await.unwrap());
+    let (r, _) = s.insert_job(ready_job("ana", 1)).await.unwrap();
+    assert!(s.file_in_use(&sha).await.unwrap());
+    assert!(!s.file_in_use(&"cd".repeat(32)).await.unwrap());
+    s.delete_job(r.id, "ana").await.unwrap();
+    assert!(!s.file_in_use(&sha).await.unwrap());
+    let (q, _) = s.insert_job(new_job("ana")).await.unwrap();
+    s.claim_queued().await.unwrap();
+    assert_eq!(s.failed_jobs_of("ana").await.unwrap(), 0);
+    s.transition(
+        q.id,
+        &[JobState::Generating],
+        JobState::Failed,
+        SYSTEM,
+        None,
+        JobUpdate::default(),
+    )
+    .await
+    .unwrap();
+    assert_eq!(s.failed_jobs_of("ana").await.unwrap(), 1);
+    assert_eq!(s.failed_jobs_of("bo").await.unwrap(), 0);
+}
 
 fn new_job(owner: &str) -> NewJob {
     NewJob {
