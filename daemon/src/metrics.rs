@@ -1,55 +1,16 @@
-//! Counters for `/metrics`, written as Prometheus text.
+//! The measurements behind `/metrics`, kept and written (OpenMetrics text) by the `prometheus-client` crate.
 
-use std::fmt::Write;
-use std::sync::Mutex;
-
-/// A histogram of durations in seconds.
-#[derive(Debug)]
-struct Histogram {
-    bounds: &'static [f64],
-    counts: Vec<u64>,
-    sum: f64,
-    count: u64,
-}
-
-impl Histogram {
-    fn new(bounds: &'static [f64]) -> Self {
-        Histogram {
-            bounds,
-            counts: vec![0; bounds.len()],
-            sum: 0.0,
-            count: 0,
-        }
-    }
-
-    fn observe(&mut self, v: f64) {
-        for (i, b) in self.bounds.iter().enumerate() {
-            if v <= *b {
-                self.counts[i] += 1;
-            }
-        }
-        self.sum += v;
-        self.count += 1;
-    }
-
-    fn write(&self, out: &mut String, name: &str, help: &str) {
-        let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} histogram");
-        for (b, c) in self.bounds.iter().zip(&self.counts) {
-            let _ = writeln!(out, "{name}_bucket{{le=\"{b}\"}} {c}");
-        }
-        let _ = writeln!(
-            out,
-            "{name}_bucket{{le=\"+Inf\"}} {}\n{name}_sum {}\n{name}_count {}",
-            self.count, self.sum, self.count
-        );
-    }
-}
+use prometheus_client::encoding::EncodeLabelSet;
+use prometheus_client::metrics::family::Family;
+use prometheus_client::metrics::gauge::Gauge;
+use prometheus_client::metrics::histogram::Histogram;
+use prometheus_client::registry::Registry;
 
 /// The daemon's measurements since it started.
 #[derive(Debug)]
 pub struct Metrics {
-    generation: Mutex<Histogram>,
-    cut: Mutex<Histogram>,
+    generation: Histogram,
+    cut: Histogram,
 }
 
 const GENERATION_BOUNDS: &[f64] = &[0.1, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0, 60.0, 120.0, 300.0];
@@ -57,11 +18,22 @@ const CUT_BOUNDS: &[f64] = &[
     1.0, 5.0, 10.0, 30.0, 60.0, 120.0, 300.0, 600.0, 1800.0, 3600.0,
 ];
 
+#[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
+struct StateLabel {
+    state: String,
+}
+
+#[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
+struct DeviceLabel {
+    device: String,
+    state: String,
+}
+
 impl Default for Metrics {
     fn default() -> Self {
         Metrics {
-            generation: Mutex::new(Histogram::new(GENERATION_BOUNDS)),
-            cut: Mutex::new(Histogram::new(CUT_BOUNDS)),
+            generation: Histogram::new(GENERATION_BOUNDS.iter().copied()),
+            cut: Histogram::new(CUT_BOUNDS.iter().copied()),
         }
     }
 }
@@ -69,55 +41,68 @@ impl Default for Metrics {
 impl Metrics {
     /// Records one pattern generation.
     pub fn generation(&self, seconds: f64) {
-        if let Ok(mut h) = self.generation.lock() {
-            h.observe(seconds);
-        }
+        self.generation.observe(seconds);
     }
     /// Records one page cut.
     pub fn cut(&self, seconds: f64) {
-        if let Ok(mut h) = self.cut.lock() {
-            h.observe(seconds);
-        }
+        self.cut.observe(seconds);
     }
 
-    /// The Prometheus text: jobs by state, generation and cut time, device states.
+    /// The text for `/metrics`: jobs by state (`foldmold_jobs`), generation and cut time
+    /// (`foldmold_generation_seconds`, `foldmold_cut_seconds`), device states (`foldmold_device_state`). The job
+    /// and device gauges are read at each scrape (from the store and the devices), the histograms are kept.
     pub fn render(
         &self,
         jobs: &[(crate::model::JobState, i64)],
         devices: &[(String, &'static str)],
     ) -> String {
-        let mut out = String::new();
-        out.push_str(
-            "# HELP foldmold_jobs Jobs in the store by state.\n# TYPE foldmold_jobs gauge\n",
-        );
+        let mut registry = Registry::default();
+        let by_state = Family::<StateLabel, Gauge>::default();
         for (state, n) in jobs {
-            let _ = writeln!(out, "foldmold_jobs{{state=\"{state}\"}} {n}");
+            by_state
+                .get_or_create(&StateLabel {
+                    state: state.to_string(),
+                })
+                .set(*n);
         }
-        if let Ok(h) = self.generation.lock() {
-            h.write(
-                &mut out,
-                "foldmold_generation_seconds",
-                "Time to make a pattern.",
-            );
-        }
-        if let Ok(h) = self.cut.lock() {
-            h.write(&mut out, "foldmold_cut_seconds", "Time to cut one page.");
-        }
-        out.push_str("# HELP foldmold_device_state 1 for the state each device is in.\n# TYPE foldmold_device_state gauge\n");
+        registry.register("foldmold_jobs", "Jobs in the store by state", by_state);
+        // Clones share their counts with the kept histograms.
+        registry.register(
+            "foldmold_generation_seconds",
+            "Time to make a pattern",
+            self.generation.clone(),
+        );
+        registry.register(
+            "foldmold_cut_seconds",
+            "Time to cut one page",
+            self.cut.clone(),
+        );
+        let device_state = Family::<DeviceLabel, Gauge>::default();
         for (id, state) in devices {
             for s in crate::devices::STATE_NAMES {
-                let v = u8::from(*state == s);
-                let _ = writeln!(
-                    out,
-                    "foldmold_device_state{{device=\"{}\",state=\"{s}\"}} {v}",
-                    escape(id)
-                );
+                device_state
+                    .get_or_create(&DeviceLabel {
+                        device: escape(id),
+                        state: s.to_string(),
+                    })
+                    .set(i64::from(*state == s));
             }
+        }
+        registry.register(
+            "foldmold_device_state",
+            "1 for the state each device is in",
+            device_state,
+        );
+        let mut out = String::new();
+        if let Err(e) = prometheus_client::encoding::text::encode(&mut out, &registry) {
+            tracing::error!("could not write the metrics: {e}");
         }
         out
     }
 }
 
+/// A label value as the text format needs it. The crate writes label values as they are (0.23 does not escape
+/// them), and a device id is whatever the configuration says.
 fn escape(label: &str) -> String {
     label
         .replace('\\', "\\\\")
@@ -125,23 +110,57 @@ fn escape(label: &str) -> String {
         .replace('\n', "\\n")
 }
 
+/// The media type of [`Metrics::render`]'s text.
+pub const CONTENT_TYPE: &str = "application/openmetrics-text; version=1.0.0; charset=utf-8";
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::model::JobState;
 
     #[test]
-    fn histograms_count_into_every_bucket_above_the_value() {
+    fn histograms_count_into_every_bucket_above_the_value_and_labels_are_escaped() {
         let m = Metrics::default();
         m.generation(0.3);
         m.generation(7.0);
-        let text = m.render(&[(JobState::Ready, 2)], &[("sim".into(), "idle")]);
-        assert!(text.contains("foldmold_jobs{state=\"ready\"} 2"));
-        assert!(text.contains("foldmold_generation_seconds_bucket{le=\"0.1\"} 0"));
-        assert!(text.contains("foldmold_generation_seconds_bucket{le=\"0.5\"} 1"));
-        assert!(text.contains("foldmold_generation_seconds_bucket{le=\"10\"} 2"));
-        assert!(text.contains("foldmold_generation_seconds_count 2"));
-        assert!(text.contains("foldmold_device_state{device=\"sim\",state=\"idle\"} 1"));
-        assert!(text.contains("foldmold_device_state{device=\"sim\",state=\"cutting\"} 0"));
+        let text = m.render(
+            &[(JobState::Ready, 2)],
+            &[("sim".into(), "idle"), ("a\"b".into(), "cutting")],
+        );
+        assert!(text.contains("foldmold_jobs{state=\"ready\"} 2"), "{text}");
+        assert!(
+            text.contains("# TYPE foldmold_generation_seconds histogram"),
+            "{text}"
+        );
+        assert!(
+            text.contains("foldmold_generation_seconds_bucket{le=\"0.1\"} 0"),
+            "{text}"
+        );
+        assert!(
+            text.contains("foldmold_generation_seconds_bucket{le=\"0.5\"} 1"),
+            "{text}"
+        );
+        assert!(
+            text.contains("foldmold_generation_seconds_bucket{le=\"10.0\"} 2"),
+            "{text}"
+        );
+        assert!(
+            text.contains("foldmold_generation_seconds_count 2"),
+            "{text}"
+        );
+        assert!(text.contains("foldmold_cut_seconds_count 0"), "{text}");
+        assert!(
+            text.contains("foldmold_device_state{device=\"sim\",state=\"idle\"} 1"),
+            "{text}"
+        );
+        assert!(
+            text.contains("foldmold_device_state{device=\"sim\",state=\"cutting\"} 0"),
+            "{text}"
+        );
+        assert!(
+            text.contains("foldmold_device_state{device=\"a\\\"b\",state=\"cutting\"} 1"),
+            "{text}"
+        );
+        assert!(text.ends_with("# EOF\n"), "{text}");
     }
 }

@@ -690,7 +690,7 @@ async fn path_tricks_in_file_names_are_sanitized_and_nothing_is_written_outside_
                 .is_some_and(|h| h.len() == 64 && h.bytes().all(|b| b.is_ascii_hexdigit()))
         };
         assert!(
-            ["uploads/", "patterns/", "tmp/"].contains(&name.as_str())
+            ["uploads/", "patterns/", "tmp/", "renders/"].contains(&name.as_str())
                 || hashed("uploads/", "")
                 || hashed("patterns/", ".json"),
             "an unexpected file in the data dir: {name}"

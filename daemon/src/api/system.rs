@@ -14,7 +14,7 @@ pub async fn healthz() -> &'static str {
     "ok\n"
 }
 
-/// Prometheus text: jobs by state, generation and cut time, device states.
+/// Prometheus (OpenMetrics) text: jobs by state, generation and cut time, device states.
 #[utoipa::path(get, path = "/metrics", tag = "system",
     responses((status = 200, description = "Prometheus text format"), (status = 401, body = super::ErrorBody)),
     security(("bearer" = [])))]
@@ -29,7 +29,7 @@ pub async fn metrics(
         .map(|d| (d.id.clone(), state_name(d.state())))
         .collect();
     let text = app.metrics.render(&jobs, &devices);
-    Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text))
+    Ok(([(header::CONTENT_TYPE, crate::metrics::CONTENT_TYPE)], text))
 }
 
 /// Who the token belongs to.
