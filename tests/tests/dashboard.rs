@@ -425,7 +425,7 @@ async fn the_dashboard_stream_takes_the_cookie_and_replays_after_last_event_id()
 async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
     let d = TestDaemon::start(Options::default()).await;
     let ana = d.token("ana", Role::Maker).await;
-    let send = |sheet: &'static str, ribs: &'static str| {
+    let send = |sheet: &'static str, ribs: &'static str, fit: &'static str| {
         let form = reqwest::multipart::Form::new()
             .part(
                 "mesh",
@@ -437,7 +437,7 @@ async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
             .text("ribs_x", ribs)
             .text("ribs_y", "0")
             .text("ribs_z", "0")
-            .text("fit_size", "");
+            .text("fit_size", fit);
         let b = Browserish::with_token(&d.base, &ana);
         async move {
             Browserish::send(
@@ -448,7 +448,7 @@ async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
             .await
         }
     };
-    let r = send("a4", "1").await;
+    let r = send("a4", "1", "").await;
     assert_eq!(r.status, 303, "{}", r.body);
     let id: i64 = r
         .location
@@ -492,9 +492,23 @@ async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
         404
     );
 
-    let bad = send("a0-huge", "0").await;
+    let bad = send("a0-huge", "0", "").await;
     assert_eq!(bad.status, 422);
     assert!(bad.body.contains("Not submitted (sheet)"), "{}", bad.body);
+    // A size that is no number is named, not dropped; the form allows the ribs the API does, no more.
+    for fit in ["NaN", "inf"] {
+        let bad = send("a4", "0", fit).await;
+        assert_eq!(bad.status, 422, "{fit}");
+        assert!(
+            bad.body.contains("Not submitted (fit_size)"),
+            "{}",
+            bad.body
+        );
+    }
+    let bad = send("a4", "21", "").await;
+    assert_eq!(bad.status, 422);
+    assert!(bad.body.contains("from 0 to 20"), "{}", bad.body);
+    assert!(!bad.body.contains("max=\"50\""), "{}", bad.body);
     assert!(
         bad.body.contains("value=\"cardstock\" selected"),
         "the form keeps the choices"
