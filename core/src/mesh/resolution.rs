@@ -426,7 +426,10 @@ mod subdivision_count_tests {
             let counted = faces_after_subdivision(mesh.faces.iter().map(|f| f.verts.len()), rounds);
             assert_eq!(counted, made, "{rounds} rounds");
         }
-        assert_eq!(faces_after_subdivision([3; 100_000], 4), 25_600_000);
+        assert_eq!(
+            faces_after_subdivision(std::iter::repeat_n(3, 100_000), 4),
+            25_600_000
+        );
         assert_eq!(faces_after_subdivision([usize::MAX], 40), u64::MAX);
     }
 }
