@@ -40,6 +40,9 @@ pub enum Error {
     /// The device is offline or in error.
     #[error("{0}")]
     DeviceUnavailable(String),
+    /// Too many requests at once for the daemon.
+    #[error("{0}")]
+    Busy(String),
     /// A fault of the daemon (database, disk), not of the request.
     #[error("{0}")]
     Internal(String),
@@ -48,9 +51,10 @@ pub enum Error {
 impl Error {
     /// A field with a bad value.
     pub fn invalid(field: &str, message: impl Into<String>) -> Error {
+        // Both may quote the request (an unknown part's name, a number as long as the file): excerpts only.
         Error::Invalid {
-            field: field.to_string(),
-            message: message.into(),
+            field: crate::limits::excerpt_to(field, 100),
+            message: crate::limits::excerpt(&message.into()),
         }
     }
 }

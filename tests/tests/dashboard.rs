@@ -134,6 +134,20 @@ async fn logging_in_sets_an_http_only_strict_cookie_and_logging_out_clears_it() 
         .post("/login", &[("token", &token), ("next", "//evil.example/")])
         .await;
     assert_eq!(r.location, "/");
+    // Not by a tab or a line break a browser drops (`/%09/evil.example` is `//evil.example` to it), and a control
+    // character is no 500.
+    for next in [
+        "/\t/evil.example",
+        "/\n/evil.example",
+        "/\r\nSet-Cookie: a=b",
+        "/\0x",
+    ] {
+        let r = b.post("/login", &[("token", &token), ("next", next)]).await;
+        assert_eq!((r.status, r.location.as_str()), (303, "/"), "{next:?}");
+    }
+    let r = b.get("/login?next=/%09/evil.example").await;
+    assert_eq!(r.status, 200);
+    assert!(!r.body.contains("evil.example"), "{}", r.body);
     // With the cookie the queue shows, with the person's name.
     let me = Browserish::with_token(&d.base, &token);
     let page = me.get("/").await;
@@ -411,7 +425,7 @@ async fn the_dashboard_stream_takes_the_cookie_and_replays_after_last_event_id()
 async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
     let d = TestDaemon::start(Options::default()).await;
     let ana = d.token("ana", Role::Maker).await;
-    let send = |sheet: &'static str, ribs: &'static str| {
+    let send = |sheet: &'static str, ribs: &'static str, fit: &'static str| {
         let form = reqwest::multipart::Form::new()
             .part(
                 "mesh",
@@ -423,7 +437,7 @@ async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
             .text("ribs_x", ribs)
             .text("ribs_y", "0")
             .text("ribs_z", "0")
-            .text("fit_size", "");
+            .text("fit_size", fit);
         let b = Browserish::with_token(&d.base, &ana);
         async move {
             Browserish::send(
@@ -434,7 +448,7 @@ async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
             .await
         }
     };
-    let r = send("a4", "1").await;
+    let r = send("a4", "1", "").await;
     assert_eq!(r.status, 303, "{}", r.body);
     let id: i64 = r
         .location
@@ -478,9 +492,23 @@ async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
         404
     );
 
-    let bad = send("a0-huge", "0").await;
+    let bad = send("a0-huge", "0", "").await;
     assert_eq!(bad.status, 422);
     assert!(bad.body.contains("Not submitted (sheet)"), "{}", bad.body);
+    // A size that is no number is named, not dropped; the form allows the ribs the API does, no more.
+    for fit in ["NaN", "inf"] {
+        let bad = send("a4", "0", fit).await;
+        assert_eq!(bad.status, 422, "{fit}");
+        assert!(
+            bad.body.contains("Not submitted (fit_size)"),
+            "{}",
+            bad.body
+        );
+    }
+    let bad = send("a4", "21", "").await;
+    assert_eq!(bad.status, 422);
+    assert!(bad.body.contains("from 0 to 20"), "{}", bad.body);
+    assert!(!bad.body.contains("max=\"50\""), "{}", bad.body);
     assert!(
         bad.body.contains("value=\"cardstock\" selected"),
         "the form keeps the choices"

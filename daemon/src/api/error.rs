@@ -9,7 +9,7 @@ use serde::Serialize;
 #[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct ErrorBody {
     /// A stable code: `bad_request`, `unauthorized`, `forbidden`, `not_found`, `conflict`, `too_large`,
-    /// `invalid`, `too_many_jobs`, `device_busy`, `device_unavailable`, `unsupported_media_type`, `internal`.
+    /// `invalid`, `too_many_jobs`, `device_busy`, `device_unavailable`, `unsupported_media_type`, `busy`, `internal`.
     pub error: &'static str,
     /// What is wrong and what to do.
     pub message: String,
@@ -34,6 +34,7 @@ impl Error {
             Error::Invalid { .. } => (StatusCode::UNPROCESSABLE_ENTITY, "invalid"),
             Error::TooMany(_) => (StatusCode::TOO_MANY_REQUESTS, "too_many_jobs"),
             Error::DeviceUnavailable(_) => (StatusCode::SERVICE_UNAVAILABLE, "device_unavailable"),
+            Error::Busy(_) => (StatusCode::SERVICE_UNAVAILABLE, "busy"),
             Error::Internal(_) => (StatusCode::INTERNAL_SERVER_ERROR, "internal"),
         }
     }
@@ -49,9 +50,10 @@ impl IntoResponse for Error {
             Error::Invalid { field, .. } => Some(field.clone()),
             _ => None,
         };
+        // Whatever the message quotes of the request, a short excerpt of it at most.
         let body = ErrorBody {
             error: code,
-            message: self.to_string(),
+            message: crate::limits::excerpt(&self.to_string()),
             field,
         };
         let mut response = (status, axum::Json(body)).into_response();
