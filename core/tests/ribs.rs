@@ -169,7 +169,7 @@ fn slots_of_crossing_ribs_line_up_and_have_the_rib_thickness_plus_play() {
 }
 
 #[test]
-fn the_halves_of_a_rib_join_back_to_the_full_rib() {
+fn the_halves_of_a_rib_join_back_to_nearly_the_full_rib() {
     for (name, p) in solids() {
         let (ribs, _) = ribs::build(&mesh(&p), &options());
         for rib in &ribs {
@@ -187,16 +187,15 @@ fn the_halves_of_a_rib_join_back_to_the_full_rib() {
                 assert!(region::area(&region::intersection(&joined, &r)) < 0.01);
                 joined = region::union(&joined, &r);
             }
-            assert!(
-                (sum - full).abs() < 0.01 * 1.0f64.max(full * 1e-5),
-                "{name} {}: {sum} vs {full}",
-                rib.name
-            );
+            // The parts are made strong (corners rounded by 1.6 mm, nothing narrower than a neck kept): they
+            // lie within the rib (but for the µm the arcs of the rounding reach past an inner corner) and leave
+            // out little of it.
             let missing = region::area(&region::difference(&rib.full, &joined));
             let extra = region::area(&region::difference(&joined, &rib.full));
+            assert!(sum <= full + 0.01, "{name} {}: {sum} vs {full}", rib.name);
             assert!(
-                missing < 0.01 && extra < 0.01,
-                "{name} {}: {missing} {extra}",
+                missing < 0.01 * full && extra < 0.05,
+                "{name} {}: {missing} of {full} mm² left out, {extra} mm² outside",
                 rib.name
             );
         }

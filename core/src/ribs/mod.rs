@@ -2,17 +2,24 @@
 //! register (the paper's 3.2 and 4.1.4).
 //!
 //! Each rib is the mold's bounding-box section in its plane plus a border, less the mesh's cross-section
-//! grown by the paper's thickness ([`slice`], [`region`]). Ribs that cross get half-depth slots so they
-//! interlock: of two crossing ribs, the one of the lower axis (X before Y before Z) is slotted from the far
-//! end of each stretch they share, the other from the near end, both to the middle (or, where that would cut a
-//! half apart, to the nearest point that keeps both halves whole). A rib encloses the mold, so it is split in
-//! two so that each half slides on from its own side ([`split`]): X and Y ribs across Z when they can (halves
-//! from below and from above, the way their slots engage), Z ribs in the direction with the most room. The
-//! halves meet on a straight line, or, where the mold is in the way of every straight line (a flared pot), at
-//! the mold in its columns and on the line outside them; they carry matching tongues and notches where they
-//! meet. Every part is made a simple polygon with room to spare for the rounding of page coordinates
-//! ([`simple`]); a part too thin to cut is left out with a `rib-degenerate` warning. Rib parts are labelled
-//! `X1a`, `X1b`, ... and packed onto their own pages after the islands.
+//! grown by the paper's thickness ([`slice`], [`region`]). Evenly spaced ribs may move by up to 9 % of the
+//! mold's extent along their axis, to the place nearest the even spacing where a straight or stepped split
+//! lets the halves slide apart; planes the user placed stay where they are. Ribs that cross get half-depth
+//! slots so they interlock: of two crossing ribs, the one of the lower axis (X before Y before Z) is slotted
+//! from the far end of each stretch they share, the other from the near end, both to the middle (or, where
+//! that would cut a half apart, to the nearest point that keeps both halves whole). A rib encloses the mold,
+//! so it is split so that each part slides on from its own side ([`split`]): X and Y ribs across Z when they
+//! can (halves from below and from above, the way their slots engage), Z ribs in the direction with the most
+//! room. The halves meet on a straight line, or, where the mold is in the way of every straight line (a
+//! flared pot), at the mold in its columns and on the line outside them; they carry matching tongues and
+//! notches where they meet. Where parts of the mold stand one behind the other, what they hold between them
+//! goes on in parts of their own, each sliding in from the direction that frees it (what no direction frees
+//! is left out, as the pockets the mold closes in are). Every part is then made strong: opened by a little
+//! more than half of [`MIN_LIGAMENT_MM`] (spikes, wedge tips and strips thinner than that go, corners are
+//! rounded), parted where it would hang together by a thinner neck, and left out if it is a sliver. Every
+//! part is made a simple polygon with room to spare for the rounding of page coordinates ([`simple`]); a
+//! part too thin to cut is left out with a `rib-degenerate` warning. Rib parts are labelled `X1a`, `X1b`,
+//! ... and packed onto their own pages after the islands.
 
 pub mod region;
 pub mod simple;
@@ -34,6 +41,8 @@ const DEFAULT_CLEARANCE_MM: f64 = 0.6;
 pub const SLOT_PLAY_MM: f64 = 0.2;
 /// A rib part with a neck thinner than this gets a `rib-too-weak` warning, mm.
 pub const MIN_LIGAMENT_MM: f64 = 3.0;
+/// How far the rib's inner outline may stray from the grown cross-section, mm.
+const SIMPLIFY_MM: f64 = 0.01;
 /// Crossings shorter than this get no slots, mm.
 const MIN_CROSSING_MM: f64 = 2.0;
 
@@ -188,65 +197,157 @@ fn rectangle(mesh: &Mesh, axis: Axis, rotation: f64, border: f64) -> Vec<P2> {
 pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
     let mut warnings = Vec::new();
     let mut ribs = Vec::new();
+    // Evenly spaced ribs may move a little along their axis to where they go on better; planes the user
+    // placed stay where they are.
+    let auto = options.planes.is_empty();
+    let (lo, hi) = mesh.bounds();
     for (name, plane) in planes(mesh, options) {
-        let section = slice::slice(mesh, plane.axis, plane.offset);
-        let axis_name = ["x", "y", "z"][slice::index(plane.axis)];
-        if section.loops.is_empty() {
+        let k = slice::index(plane.axis);
+        let step = SHIFT_STEP * (hi[k] - lo[k]);
+        let shifts: &[f64] = if auto {
+            &[0.0, 1.0, -1.0, 2.0, -2.0, 3.0, -3.0]
+        } else {
+            &[0.0]
+        };
+        let mut best: Option<(Candidate, (bool, usize, usize))> = None;
+        for &shift in shifts {
+            let offset = plane.offset + shift * step;
+            let c = conform(mesh, &plane, offset, options);
+            let key = c.score();
+            if best.as_ref().is_none_or(|(_, b)| key < *b) {
+                best = Some((c, key));
+            }
+            // The first place (nearest the even spacing) where the halves slide apart will do.
+            if !key.0 {
+                break;
+            }
+        }
+        let Some((c, _)) = best else { continue };
+        let axis_name = ["x", "y", "z"][k];
+        if c.section.loops.is_empty() {
             warnings.push(Warning::new(
                 "rib-misses-mold",
                 format!(
                     "rib {name} (plane {axis_name} = {:.2} mm) misses the mold and is left out; move it onto the mold",
-                    plane.offset
+                    c.offset
                 ),
             ));
             continue;
         }
-        if section.closed_open_chains > 0 {
+        if c.section.closed_open_chains > 0 {
             warnings.push(Warning::new(
                 "rib-open-section",
                 format!(
                     "the mesh is open where rib {name} cuts it: {} open outline(s) were closed with a straight line",
-                    section.closed_open_chains
+                    c.section.closed_open_chains
                 ),
             ));
         }
-        let grown = region::offset(&region::from_loops(&section.loops), options.clearance);
-        let rect = rectangle(mesh, plane.axis, plane.rotation, options.border);
-        let mut pieces = region::difference(&region::polygon(&rect), &grown);
-        // Keep the part around the mold; pockets the mold closes in cannot be put in place.
-        pieces.sort_by(|a, b| {
-            region::signed_area2(&b[0])
-                .abs()
-                .total_cmp(&region::signed_area2(&a[0]).abs())
-        });
-        pieces.truncate(1);
-        ribs.push(Rib {
+        let mut rib = Rib {
             name,
             axis: plane.axis,
-            offset: plane.offset,
+            offset: c.offset,
             rotation: plane.rotation,
-            rect,
-            section: section.loops,
-            full: pieces.clone(),
-            conformed: pieces,
+            rect: c.rect,
+            section: c.section.loops,
+            full: c.pieces.clone(),
+            conformed: c.pieces,
             slots: Vec::new(),
-            split: Split {
-                dir: [1.0, 0.0],
-                at: 0.0,
-                margin: 0.0,
-                straight: true,
-            },
+            split: c.split,
             parts: Vec::new(),
-        });
-    }
-    for rib in &mut ribs {
-        choose_split(rib, &mut warnings);
+        };
+        if rib.split.margin < -split::SLIDE_TOLERANCE_MM {
+            // Where obstacles stand one behind the other, the halves part at the obstacles (each takes what
+            // is free on its side) and the material held between them makes parts of its own
+            // ([`make_parts`]).
+            rib.split.straight = false;
+        }
+        ribs.push(rib);
     }
     cut_slots(&mut ribs, options.thickness + SLOT_PLAY_MM);
     for rib in &mut ribs {
         make_parts(rib, &mut warnings);
     }
     (ribs, warnings)
+}
+
+/// How far an evenly spaced rib moves per step when it looks for a better place, as a share of the mold's
+/// extent along its axis (up to three steps either way).
+const SHIFT_STEP: f64 = 0.03;
+
+/// A rib plane's section, conformed rectangle and split, before slots.
+struct Candidate {
+    offset: f64,
+    section: slice::Section,
+    rect: Vec<P2>,
+    pieces: Region,
+    split: Split,
+}
+
+impl Candidate {
+    /// Lower is better: whether the halves cannot slide apart along a straight split, how many separate
+    /// obstacles the rib goes round (each may hold material between it and the next), how many open outlines
+    /// had to be closed.
+    fn score(&self) -> (bool, usize, usize) {
+        if self.section.loops.is_empty() {
+            return (true, usize::MAX, usize::MAX);
+        }
+        let holes = self.pieces.iter().map(|s| s.len().saturating_sub(1)).sum();
+        (
+            self.split.margin < -split::SLIDE_TOLERANCE_MM,
+            holes,
+            self.section.closed_open_chains,
+        )
+    }
+}
+
+fn conform(mesh: &Mesh, plane: &RibPlane, offset: f64, options: &RibOptions) -> Candidate {
+    let section = slice::slice(mesh, plane.axis, offset);
+    let rect = rectangle(mesh, plane.axis, plane.rotation, options.border);
+    if section.loops.is_empty() {
+        return Candidate {
+            offset,
+            section,
+            rect,
+            pieces: Vec::new(),
+            split: Split {
+                dir: [1.0, 0.0],
+                at: 0.0,
+                margin: 0.0,
+                straight: true,
+            },
+        };
+    }
+    // Simplified within SIMPLIFY_MM: far fewer points for every boolean after.
+    let grown = region::simplify(
+        &region::offset(&region::from_loops(&section.loops), options.clearance),
+        SIMPLIFY_MM,
+    );
+    let mut pieces = region::difference(&region::polygon(&rect), &grown);
+    // Keep the part around the mold; pockets the mold closes in cannot be put in place.
+    pieces.sort_by(|a, b| {
+        region::signed_area2(&b[0])
+            .abs()
+            .total_cmp(&region::signed_area2(&a[0]).abs())
+    });
+    pieces.truncate(1);
+    let holes = holes_of_region(&pieces);
+    // Ribs standing on the table (X, Y) split across Z, so their halves go on from below and from above and
+    // their slots engage in the same motion.
+    // When no straight split frees both halves, X and Y ribs are halved left and right like the paper's.
+    let upright = plane.axis != Axis::Z;
+    let split = split::choose(
+        &holes,
+        upright.then_some([0.0, 1.0]),
+        upright.then_some([1.0, 0.0]),
+    );
+    Candidate {
+        offset,
+        section,
+        rect,
+        pieces,
+        split,
+    }
 }
 
 /// In rib `r`'s frame: the line where the plane of `other` crosses it, as (origin, direction, the model axis
@@ -383,53 +484,137 @@ fn cut_slots(ribs: &mut [Rib], width: f64) {
 
 /// The mold's grown cross-section as the rib sees it: the holes of the conformed rib.
 fn holes_of(rib: &Rib) -> Region {
-    rib.conformed
+    holes_of_region(&rib.conformed)
+}
+
+fn holes_of_region(conformed: &Region) -> Region {
+    conformed
         .iter()
         .flat_map(|s| s.iter().skip(1))
         .map(|h| vec![h.clone()])
         .collect()
 }
 
-fn choose_split(rib: &mut Rib, warnings: &mut Vec<Warning>) {
+/// The directions a part may slide on in, every 15°, those across `dir` first.
+fn slide_directions(dir: P2) -> Vec<P2> {
+    let base = dir[1].atan2(dir[0]) + std::f64::consts::FRAC_PI_2;
+    let mut steps: Vec<i32> = (0..24).collect();
+    // 0 and 12 are across `dir`; then the nearest to them.
+    steps.sort_by_key(|&k| {
+        let m = k % 12;
+        (m.min(12 - m), k)
+    });
+    steps
+        .into_iter()
+        .map(|k| {
+            let a = base + (k as f64 * 15.0).to_radians();
+            [a.cos(), a.sin()]
+        })
+        .collect()
+}
+
+/// Parts of `held` (material the obstacles hold in between them along the split's direction) that each slide
+/// on free of the obstacles in a direction of their own: every piece takes what is free in the direction that
+/// frees most of it, up to six times. Returns the parts and the area no direction frees, mm².
+fn free_parts(held: Region, holes: &Region, dir: P2, len: f64) -> (Vec<Region>, f64) {
+    let dirs = slide_directions(dir);
+    let mut blocked: Vec<Option<Region>> = vec![None; dirs.len()];
+    let mut out = Vec::new();
+    let mut lost = 0.0;
+    for shape in held {
+        let mut rest = vec![shape];
+        for _ in 0..6 {
+            let total = region::area(&rest);
+            if total < SLIVER_MM2 {
+                break;
+            }
+            let mut best: Option<(f64, usize, Region)> = None;
+            for (k, v) in dirs.iter().enumerate() {
+                // A point is stopped going along `v` when an obstacle lies ahead of it.
+                let stop =
+                    blocked[k].get_or_insert_with(|| split::sweep(holes, [-v[0], -v[1]], len));
+                let free = region::difference(&rest, stop);
+                let fa = region::area(&free);
+                if best.as_ref().is_none_or(|b| fa > b.0 + 0.5) {
+                    best = Some((fa, k, free));
+                }
+                if fa >= total - 0.5 {
+                    break;
+                }
+            }
+            let Some((fa, k, free)) = best else { break };
+            if fa < 0.5 {
+                break;
+            }
+            out.push(free);
+            if let Some(stop) = &blocked[k] {
+                rest = region::intersection(&rest, stop);
+            }
+        }
+        lost += region::area(&rest);
+    }
+    (out, lost)
+}
+
+/// The labels' letters: `a` to `z`, then `aa`, `ab`, ...
+fn letters(mut k: usize) -> String {
+    let mut s = Vec::new();
+    loop {
+        s.push(b'a' + (k % 26) as u8);
+        if k < 26 {
+            break;
+        }
+        k = k / 26 - 1;
+    }
+    s.reverse();
+    String::from_utf8(s).unwrap_or_default()
+}
+
+fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
     let holes = holes_of(rib);
-    // Ribs standing on the table (X, Y) split across Z, so their halves go on from below and from above and
-    // their slots engage in the same motion.
-    // When no straight split frees both halves, X and Y ribs are halved left and right like the paper's.
-    let upright = rib.axis != Axis::Z;
-    let s = split::choose(
-        &holes,
-        upright.then_some([0.0, 1.0]),
-        upright.then_some([1.0, 0.0]),
-    );
-    rib.split = s;
-    if s.margin < -split::SLIDE_TOLERANCE_MM {
+    let reach = reach(rib);
+    let (a, b) = split::halves(&rib.full, &holes, &rib.split, reach);
+    // A scrap that came off a half (a tongue whose root a slot took) goes to the other half it touches.
+    let (a, b) = give_scraps(a, b);
+    let (b, a) = give_scraps(b, a);
+    let mut groups = vec![a, b];
+    let mut lost = 0.0;
+    if !rib.split.straight {
+        // Half b slides off against `dir`; what an obstacle holds from that side is held between two of them
+        // (half a took everything free on its side) and goes on in parts of its own.
+        let stop = split::sweep(&holes, rib.split.dir, 4.0 * reach);
+        let held = region::intersection(&groups[1], &stop);
+        if region::area(&held) > 0.5 {
+            groups[1] = region::difference(&groups[1], &stop);
+            let (free, stuck) = free_parts(held, &holes, rib.split.dir, 4.0 * reach);
+            groups.extend(free);
+            lost = stuck;
+        }
+    }
+    // What no direction frees is left out, as the pockets the mold closes in are: it could not be put in
+    // place. Only when that is a large share of the rib is it worth a word.
+    let area = region::area(&rib.full);
+    if lost > LOST_SHARE * area {
         warnings.push(Warning::for_piece(
             "rib-not-slidable",
             &format!("{}a", rib.name),
             format!(
-                "no straight split lets both halves of rib {} slide onto the mold (they would cut {:.1} mm into it); cut the halves further before use",
-                rib.name, -s.margin
+                "{lost:.0} mm² of rib {} ({:.0} %) lies between parts of the mold where no part could slide in, and is left out; move the rib",
+                rib.name,
+                100.0 * lost / area
             ),
         ));
     }
-}
-
-fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
-    let (a, b) = split::halves(&rib.full, &holes_of(rib), &rib.split, reach(rib));
-    // A scrap that came off a half (a tongue whose root a slot took) goes to the other half it touches.
-    let (a, b) = give_scraps(a, b);
-    let (b, a) = give_scraps(b, a);
     let mut parts = Vec::new();
     let mut dropped = 0;
-    for half in [a, b] {
-        let mut shapes = simple_shapes(half, &mut dropped);
+    for group in groups {
+        let mut shapes = simple_shapes(strengthen(group), &mut dropped);
         shapes.sort_by(|x, y| {
             region::area(&vec![y.clone()]).total_cmp(&region::area(&vec![x.clone()]))
         });
         for shape in shapes {
-            let letter = (b'a' + (parts.len() as u8).min(25)) as char;
             parts.push(RibPart {
-                label: format!("{}{letter}", rib.name),
+                label: format!("{}{}", rib.name, letters(parts.len())),
                 contours: shape,
             });
         }
@@ -445,8 +630,7 @@ fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
         ));
     }
     for part in &parts {
-        let shrunk = region::offset(&vec![part.contours.clone()], -MIN_LIGAMENT_MM / 2.0);
-        if shrunk.len() != 1 {
+        if weak(&part.contours) {
             warnings.push(Warning::for_piece(
                 "rib-too-weak",
                 &part.label,
@@ -458,6 +642,57 @@ fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
         }
     }
     rib.parts = parts;
+}
+
+/// Whether a part has a neck narrower than [`MIN_LIGAMENT_MM`]: shrunk by half that, it falls apart.
+pub fn weak(contours: &[Vec<P2>]) -> bool {
+    region::offset_coarse(&vec![contours.to_vec()], -MIN_LIGAMENT_MM / 2.0).len() != 1
+}
+
+/// A rib that loses more than this share of its area because no part could slide in there is warned about.
+const LOST_SHARE: f64 = 0.1;
+/// Rib parts smaller than this are left out: slivers that hold nothing, mm².
+const SLIVER_MM2: f64 = 150.0;
+/// Radius of the opening that makes parts strong: every feature narrower than twice this goes, mm.
+const STRENGTH_MM: f64 = MIN_LIGAMENT_MM / 2.0 + 0.1;
+/// Gap left between two parts parted at a neck, mm.
+const KERF_MM: f64 = 0.5;
+
+/// The shapes of a region made strong: opened by [`STRENGTH_MM`] (spikes, wedge tips and strips narrower than
+/// a neck may be cut off; corners rounded), parted at the necks where it would fall apart so (each piece a
+/// part of its own, [`KERF_MM`] from the others), slivers under [`SLIVER_MM2`] left out.
+fn strengthen(r: Region) -> Region {
+    let mut out = Vec::new();
+    let mut todo: Vec<(Vec<Vec<P2>>, u32)> = r.into_iter().map(|s| (s, 0)).collect();
+    while let Some((shape, depth)) = todo.pop() {
+        let one = vec![shape];
+        if region::area(&one) < SLIVER_MM2 {
+            continue;
+        }
+        let mut cores = region::offset_coarse(&one, -STRENGTH_MM);
+        if cores.len() <= 1 || depth >= 3 {
+            out.extend(
+                region::offset_coarse(&cores, STRENGTH_MM)
+                    .into_iter()
+                    .filter(|s| region::area(&vec![s.clone()]) >= SLIVER_MM2),
+            );
+            continue;
+        }
+        // Parted at the necks: the largest piece first, each later one kept clear of those before.
+        cores.sort_by(|x, y| {
+            region::area(&vec![y.clone()]).total_cmp(&region::area(&vec![x.clone()]))
+        });
+        let mut taken: Region = Vec::new();
+        for c in cores {
+            let mut piece = region::offset_coarse(&vec![c], STRENGTH_MM);
+            if !taken.is_empty() {
+                piece = region::difference(&piece, &region::offset_coarse(&taken, KERF_MM));
+            }
+            taken = region::union(&taken, &piece);
+            todo.extend(piece.into_iter().map(|s| (s, depth + 1)));
+        }
+    }
+    out
 }
 
 /// Radius of the closing and opening that mend a shape that pinches, mm: cracks and necks thinner than twice

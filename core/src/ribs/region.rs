@@ -164,6 +164,83 @@ pub fn offset(r: &Region, d: f64) -> Region {
     clean(r.outline(&style))
 }
 
+/// The region grown or shrunk by `d` mm with round corners of coarser arcs (segments of 0.3 × the radius, within
+/// 1.2 % of it): for openings, where the arcs are no outline of the mold.
+pub fn offset_coarse(r: &Region, d: f64) -> Region {
+    if r.is_empty() || d == 0.0 {
+        return r.clone();
+    }
+    let style = OutlineStyle::new(d).line_join(LineJoin::Round(0.3));
+    clean(r.outline(&style))
+}
+
+/// Each contour of a region simplified (Douglas–Peucker): no point of the result is more than `tol` mm from the
+/// contour, and contours left with fewer than 3 points go. The result is cleaned up by a union, so it is a
+/// region again even where a simplified contour came to cross another.
+pub fn simplify(r: &Region, tol: f64) -> Region {
+    let loops: Vec<Vec<P2>> = r
+        .iter()
+        .flatten()
+        .map(|c| simplify_ring(c, tol))
+        .filter(|c| c.len() >= 3)
+        .collect();
+    if loops.is_empty() {
+        return Vec::new();
+    }
+    let none: Vec<Vec<P2>> = Vec::new();
+    clean(loops.overlay(&none, OverlayRule::Subject, FillRule::EvenOdd))
+}
+
+fn dist_to_chord(p: P2, a: P2, b: P2) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let len2 = dx * dx + dy * dy;
+    let t = if len2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+}
+
+/// One closed contour simplified within `tol` mm.
+fn simplify_ring(c: &[P2], tol: f64) -> Vec<P2> {
+    let n = c.len();
+    if n < 4 {
+        return c.to_vec();
+    }
+    // Start at the point farthest from the first, so the two runs between them are open polylines.
+    let far = (1..n)
+        .max_by(|&i, &j| {
+            let d = |k: usize| (c[k][0] - c[0][0]).hypot(c[k][1] - c[0][1]);
+            d(i).total_cmp(&d(j))
+        })
+        .unwrap_or(n / 2);
+    let mut keep = vec![false; n];
+    keep[0] = true;
+    keep[far] = true;
+    let mut stack = vec![(0usize, far), (far, n)];
+    while let Some((i, j)) = stack.pop() {
+        let (a, b) = (c[i], c[j % n]);
+        let mut worst = (0.0, 0usize);
+        for (k, &p) in c.iter().enumerate().take(j).skip(i + 1) {
+            let d = dist_to_chord(p, a, b);
+            if d > worst.0 {
+                worst = (d, k);
+            }
+        }
+        if worst.0 > tol {
+            keep[worst.1] = true;
+            stack.push((i, worst.1));
+            stack.push((worst.1, j));
+        }
+    }
+    c.iter()
+        .zip(keep)
+        .filter(|(_, k)| *k)
+        .map(|(p, _)| *p)
+        .collect()
+}
+
 /// A rectangle (or any convex quad) as a region.
 pub fn polygon(points: &[P2]) -> Region {
     let mut c = points.to_vec();

@@ -97,7 +97,7 @@ fn evaluate(holes: &Region, dir: P2) -> (f64, f64, bool) {
 }
 
 /// The obstacles swept along `dir` for `len` mm: every point that has an obstacle point behind it.
-fn sweep(holes: &Region, dir: P2, len: f64) -> Region {
+pub fn sweep(holes: &Region, dir: P2, len: f64) -> Region {
     let mut loops: Vec<Vec<P2>> = Vec::new();
     for c in holes.iter().flatten() {
         let mut own = c.clone();
