@@ -573,24 +573,42 @@ fn letters(mut k: usize) -> String {
 fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
     let holes = holes_of(rib);
     let reach = reach(rib);
-    let (a, b) = split::halves(&rib.full, &holes, &rib.split, reach);
-    // A scrap that came off a half (a tongue whose root a slot took) goes to the other half it touches.
-    let (a, b) = give_scraps(a, b);
-    let (b, a) = give_scraps(b, a);
-    let mut groups = vec![a, b];
+    let (mut a, mut b) = split::halves(&rib.full, &holes, &rib.split, reach);
+    let mut held_parts = Vec::new();
     let mut lost = 0.0;
+    // What stops each half (a slides off along `dir`, b against it), where the halves part at the obstacles.
+    let mut stops: Option<(Region, Region)> = None;
     if !rib.split.straight {
+        let d = rib.split.dir;
+        let stop_a = split::sweep(&holes, [-d[0], -d[1]], 4.0 * reach);
+        let stop_b = split::sweep(&holes, d, 4.0 * reach);
         // Half b slides off against `dir`; what an obstacle holds from that side is held between two of them
         // (half a took everything free on its side) and goes on in parts of its own.
-        let stop = split::sweep(&holes, rib.split.dir, 4.0 * reach);
-        let held = region::intersection(&groups[1], &stop);
+        // (And anything of a that an obstacle would stop, which only the rounding of its columns' edges can
+        // leave there.)
+        let held = region::union(
+            &region::intersection(&b, &stop_b),
+            &region::intersection(&a, &stop_a),
+        );
+        a = region::difference(&a, &stop_a);
+        b = region::difference(&b, &stop_b);
         if region::area(&held) > 0.5 {
-            groups[1] = region::difference(&groups[1], &stop);
-            let (free, stuck) = free_parts(held, &holes, rib.split.dir, 4.0 * reach);
-            groups.extend(free);
+            let (free, stuck) = free_parts(held, &holes, d, 4.0 * reach);
+            held_parts = free;
             lost = stuck;
         }
+        stops = Some((stop_a, stop_b));
     }
+    // A scrap that came off a half (a tongue whose root a slot took) goes to the other half it touches, if
+    // nothing stops it sliding on with that half.
+    let (stop_a, stop_b) = match &stops {
+        Some((x, y)) => (Some(x), Some(y)),
+        None => (None, None),
+    };
+    let (a, b) = give_scraps(a, b, stop_b);
+    let (b, a) = give_scraps(b, a, stop_a);
+    let mut groups = vec![a, b];
+    groups.extend(held_parts);
     // What no direction frees is left out, as the pockets the mold closes in are: it could not be put in
     // place. Only when that is a large share of the rib is it worth a word.
     let area = region::area(&rib.full);
@@ -732,7 +750,7 @@ fn simple_shapes(half: Region, dropped: &mut usize) -> Region {
 /// Parts of `from` smaller than this go to the other half when they touch it, mm².
 const SCRAP_MM2: f64 = 200.0;
 
-fn give_scraps(from: Region, to: Region) -> (Region, Region) {
+fn give_scraps(from: Region, to: Region, stop: Option<&Region>) -> (Region, Region) {
     let (mut keep, mut to) = (Vec::new(), to);
     let largest = from
         .iter()
@@ -741,7 +759,8 @@ fn give_scraps(from: Region, to: Region) -> (Region, Region) {
     for shape in from {
         let one = vec![shape];
         let area = region::area(&one);
-        if area < SCRAP_MM2 && area < largest {
+        let free = || stop.is_none_or(|st| region::area(&region::intersection(&one, st)) < 0.5);
+        if area < SCRAP_MM2 && area < largest && free() {
             let merged = region::union(&to, &one);
             if merged.len() <= to.len() {
                 to = merged;
