@@ -160,6 +160,9 @@ fn check_ribs(name: &str, mesh: &Mesh, clearance: f64, problems: &mut Vec<String
     parts
 }
 
+/// A point in the file's units (0.1 µm).
+type Fixed = (i64, i64);
+
 /// A point of the page in the file's units (0.1 µm), exactly.
 fn fixed(p: Point2) -> (i64, i64) {
     ((p[0] * 1e4).round() as i64, (p[1] * 1e4).round() as i64)
@@ -193,7 +196,7 @@ fn meet(a: (i64, i64), b: (i64, i64), c: (i64, i64), d: (i64, i64)) -> bool {
 /// rings of two pieces on one page do not meet, and no piece lies inside another.
 fn written_flaws(pattern: &Pattern, tag: &str) -> Vec<String> {
     // (piece, ring, points)
-    let mut rings: Vec<(usize, usize, Vec<(i64, i64)>)> = Vec::new();
+    let mut rings: Vec<(usize, usize, Vec<Fixed>)> = Vec::new();
     let pieces: Vec<_> = pattern
         .pieces
         .iter()
@@ -209,7 +212,7 @@ fn written_flaws(pattern: &Pattern, tag: &str) -> Vec<String> {
     }
     let mut out = Vec::new();
     // Edges with their ring, swept by lowest x.
-    let mut edges: Vec<(usize, usize, (i64, i64), (i64, i64))> = Vec::new();
+    let mut edges: Vec<(usize, usize, Fixed, Fixed)> = Vec::new();
     for (ri, (_, _, pts)) in rings.iter().enumerate() {
         let n = pts.len();
         if n < 3 {
@@ -397,7 +400,7 @@ fn the_exact_check_finds_a_crossing_a_touch_and_a_fold_back() {
     // The written-coordinates check must fail where it should: a bow tie, a hole touching its outline, and
     // two pieces touching on one page.
     let cube = foldmold_core::primitives::cube(20.0).to_obj("");
-    let mut p = foldmold_core::generate("cube.obj", cube.as_bytes(), &Settings::default())
+    let p = foldmold_core::generate("cube.obj", cube.as_bytes(), &Settings::default())
         .expect("a cube unfolds")
         .pattern;
     let rib = p
