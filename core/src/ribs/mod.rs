@@ -671,6 +671,19 @@ pub fn weak(contours: &[Vec<P2>]) -> bool {
 const LOST_SHARE: f64 = 0.1;
 /// Rib parts smaller than this are left out: slivers that hold nothing, mm².
 const SLIVER_MM2: f64 = 150.0;
+/// A small part no wider than twice this anywhere is a fragment (a strip a slot or the split cut off), mm.
+const FRAGMENT_HALF_WIDTH_MM: f64 = 3.0;
+/// Parts smaller than this may be fragments, mm².
+const FRAGMENT_MM2: f64 = 400.0;
+
+/// Whether a shape is too small to keep: a sliver, or a small narrow strip that holds nothing.
+fn fragment(s: &[Vec<P2>]) -> bool {
+    let one = vec![s.to_vec()];
+    let area = region::area(&one);
+    area < SLIVER_MM2
+        || (area < FRAGMENT_MM2 && region::offset_coarse(&one, -FRAGMENT_HALF_WIDTH_MM).is_empty())
+}
+
 /// Radius of the opening that makes parts strong: every feature narrower than twice this goes, mm.
 const STRENGTH_MM: f64 = MIN_LIGAMENT_MM / 2.0 + 0.1;
 /// Gap left between two parts parted at a neck, mm.
@@ -678,7 +691,7 @@ const KERF_MM: f64 = 0.5;
 
 /// The shapes of a region made strong: opened by [`STRENGTH_MM`] (spikes, wedge tips and strips narrower than
 /// a neck may be cut off; corners rounded), parted at the necks where it would fall apart so (each piece a
-/// part of its own, [`KERF_MM`] from the others), slivers under [`SLIVER_MM2`] left out.
+/// part of its own, [`KERF_MM`] from the others), slivers and small strips ([`fragment`]) left out.
 fn strengthen(r: Region) -> Region {
     let mut out = Vec::new();
     let mut todo: Vec<(Vec<Vec<P2>>, u32)> = r.into_iter().map(|s| (s, 0)).collect();
@@ -692,7 +705,7 @@ fn strengthen(r: Region) -> Region {
             out.extend(
                 region::offset_coarse(&cores, STRENGTH_MM)
                     .into_iter()
-                    .filter(|s| region::area(&vec![s.clone()]) >= SLIVER_MM2),
+                    .filter(|s| !fragment(s)),
             );
             continue;
         }
