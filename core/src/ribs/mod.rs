@@ -624,13 +624,21 @@ fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
         ));
     }
     let mut parts = Vec::new();
+    // Parts whose neck the strengthening could not be sure of.
+    let mut unsure = Vec::new();
     let mut dropped = 0;
     for group in groups {
-        let mut shapes = simple_shapes(strengthen(group), &mut dropped);
+        let mut shapes: Vec<(Vec<Vec<P2>>, bool)> = Vec::new();
+        for (shape, strong) in strengthen(group) {
+            for s in simple_shapes(vec![shape], &mut dropped) {
+                shapes.push((s, strong));
+            }
+        }
         shapes.sort_by(|x, y| {
-            region::area(&vec![y.clone()]).total_cmp(&region::area(&vec![x.clone()]))
+            region::area(&vec![y.0.clone()]).total_cmp(&region::area(&vec![x.0.clone()]))
         });
-        for shape in shapes {
+        for (shape, strong) in shapes {
+            unsure.push(!strong);
             parts.push(RibPart {
                 label: format!("{}{}", rib.name, letters(parts.len())),
                 contours: shape,
@@ -647,7 +655,7 @@ fn make_parts(rib: &mut Rib, warnings: &mut Vec<Warning>) {
             ),
         ));
     }
-    for part in &parts {
+    for (part, _) in parts.iter().zip(&unsure).filter(|(_, &u)| u) {
         if weak(&part.contours) {
             warnings.push(Warning::for_piece(
                 "rib-too-weak",
@@ -692,7 +700,7 @@ const KERF_MM: f64 = 0.5;
 /// The shapes of a region made strong: opened by [`STRENGTH_MM`] (spikes, wedge tips and strips narrower than
 /// a neck may be cut off; corners rounded), parted at the necks where it would fall apart so (each piece a
 /// part of its own, [`KERF_MM`] from the others), slivers and small strips ([`fragment`]) left out.
-fn strengthen(r: Region) -> Region {
+fn strengthen(r: Region) -> Vec<(Vec<Vec<P2>>, bool)> {
     let mut out = Vec::new();
     let mut todo: Vec<(Vec<Vec<P2>>, u32)> = r.into_iter().map(|s| (s, 0)).collect();
     while let Some((shape, depth)) = todo.pop() {
@@ -702,10 +710,13 @@ fn strengthen(r: Region) -> Region {
         }
         let mut cores = region::offset_coarse(&one, -STRENGTH_MM);
         if cores.len() <= 1 || depth >= 3 {
+            // One core grown back has no neck narrower than twice STRENGTH_MM; several (given up on) may.
+            let strong = cores.len() <= 1;
             out.extend(
                 region::offset_coarse(&cores, STRENGTH_MM)
                     .into_iter()
-                    .filter(|s| !fragment(s)),
+                    .filter(|s| !fragment(s))
+                    .map(|s| (s, strong)),
             );
             continue;
         }
