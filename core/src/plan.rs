@@ -103,8 +103,8 @@ pub struct Speeds {
 impl Plan {
     /// Builds the plan of one page of a pattern.
     ///
-    /// Passes come in the order draw → score → cut. Within the cut pass, a closed path that lies inside another
-    /// closed path of the same piece (a hole, a slot) comes before it. With `options.optimize`, the order within
+    /// Passes come in the order draw → score → cut. Within the cut pass, a path that lies inside a closed path of
+    /// the same piece (a hole, a slot, or an open slit into the piece) comes before it. With `options.optimize`, the order within
     /// these rules, the vertex where each closed path starts and the direction of each open path are chosen to
     /// keep the pen-up travel short (nearest neighbour, then 2-opt and Or-opt moves and a re-choice of start
     /// vertices); each pass starts where the one before it ended. Without it, the pattern's order is kept as far
@@ -309,7 +309,8 @@ fn containment(items: &[Item], paths: &[&Path]) -> Vec<Vec<usize>> {
             continue;
         }
         for inner in 0..n {
-            if inner == outer || !items[inner].closed || paths[inner].piece != paths[outer].piece {
+            // Holes and slots, and slits (open cuts into the piece): before the outline around them.
+            if inner == outer || paths[inner].piece != paths[outer].piece {
                 continue;
             }
             let (bi, bo) = (boxes[inner], boxes[outer]);
@@ -322,7 +323,13 @@ fn containment(items: &[Item], paths: &[&Path]) -> Vec<Vec<usize>> {
                 .iter()
                 .filter(|p| point_in_ring(**p, &items[outer].pts))
                 .count();
-            if 2 * inside > items[inner].pts.len() {
+            // A slit starts on the outline: half its points inside is enough.
+            let enough = if items[inner].closed {
+                2 * inside > items[inner].pts.len()
+            } else {
+                2 * inside >= items[inner].pts.len()
+            };
+            if enough {
                 before[outer].push(inner);
             }
         }
@@ -916,6 +923,31 @@ mod tests {
                 .position(|(pc, p)| pc == "A" && (p[0] < 80.0 || p[1] < 80.0))
                 .unwrap();
             assert!(hole_at < outline_at, "optimize={optimize}: {order:?}");
+        }
+    }
+
+    #[test]
+    fn a_slit_into_a_piece_is_cut_before_its_outline() {
+        // The slit runs from the outline's far edge into the piece; travel alone would cut the outline first.
+        let outline = square(PathKind::Cut, "A", 10.0, 10.0, 100.0);
+        let slit = line(PathKind::Cut, "A", [110.0, 60.0], [80.0, 60.0]);
+        let p = pattern(vec![outline, slit]);
+        for optimize in [true, false] {
+            let plan = Plan::build(
+                &p,
+                0,
+                &PlanOptions {
+                    optimize,
+                    ..PlanOptions::default()
+                },
+            );
+            let strokes = &plan.passes[0].strokes;
+            assert_eq!(strokes.len(), 2);
+            assert!(
+                strokes[0].points.iter().all(|q| q[1] == 60.0),
+                "optimize={optimize}: the slit first, got {:?}",
+                strokes[0].points
+            );
         }
     }
 

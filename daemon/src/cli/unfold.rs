@@ -480,6 +480,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             r.pattern_volume_mm3 / 1e3,
             r.cavity_volume_mm3 / 1e3
         );
+        if r.offset_shortfall_mm > 0.0 {
+            eprintln!(
+                "offset reduced on {:.1} % of the surface (concave details finer than it), by up to {:.2} mm",
+                100.0 * r.offset_reduced_share,
+                r.offset_shortfall_mm
+            );
+        }
     } else {
         eprintln!(
             "no compensation: model {:.1} mL, cavity inside the paper {:.1} mL",

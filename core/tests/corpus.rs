@@ -1,0 +1,111 @@
+//! Real models at default settings: every model of `../shared/meshes/real/` and `../shared/meshes/` (fitted to
+//! 150 mm, as a maker would) and the examples (as they are), on A4 and on the Cameo's 12 × 12 in sheet, with glue
+//! tabs and with `joint: auto`, give a pattern that passes [`validate::check`] as read back from its JSON file
+//! (the rounded numbers as written), with no weak or unslidable ribs.
+//!
+//! Three real models are not valid yet at their full resolution and are listed in `NOT_YET_VALID` with the
+//! reason; their runs still have to succeed (compensation never refuses), and the test fails if one of them
+//! starts passing, so the list is kept honest.
+
+use foldmold_core::pattern::Pattern;
+use foldmold_core::settings::Settings;
+use foldmold_core::{generate, validate};
+use std::path::PathBuf;
+
+/// Models whose full-resolution patterns still have outlines that touch or cross themselves once rounded: sub-mm
+/// faces of a high-resolution scan (ogre, 124k faces) and needle-thin CAD triangles (fandisk, rocker-arm) make
+/// pieces narrower than the rounding. The default face resolution of the "Fewer pieces to glue" issue removes
+/// them; until then they are reported here.
+const NOT_YET_VALID: [&str; 3] = ["ogre.obj", "fandisk.obj", "rocker-arm.obj"];
+
+fn shared() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/meshes")
+}
+
+fn examples() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples")
+}
+
+/// Every problem of one model's four runs (sheet × joint), as read back from the JSON written.
+fn problems(path: PathBuf, fit: bool) -> Vec<String> {
+    let name = path.file_name().unwrap().to_string_lossy().to_string();
+    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut out = Vec::new();
+    for sheet in ["a4", "cameo-12x12"] {
+        for joint in ["glue_tab", "auto"] {
+            let settings = Settings {
+                fit_size: fit.then_some(150.0),
+                sheet: sheet.into(),
+                joint: joint.into(),
+                ..Settings::default()
+            };
+            let generated = match generate(&name, &bytes, &settings) {
+                Ok(g) => g,
+                Err(e) => {
+                    out.push(format!("{name} {sheet} {joint}: refused: {e}"));
+                    continue;
+                }
+            };
+            let mut json = Vec::new();
+            generated.pattern.write_json(&mut json).unwrap();
+            let back = Pattern::from_json(std::str::from_utf8(&json).unwrap()).unwrap();
+            for p in validate::check(&back).into_iter().take(5) {
+                out.push(format!("{name} {sheet} {joint}: {p}"));
+            }
+            for w in &back.warnings {
+                if w.code == "rib-too-weak" || w.code == "rib-not-slidable" {
+                    out.push(format!(
+                        "{name} {sheet} {joint}: warning {}: {}",
+                        w.code, w.message
+                    ));
+                }
+            }
+        }
+    }
+    out
+}
+
+fn check(path: PathBuf, fit: bool) {
+    let name = path.file_name().unwrap().to_string_lossy().to_string();
+    let found = problems(path, fit);
+    if NOT_YET_VALID.contains(&name.as_str()) {
+        assert!(found.iter().all(|p| !p.contains("refused")), "{found:#?}");
+        assert!(
+            !found.is_empty(),
+            "{name} is valid now: take it off NOT_YET_VALID"
+        );
+    } else {
+        assert!(found.is_empty(), "{found:#?}");
+    }
+}
+
+macro_rules! corpus {
+    ($($test:ident: $dir:ident / $file:literal, $fit:expr;)*) => {$(
+        #[test]
+        fn $test() {
+            check($dir().join($file), $fit);
+        }
+    )*};
+}
+
+fn real() -> PathBuf {
+    shared().join("real")
+}
+
+corpus! {
+    spot_at_default_settings: real / "spot.obj", true;
+    fandisk_at_default_settings: real / "fandisk.obj", true;
+    rocker_arm_at_default_settings: real / "rocker-arm.obj", true;
+    cheburashka_at_default_settings: real / "cheburashka.obj", true;
+    homer_at_default_settings: real / "homer.obj", true;
+    beetle_at_default_settings: real / "beetle.obj", true;
+    ogre_at_default_settings: real / "ogre.obj", true;
+    box_quad_at_default_settings: shared / "box_quad.obj", true;
+    cylinder_at_default_settings: shared / "cylinder.obj", true;
+    sphere_with_hole_at_default_settings: shared / "sphere_with_hole.stl", true;
+    cube_quad_ascii_at_default_settings: shared / "cube_quad_ascii.ply", true;
+    cube_tri_binary_at_default_settings: shared / "cube_tri_binary.ply", true;
+    cup_example_as_it_is: examples / "cup.obj", false;
+    grip_example_as_it_is: examples / "grip.obj", false;
+    planter_example_as_it_is: examples / "planter.obj", false;
+}
