@@ -9,7 +9,7 @@ use crate::pattern::{
 };
 use crate::settings::{Grouping, Settings, SettingsError};
 use crate::shape::{self, Shape, ShapeOptions};
-use crate::unfold::{unfold, UnfoldError, UnfoldOptions};
+use crate::unfold::{unfold, EdgeClass, UnfoldError, UnfoldOptions};
 use glam::DVec2;
 use std::time::Instant;
 
@@ -58,6 +58,12 @@ pub struct Report {
     pub unfold_s: f64,
     /// Seconds packing.
     pub layout_s: f64,
+    /// Seconds choosing the face resolution (simplifying or subdividing, and measuring the deviation).
+    pub resolution_s: f64,
+    /// Seconds offsetting the surface for the material (cavity compensation).
+    pub compensation_s: f64,
+    /// Seconds making the ribs.
+    pub ribs_s: f64,
     /// Volume the model encloses, mm³ (open borders closed by flat lids).
     pub model_volume_mm3: f64,
     /// Volume the pattern's surface (`xyz`, the paper's mid-surface) encloses, mm³.
@@ -131,49 +137,31 @@ pub fn generate_from_mesh_with(
 ) -> Result<Generated, Error> {
     settings.validate()?;
     let imported = mesh;
-    let prepared = prepare_mesh(imported, settings, &mut warnings)?;
-    let mesh = &prepared.mesh;
     let sheet = settings.sheet_size()?;
     let usable = DVec2::new(sheet.width, sheet.height) - DVec2::splat(2.0 * settings.margin);
     let reserve = 2.0 * settings.tab_height + settings.spacing;
     let max_size = (usable - DVec2::splat(reserve)).max(usable * 0.5);
-    let map = |e: &[usize; 2], field: &str| -> Result<[u32; 2], SettingsError> {
-        let get = |v: usize| {
-            mesh.input_vertex
-                .get(v)
-                .copied()
-                .ok_or_else(|| SettingsError {
-                    field: field.into(),
-                    message: format!(
-                        "vertex {v} does not exist: the mesh has {} vertices (0-based)",
-                        mesh.input_vertex.len()
-                    ),
-                })
-        };
-        Ok([get(e[0])?, get(e[1])?])
-    };
-    let cut_edges = settings
-        .cut_edges
-        .iter()
-        .map(|e| map(e, "cut_edges"))
-        .collect::<Result<_, _>>()?;
-    let keep_edges = settings
-        .keep_edges
-        .iter()
-        .map(|e| map(e, "keep_edges"))
-        .collect::<Result<_, _>>()?;
-    let mut cut_edges: Vec<[u32; 2]> = cut_edges;
-    cut_edges.extend(material_seams(mesh, &prepared.face_material));
-    let options = UnfoldOptions {
-        max_size,
-        seam_angle: settings.seam_angle,
-        seams_from_groups: settings.seams_from_groups,
-        cut_edges,
-        keep_edges,
-    };
+    let prepared = prepare_mesh(imported, settings, max_size, &mut warnings)?;
+    let mesh = &prepared.mesh;
+    let options = unfold_options(mesh, settings, &prepared.face_material, max_size)?;
     let t1 = Instant::now();
     let (unfolding, w) = unfold(mesh, &options)?;
     warnings.extend(w);
+    if unfolding.islands.len() > MANY_PIECES {
+        warnings.push(Warning::new(
+            "many-pieces",
+            format!(
+                "{} pieces to fold and glue{}: choose less detail (detail coarse, or a larger max_deviation) \
+                 for fewer, larger pieces",
+                unfolding.islands.len(),
+                if settings.detail == crate::settings::Detail::AsModelled {
+                    " with every face as modelled"
+                } else {
+                    ""
+                }
+            ),
+        ));
+    }
     let (mut shapes, w) = shape::build(mesh, &unfolding, &shape_options(settings, mesh, tiles)?);
     warnings.extend(w);
     let unfold_s = t1.elapsed().as_secs_f64();
@@ -249,7 +237,9 @@ pub fn generate_from_mesh_with(
     // Support ribs: their own material, on pages after the islands'. They fit around the model's surface
     // with the paper (and any compensation offset) in between.
     let clearance = prepared.offset + prepared.materials[0].thickness;
+    let t3 = Instant::now();
     crate::ribs::attach(&mut pattern, imported, settings, clearance, &layout)?;
+    let ribs_s = t3.elapsed().as_secs_f64();
     let report = Report {
         faces: mesh.faces.len(),
         islands: unfolding.islands.len(),
@@ -262,6 +252,9 @@ pub fn generate_from_mesh_with(
         import_s: 0.0,
         unfold_s,
         layout_s,
+        resolution_s: prepared.resolution_s,
+        compensation_s: prepared.compensation_s,
+        ribs_s,
         model_volume_mm3: prepared.model_volume,
         pattern_volume_mm3: prepared.pattern_volume,
         cavity_volume_mm3: prepared.cavity_volume,
@@ -418,32 +411,176 @@ struct Prepared<'a> {
     cavity_volume: f64,
     simplified_from: Option<usize>,
     deviation: Option<f64>,
+    resolution_s: f64,
+    compensation_s: f64,
+}
+
+/// The face resolution chosen when none is given (see [`Settings::detail`]): of a few simplifications within
+/// the deviation budget, the one that unfolds into the fewest pieces (then the fewest seams), its faces on
+/// average no smaller than the material's `min_face`. `None` keeps the mesh as it is: every face is wanted, or
+/// the mesh is coarse already (or would lose less than a quarter of its faces). `pieces` unfolds a candidate and counts its islands and seams.
+fn default_resolution(
+    imported: &Mesh,
+    settings: &Settings,
+    warnings: &mut Vec<Warning>,
+    pieces: &dyn Fn(&Mesh) -> Option<(usize, usize)>,
+) -> Result<Option<resolution::Budgeted>, Error> {
+    let (lo, hi) = imported.bounds();
+    let size = (hi - lo).max_element();
+    let budget = match (settings.max_deviation, settings.detail.share()) {
+        (_, None) => return Ok(None),
+        (Some(mm), _) => mm,
+        (None, Some(share)) => share * size,
+    };
+    // A coarse mesh is left as it is: its faces average 4 % of its size across already (a sphere of fewer
+    // than about 4,500 triangles); only scans and sculpts are finer than that.
+    let facet = (imported.area()
+        / (resolution::triangle_count(imported).max(1) as f64)
+        / (3f64.sqrt() / 4.0))
+        .sqrt();
+    if !(budget > 0.0) || facet >= COARSE_FACET_SHARE * size {
+        return Ok(None);
+    }
+    let locked = locked_vertices(imported, settings);
+    let candidates = resolution::simplify_within(imported, budget, &locked);
+    let mut chosen = candidates
+        .into_iter()
+        .filter_map(|b| pieces(&b.mesh).map(|p| (p, b)))
+        .min_by_key(|((islands, seams), b)| (*islands, *seams, b.mesh.faces.len()))
+        .map(|(_, b)| b);
+    // Never finer than the material folds: at most the faces of `min_face` across, whatever the budget.
+    let min_face = settings.material()?.min_face();
+    let most = resolution::faces_for_facet_size(imported, min_face);
+    let faces = chosen
+        .as_ref()
+        .map_or(imported.faces.len(), |b| b.mesh.faces.len());
+    if faces > most {
+        let mesh = resolution::simplify(imported, most, &locked);
+        let deviation = resolution::deviation(&mesh, imported);
+        if deviation <= MATERIAL_DEVIATION_SHARE * size {
+            warnings.push(Warning::new(
+                "detail-limited",
+                format!(
+                    "the model has more detail than {} folds by hand (faces under {min_face} mm across): it was \
+                     simplified to {} faces, {deviation:.2} mm from the model, beyond the {budget:.2} mm asked for",
+                    settings.material,
+                    mesh.faces.len()
+                ),
+            ));
+            chosen = Some(resolution::Budgeted { mesh, deviation });
+        } else {
+            // Faces that large would lose the shape itself: the model is small for this material.
+            warnings.push(Warning::new(
+                "detail-too-fine",
+                format!(
+                    "{faces} faces of about {:.1} mm: finer than {} folds by hand ({min_face} mm); scale the model \
+                     up (fit_size) or use a thinner material",
+                    (imported.area() / faces as f64 / (3f64.sqrt() / 4.0)).sqrt(),
+                    settings.material
+                ),
+            ));
+        }
+    }
+    // Simplifying is worth it only when it takes away a quarter of the faces at least.
+    Ok(chosen.filter(|b| b.mesh.faces.len() * 4 <= imported.faces.len() * 3))
+}
+
+/// More pieces than this is a long day of gluing: the pattern says so.
+const MANY_PIECES: usize = 40;
+/// A mesh whose faces average this share of its largest dimension across is coarse: left as it is.
+const COARSE_FACET_SHARE: f64 = 0.04;
+/// The material's face floor is kept only while it stays this close to the model (share of its size).
+const MATERIAL_DEVIATION_SHARE: f64 = 0.05;
+
+/// The vertices simplification must keep: the ends of the edges the user named.
+fn locked_vertices(imported: &Mesh, settings: &Settings) -> Vec<u32> {
+    settings
+        .cut_edges
+        .iter()
+        .chain(&settings.keep_edges)
+        .flatten()
+        .filter_map(|&v| imported.input_vertex.get(v).copied())
+        .collect()
+}
+
+/// The materials of a job, the main one first, then by name; and per group of the mesh, its material's index.
+fn materials_of(
+    imported: &Mesh,
+    settings: &Settings,
+    warnings: &mut Vec<Warning>,
+) -> Result<(Vec<Material>, Vec<usize>), Error> {
+    // Materials: per face by its group; the main material first.
+    let main = settings.material()?;
+    let mut materials = vec![main];
+    let mut by_group: Vec<usize> = Vec::with_capacity(imported.groups.len());
+    let mut named: std::collections::BTreeMap<String, Material> = std::collections::BTreeMap::new();
+    for g in &imported.groups {
+        if settings.group_materials.contains_key(g) {
+            let m = settings.material_of_group(g)?;
+            named.entry(m.name.clone()).or_insert(m);
+        }
+    }
+    for (name, m) in named {
+        if name != materials[0].name {
+            materials.push(m);
+        }
+    }
+    for g in &imported.groups {
+        let i = if settings.group_materials.contains_key(g) {
+            let name = settings.material_of_group(g)?.name;
+            materials.iter().position(|m| m.name == name).unwrap_or(0)
+        } else {
+            0
+        };
+        by_group.push(i);
+    }
+    for g in settings.group_materials.keys() {
+        if !imported.groups.contains(g) {
+            warnings.push(Warning::new(
+                "unknown-group",
+                {
+                    let names: Vec<String> = imported
+                        .groups
+                        .iter()
+                        .filter(|n| !n.is_empty())
+                        .map(|n| format!("{n:?}"))
+                        .collect();
+                    if names.is_empty() {
+                        format!("group_materials names the group {g:?}, but the mesh has no named groups (OBJ `g` or `o` lines)")
+                    } else {
+                        format!(
+                            "group_materials names the group {g:?}, which the mesh does not have (its groups: {})",
+                            names.join(", ")
+                        )
+                    }
+                },
+            ));
+        }
+    }
+    Ok((materials, by_group))
 }
 
 /// Face resolution (simplify or subdivide), then cavity compensation (see `mesh::compensate`).
 fn prepare_mesh<'a>(
     imported: &'a Mesh,
     settings: &Settings,
+    max_size: DVec2,
     warnings: &mut Vec<Warning>,
 ) -> Result<Prepared<'a>, Error> {
     use std::borrow::Cow;
+    let (materials, by_group) = materials_of(imported, settings, warnings)?;
+    let t0 = Instant::now();
     let target = match (settings.faces, settings.facet_size) {
         (Some(n), _) => Some(n),
         (None, Some(s)) => Some(resolution::faces_for_facet_size(imported, s)),
+        _ if settings.subdivide > 0 => Some(usize::MAX),
         _ => None,
     };
     let mut simplified_from = None;
     let mut deviation = None;
     let mesh = match target {
         Some(n) if n < imported.faces.len() => {
-            let locked: Vec<u32> = settings
-                .cut_edges
-                .iter()
-                .chain(&settings.keep_edges)
-                .flatten()
-                .filter_map(|&v| imported.input_vertex.get(v).copied())
-                .collect();
-            let m = resolution::simplify(imported, n, &locked);
+            let m = resolution::simplify(imported, n, &locked_vertices(imported, settings));
             if m.faces.len() > n {
                 warnings.push(Warning::new(
                     "faces-not-reached",
@@ -463,56 +600,31 @@ fn prepare_mesh<'a>(
             deviation = Some(0.0);
             Cow::Owned(resolution::subdivide(imported, settings.subdivide))
         }
-        _ => Cow::Borrowed(imported),
+        Some(_) => Cow::Borrowed(imported),
+        None => match default_resolution(imported, settings, warnings, &|m: &Mesh| {
+            let face_material: Vec<usize> = m
+                .faces
+                .iter()
+                .map(|f| by_group.get(f.group as usize).copied().unwrap_or(0))
+                .collect();
+            let options = unfold_options(m, settings, &face_material, max_size).ok()?;
+            let (u, _) = unfold(m, &options).ok()?;
+            let seams = u
+                .edges
+                .iter()
+                .filter(|e| e.class == EdgeClass::Seam)
+                .count();
+            Some((u.islands.len(), seams))
+        })? {
+            Some(b) => {
+                simplified_from = Some(imported.faces.len());
+                deviation = Some(b.deviation);
+                Cow::Owned(b.mesh)
+            }
+            None => Cow::Borrowed(imported),
+        },
     };
-    // Materials: per face by its group; the main material first.
-    let main = settings.material()?;
-    let mut materials = vec![main];
-    let mut by_group: Vec<usize> = Vec::with_capacity(mesh.groups.len());
-    let mut named: std::collections::BTreeMap<String, Material> = std::collections::BTreeMap::new();
-    for g in &mesh.groups {
-        if settings.group_materials.contains_key(g) {
-            let m = settings.material_of_group(g)?;
-            named.entry(m.name.clone()).or_insert(m);
-        }
-    }
-    for (name, m) in named {
-        if name != materials[0].name {
-            materials.push(m);
-        }
-    }
-    for g in &mesh.groups {
-        let i = if settings.group_materials.contains_key(g) {
-            let name = settings.material_of_group(g)?.name;
-            materials.iter().position(|m| m.name == name).unwrap_or(0)
-        } else {
-            0
-        };
-        by_group.push(i);
-    }
-    for g in settings.group_materials.keys() {
-        if !mesh.groups.contains(g) {
-            warnings.push(Warning::new(
-                "unknown-group",
-                {
-                    let names: Vec<String> = mesh
-                        .groups
-                        .iter()
-                        .filter(|n| !n.is_empty())
-                        .map(|n| format!("{n:?}"))
-                        .collect();
-                    if names.is_empty() {
-                        format!("group_materials names the group {g:?}, but the mesh has no named groups (OBJ `g` or `o` lines)")
-                    } else {
-                        format!(
-                            "group_materials names the group {g:?}, which the mesh does not have (its groups: {})",
-                            names.join(", ")
-                        )
-                    }
-                },
-            ));
-        }
-    }
+    let resolution_s = t0.elapsed().as_secs_f64();
     let face_material: Vec<usize> = mesh
         .faces
         .iter()
@@ -523,6 +635,7 @@ fn prepare_mesh<'a>(
         .iter()
         .map(|&m| materials[m].offset(materials[m].wax_coat))
         .collect();
+    let t1 = Instant::now();
     let model_volume = compensate::volume(&mesh);
     let (mut offset_reduced_share, mut offset_shortfall_mm) = (0.0, 0.0);
     let (mesh, offset, pattern_volume) = if settings.no_compensation {
@@ -576,6 +689,7 @@ fn prepare_mesh<'a>(
         })
         .collect();
     let cavity_volume = compensate::offset_volume(&mesh, &inward);
+    let compensation_s = t1.elapsed().as_secs_f64();
     let face_material = mesh
         .faces
         .iter()
@@ -593,6 +707,51 @@ fn prepare_mesh<'a>(
         cavity_volume,
         simplified_from,
         deviation,
+        resolution_s,
+        compensation_s,
+    })
+}
+
+/// The unfolder's options for a mesh: the user's seams and folds, every boundary between materials cut.
+fn unfold_options(
+    mesh: &Mesh,
+    settings: &Settings,
+    face_material: &[usize],
+    max_size: DVec2,
+) -> Result<UnfoldOptions, Error> {
+    let map = |e: &[usize; 2], field: &str| -> Result<[u32; 2], SettingsError> {
+        let get = |v: usize| {
+            mesh.input_vertex
+                .get(v)
+                .copied()
+                .ok_or_else(|| SettingsError {
+                    field: field.into(),
+                    message: format!(
+                        "vertex {v} does not exist: the mesh has {} vertices (0-based)",
+                        mesh.input_vertex.len()
+                    ),
+                })
+        };
+        Ok([get(e[0])?, get(e[1])?])
+    };
+    let cut_edges = settings
+        .cut_edges
+        .iter()
+        .map(|e| map(e, "cut_edges"))
+        .collect::<Result<_, _>>()?;
+    let keep_edges = settings
+        .keep_edges
+        .iter()
+        .map(|e| map(e, "keep_edges"))
+        .collect::<Result<_, _>>()?;
+    let mut cut_edges: Vec<[u32; 2]> = cut_edges;
+    cut_edges.extend(material_seams(mesh, face_material));
+    Ok(UnfoldOptions {
+        max_size,
+        seam_angle: settings.seam_angle,
+        seams_from_groups: settings.seams_from_groups,
+        cut_edges,
+        keep_edges,
     })
 }
 

@@ -123,6 +123,10 @@ pub struct Material {
     pub max_fold_angle: f64,
     /// The default wax coat on the inside of the mold, mm.
     pub wax_coat: f64,
+    /// The narrowest face that still folds and scores cleanly by hand, mm; default five thicknesses. The
+    /// default face resolution never makes faces smaller than this on average.
+    #[serde(default)]
+    pub min_face: Option<f64>,
     /// Silhouette Cameo settings per line kind.
     pub cameo: PerKind<CameoTool>,
     /// Laser settings per line kind.
@@ -180,6 +184,11 @@ impl Material {
         }
     }
 
+    /// The narrowest face that folds by hand, mm ([`Material::min_face`]'s field, or five thicknesses).
+    pub fn min_face(&self) -> f64 {
+        self.min_face.unwrap_or(5.0 * self.thickness)
+    }
+
     /// The outward offset that compensates for this material: half its thickness plus `wax_coat` (mm).
     pub fn offset(&self, wax_coat: f64) -> f64 {
         self.thickness * 0.5 + wax_coat
@@ -202,6 +211,9 @@ impl Material {
         range("min_bend_radius", self.min_bend_radius, 0.0, 1000.0)?;
         range("max_fold_angle", self.max_fold_angle, 1.0, 180.0)?;
         range("wax_coat", self.wax_coat, 0.0, 10.0)?;
+        if let Some(f) = self.min_face {
+            range("min_face", f, 0.0, 1000.0)?;
+        }
         for kind in [PathKind::Draw, PathKind::Score, PathKind::Cut] {
             let k = kind.as_str();
             let c = self.cameo.get(kind);

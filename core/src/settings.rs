@@ -56,6 +56,43 @@ pub enum Grouping {
     Assembly,
 }
 
+/// How closely the unfolded surface follows the model when no face count or facet size is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Detail {
+    /// Every face as modelled: no simplification.
+    AsModelled,
+    /// Within 0.5 % of the model's largest dimension.
+    Fine,
+    /// Within 1 % of the model's largest dimension (1.5 mm at 150 mm).
+    #[default]
+    Standard,
+    /// Within 2 % of the model's largest dimension.
+    Coarse,
+}
+
+impl Detail {
+    /// The deviation budget as a share of the model's largest dimension (`None`: keep every face).
+    pub fn share(self) -> Option<f64> {
+        match self {
+            Detail::AsModelled => None,
+            Detail::Fine => Some(0.005),
+            Detail::Standard => Some(0.01),
+            Detail::Coarse => Some(0.02),
+        }
+    }
+
+    /// Its name in settings and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Detail::AsModelled => "as_modelled",
+            Detail::Fine => "fine",
+            Detail::Standard => "standard",
+            Detail::Coarse => "coarse",
+        }
+    }
+}
+
 /// The settings of one pattern job.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -99,6 +136,12 @@ pub struct Settings {
     /// Refuse the job when the compensation offset cannot be had everywhere (by default, concave details finer
     /// than the offset get less of it, and the report says how much).
     pub exact_offset: bool,
+    /// Face resolution when neither `faces` nor `facet_size` nor `subdivide` is given: a fine mesh is
+    /// simplified to the coarsest surface within this detail's deviation budget (never to faces smaller than
+    /// the material's `min_face` on average); a coarse one is left alone.
+    pub detail: Detail,
+    /// The deviation budget of `detail`, in mm instead of a share of the model's size.
+    pub max_deviation: Option<f64>,
     /// Simplify the mesh to at most this many faces (triangles) before unfolding.
     pub faces: Option<usize>,
     /// Simplify the mesh to faces of about this size, mm.
@@ -200,6 +243,8 @@ impl Default for Settings {
             wax_coat: None,
             no_compensation: false,
             exact_offset: false,
+            detail: Detail::Standard,
+            max_deviation: None,
             faces: None,
             facet_size: None,
             subdivide: 0,
@@ -418,6 +463,15 @@ impl Settings {
         }
         if let Some(s) = self.facet_size {
             positive("facet_size", s, 10_000.0)?;
+        }
+        if let Some(d) = self.max_deviation {
+            positive("max_deviation", d, 1000.0)?;
+            if self.detail == Detail::AsModelled {
+                return Err(bad(
+                    "max_deviation",
+                    "detail as_modelled keeps every face: give max_deviation or as_modelled, not both",
+                ));
+            }
         }
         if self.faces.is_some() && self.facet_size.is_some() {
             return Err(bad("facet_size", "give faces or facet_size, not both"));

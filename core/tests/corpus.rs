@@ -3,20 +3,20 @@
 //! tabs and with `joint: auto`, give a pattern that passes [`validate::check`] as read back from its JSON file
 //! (the rounded numbers as written), with no weak or unslidable ribs.
 //!
-//! Three real models are not valid yet at their full resolution and are listed in `NOT_YET_VALID` with the
-//! reason; their runs still have to succeed (compensation never refuses), and the test fails if one of them
-//! starts passing, so the list is kept honest.
+//! The real models are also run at their full resolution (`detail: as_modelled`, A4, glue tabs). Three of them
+//! are not valid yet there and are listed in `NOT_YET_VALID_AS_MODELLED` with the reason; their runs still have
+//! to succeed (compensation never refuses), and the test fails if one of them starts passing, so the list is
+//! kept honest.
 
 use foldmold_core::pattern::Pattern;
-use foldmold_core::settings::Settings;
+use foldmold_core::settings::{Detail, Settings};
 use foldmold_core::{generate, validate};
 use std::path::PathBuf;
 
 /// Models whose full-resolution patterns still have outlines that touch or cross themselves once rounded: sub-mm
 /// faces of a high-resolution scan (ogre, 124k faces) and needle-thin CAD triangles (fandisk, rocker-arm) make
-/// pieces narrower than the rounding. The default face resolution of the "Fewer pieces to glue" issue removes
-/// them; until then they are reported here.
-const NOT_YET_VALID: [&str; 3] = ["ogre.obj", "fandisk.obj", "rocker-arm.obj"];
+/// pieces narrower than the rounding. The default face resolution removes them.
+const NOT_YET_VALID_AS_MODELLED: [&str; 3] = ["ogre.obj", "fandisk.obj", "rocker-arm.obj"];
 
 fn shared() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/meshes")
@@ -26,56 +26,78 @@ fn examples() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples")
 }
 
-/// Every problem of one model's four runs (sheet × joint), as read back from the JSON written.
-fn problems(path: PathBuf, fit: bool) -> Vec<String> {
+/// Every problem of one model's runs (each sheet × joint), as read back from the JSON written.
+fn problems(path: &PathBuf, runs: &[(&str, &str)], base: &Settings) -> Vec<String> {
     let name = path.file_name().unwrap().to_string_lossy().to_string();
-    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut out = Vec::new();
-    for sheet in ["a4", "cameo-12x12"] {
-        for joint in ["glue_tab", "auto"] {
-            let settings = Settings {
-                fit_size: fit.then_some(150.0),
-                sheet: sheet.into(),
-                joint: joint.into(),
-                ..Settings::default()
-            };
-            let generated = match generate(&name, &bytes, &settings) {
-                Ok(g) => g,
-                Err(e) => {
-                    out.push(format!("{name} {sheet} {joint}: refused: {e}"));
-                    continue;
-                }
-            };
-            let mut json = Vec::new();
-            generated.pattern.write_json(&mut json).unwrap();
-            let back = Pattern::from_json(std::str::from_utf8(&json).unwrap()).unwrap();
-            for p in validate::check(&back).into_iter().take(5) {
-                out.push(format!("{name} {sheet} {joint}: {p}"));
+    for &(sheet, joint) in runs {
+        let settings = Settings {
+            sheet: sheet.into(),
+            joint: joint.into(),
+            ..base.clone()
+        };
+        let generated = match generate(&name, &bytes, &settings) {
+            Ok(g) => g,
+            Err(e) => {
+                out.push(format!("{name} {sheet} {joint}: refused: {e}"));
+                continue;
             }
-            for w in &back.warnings {
-                if w.code == "rib-too-weak" || w.code == "rib-not-slidable" {
-                    out.push(format!(
-                        "{name} {sheet} {joint}: warning {}: {}",
-                        w.code, w.message
-                    ));
-                }
+        };
+        let mut json = Vec::new();
+        generated.pattern.write_json(&mut json).unwrap();
+        let back = Pattern::from_json(std::str::from_utf8(&json).unwrap()).unwrap();
+        for p in validate::check(&back).into_iter().take(5) {
+            out.push(format!("{name} {sheet} {joint}: {p}"));
+        }
+        for w in &back.warnings {
+            if w.code == "rib-too-weak" || w.code == "rib-not-slidable" {
+                out.push(format!(
+                    "{name} {sheet} {joint}: warning {}: {}",
+                    w.code, w.message
+                ));
             }
         }
     }
     out
 }
 
+/// The default settings (fitted to 150 mm when `fit`) on both sheets with both joints: no problem at all.
 fn check(path: PathBuf, fit: bool) {
+    let runs = [
+        ("a4", "glue_tab"),
+        ("a4", "auto"),
+        ("cameo-12x12", "glue_tab"),
+        ("cameo-12x12", "auto"),
+    ];
+    let base = Settings {
+        fit_size: fit.then_some(150.0),
+        ..Settings::default()
+    };
+    let found = problems(&path, &runs, &base);
+    assert!(found.is_empty(), "{found:#?}");
+    if path.parent() == Some(real().as_path()) {
+        check_as_modelled(&path);
+    }
+}
+
+/// Every face as modelled, on A4 with glue tabs: never refused, and valid but for the known exceptions.
+fn check_as_modelled(path: &PathBuf) {
     let name = path.file_name().unwrap().to_string_lossy().to_string();
-    let found = problems(path, fit);
-    if NOT_YET_VALID.contains(&name.as_str()) {
+    let base = Settings {
+        fit_size: Some(150.0),
+        detail: Detail::AsModelled,
+        ..Settings::default()
+    };
+    let found = problems(path, &[("a4", "glue_tab")], &base);
+    if NOT_YET_VALID_AS_MODELLED.contains(&name.as_str()) {
         assert!(found.iter().all(|p| !p.contains("refused")), "{found:#?}");
         assert!(
             !found.is_empty(),
-            "{name} is valid now: take it off NOT_YET_VALID"
+            "{name} is valid as modelled now: take it off NOT_YET_VALID_AS_MODELLED"
         );
     } else {
-        assert!(found.is_empty(), "{found:#?}");
+        assert!(found.is_empty(), "{name} as modelled: {found:#?}");
     }
 }
 

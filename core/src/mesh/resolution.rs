@@ -30,6 +30,70 @@ pub fn triangle_count(mesh: &Mesh) -> usize {
 /// Decimates the mesh to at most about `target` triangles; `locked` vertices stay. Returns the simplified
 /// mesh (all triangles). A region whose locked border leaves too few collapsible vertices keeps more.
 pub fn simplify(mesh: &Mesh, target: usize, locked: &[u32]) -> Mesh {
+    simplify_with(mesh, target, None, locked)
+}
+
+/// How a simplification within a deviation budget went (see [`simplify_within`]).
+#[derive(Debug, Clone)]
+pub struct Budgeted {
+    /// The simplified mesh (the input itself, triangulated, when nothing could be merged within the budget).
+    pub mesh: Mesh,
+    /// Its measured [`deviation`] from the input, mm.
+    pub deviation: f64,
+}
+
+/// Simplifications of `mesh` whose measured [`deviation`] from it stays within `budget` mm: the coarsest the
+/// quadric simplifier finds, by itself and with meshopt's light regularisation (rounder triangles, which often
+/// unfold into fewer pieces), coarsest first. Empty when none stays within the budget.
+///
+/// The simplifier stops at the first collapse whose quadric error would pass its error limit. That error
+/// tracks the real distance between the surfaces closely but not one to one (the distance is about twice the
+/// error on scans), so each run is measured: the first at half the budget gives the ratio, the next aims just
+/// under the budget by it, and while a result is over the budget the limit is lowered and it runs again.
+pub fn simplify_within(mesh: &Mesh, budget: f64, locked: &[u32]) -> Vec<Budgeted> {
+    let grid = TriangleGrid::new(mesh);
+    let mut out = Vec::new();
+    for options in [
+        meshopt::SimplifyOptions::None,
+        meshopt::SimplifyOptions::RegularizeLight,
+    ] {
+        let run = |limit: f64| {
+            let m = simplify_with(mesh, 4, Some((limit, options)), locked);
+            let deviation = deviation_from(&m, mesh, &grid);
+            Budgeted { mesh: m, deviation }
+        };
+        let mut limit = 0.5 * budget;
+        let mut best: Option<Budgeted> = None;
+        for _ in 0..4 {
+            let b = run(limit);
+            let ratio = b.deviation / limit;
+            let within = b.deviation <= budget;
+            let coarser = best
+                .as_ref()
+                .is_none_or(|k| b.mesh.faces.len() < k.mesh.faces.len());
+            let done = within && best.is_some();
+            if within && coarser {
+                best = Some(b);
+            }
+            if done || !(ratio > 0.0) {
+                break;
+            }
+            // Aim at 97 % of the budget by the ratio measured; lower when over it.
+            limit = 0.97 * budget / ratio * if within { 1.0 } else { 0.9 };
+        }
+        out.extend(best);
+    }
+    out.sort_by_key(|b| b.mesh.faces.len());
+    out
+}
+
+/// [`simplify`] with an optional error limit in mm (meshopt's quadric error, absolute) and extra options.
+fn simplify_with(
+    mesh: &Mesh,
+    target: usize,
+    error_limit: Option<(f64, meshopt::SimplifyOptions)>,
+    locked: &[u32],
+) -> Mesh {
     let total = triangle_count(mesh).max(1);
     let positions: Vec<[f32; 3]> = mesh
         .positions
@@ -63,13 +127,22 @@ pub fn simplify(mesh: &Mesh, target: usize, locked: &[u32]) -> Mesh {
         let out = if want >= count {
             indices.clone()
         } else {
+            let (error, options) = match error_limit {
+                Some((mm, extra)) => (
+                    mm as f32,
+                    meshopt::SimplifyOptions::LockBorder
+                        | meshopt::SimplifyOptions::ErrorAbsolute
+                        | extra,
+                ),
+                None => (1.0, meshopt::SimplifyOptions::LockBorder),
+            };
             meshopt::simplify_with_locks_decoder(
                 indices,
                 &positions,
                 &lock,
                 want * 3,
-                1.0,
-                meshopt::SimplifyOptions::LockBorder,
+                error,
+                options,
                 None,
             )
         };
@@ -203,9 +276,13 @@ fn subdivide_once(mesh: &Mesh) -> Mesh {
 /// (corners, and a barycentric grid no coarser than 1/200 of the bounding box, at most 16 steps an edge)
 /// against `b`, and `b`'s corners against `a`.
 pub fn deviation(a: &Mesh, b: &Mesh) -> f64 {
+    deviation_from(a, b, &TriangleGrid::new(b))
+}
+
+/// [`deviation`] with `b`'s grid built already (to measure several meshes against one).
+fn deviation_from(a: &Mesh, b: &Mesh, grid_b: &TriangleGrid) -> f64 {
     let (lo, hi) = a.bounds();
     let step = ((hi - lo).length() / 200.0).max(1e-6);
-    let grid_b = TriangleGrid::new(b);
     let mut worst = 0.0f64;
     for f in 0..a.faces.len() {
         let pts: Vec<DVec3> = a.corners(f).collect();
@@ -238,6 +315,8 @@ pub fn deviation(a: &Mesh, b: &Mesh) -> f64 {
 /// Triangles of a mesh in a uniform grid, for nearest-point queries.
 pub struct TriangleGrid {
     tris: Vec<[DVec3; 3]>,
+    /// Each triangle's bounding box, to skip triangles farther than the best one found.
+    boxes: Vec<[DVec3; 2]>,
     lo: DVec3,
     cell: f64,
     dims: [i64; 3],
@@ -287,8 +366,13 @@ impl TriangleGrid {
                 }
             }
         }
+        let boxes = tris
+            .iter()
+            .map(|t| [t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])])
+            .collect();
         TriangleGrid {
             tris,
+            boxes,
             lo,
             cell,
             dims,
@@ -305,42 +389,56 @@ impl TriangleGrid {
         let inner = frac.min(DVec3::ONE - frac).min_element().max(0.0);
         let c = [c.x, c.y, c.z];
         let d = self.dims;
+        // Squared distances: the nearest so far, and what a triangle must beat.
         let mut best = f64::INFINITY;
+        let visit = |t: u32, best: &mut f64| {
+            let [lo, hi] = self.boxes[t as usize];
+            let gap = (lo - p).max(p - hi).max(DVec3::ZERO);
+            if gap.length_squared() < *best {
+                let t = &self.tris[t as usize];
+                *best = best.min(closest_on_triangle(p, t[0], t[1], t[2]).distance_squared(p));
+            }
+        };
+        let cell = |x: i64, y: i64, z: i64, best: &mut f64| {
+            if (0..d[2]).contains(&z) {
+                if let Some(list) = self.cells.get((x + d[0] * (y + d[1] * z)) as usize) {
+                    for &t in list {
+                        visit(t, best);
+                    }
+                }
+            }
+        };
         let max_ring = d.iter().copied().max().unwrap_or(1) + 2;
         let mut settled = false;
         for ring in 0..=max_ring {
             // Every triangle not yet seen lies outside the cube of rings searched so far, this far at least.
-            if ring > 0 && best <= ((ring - 1) as f64 + inner) * self.cell {
+            let reach = ((ring - 1) as f64 + inner) * self.cell;
+            if ring > 0 && best <= reach * reach {
                 settled = true;
                 break;
             }
+            // The cells on the shell of the cube `ring` cells out: whole columns on its four sides, the top and
+            // bottom cell of the columns inside.
             for x in (c[0] - ring).max(0)..=(c[0] + ring).min(d[0] - 1) {
                 for y in (c[1] - ring).max(0)..=(c[1] + ring).min(d[1] - 1) {
-                    for z in (c[2] - ring).max(0)..=(c[2] + ring).min(d[2] - 1) {
-                        let on_shell = (x - c[0]).abs() == ring
-                            || (y - c[1]).abs() == ring
-                            || (z - c[2]).abs() == ring;
-                        if !on_shell {
-                            continue;
+                    if ring == 0 || (x - c[0]).abs() == ring || (y - c[1]).abs() == ring {
+                        for z in (c[2] - ring).max(0)..=(c[2] + ring).min(d[2] - 1) {
+                            cell(x, y, z, &mut best);
                         }
-                        if let Some(list) = self.cells.get((x + d[0] * (y + d[1] * z)) as usize) {
-                            for &t in list {
-                                let t = &self.tris[t as usize];
-                                best =
-                                    best.min(closest_on_triangle(p, t[0], t[1], t[2]).distance(p));
-                            }
-                        }
+                    } else {
+                        cell(x, y, c[2] - ring, &mut best);
+                        cell(x, y, c[2] + ring, &mut best);
                     }
                 }
             }
         }
         if !settled {
             // Far outside the grid: look at everything.
-            for t in &self.tris {
-                best = best.min(closest_on_triangle(p, t[0], t[1], t[2]).distance(p));
+            for t in 0..self.tris.len() as u32 {
+                visit(t, &mut best);
             }
         }
-        best
+        best.sqrt()
     }
 }
 

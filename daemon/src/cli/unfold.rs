@@ -3,7 +3,7 @@
 use anyhow::{bail, Context};
 use foldmold_core::export;
 use foldmold_core::material::Materials;
-use foldmold_core::settings::{Grouping, OpenFaces, Settings, Units};
+use foldmold_core::settings::{Detail, Grouping, OpenFaces, Settings, Units};
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -84,12 +84,20 @@ pub struct Args {
     /// The material of an OBJ group's faces: `--group-material lid=cardstock`. Repeatable.
     #[arg(long = "group-material", value_parser = parse_group_material)]
     pub group_materials: Vec<(String, String)>,
-    /// Simplify the mesh to at most this many faces before unfolding.
-    #[arg(long, conflicts_with = "facet_size")]
-    pub faces: Option<usize>,
+    /// Simplify the mesh to at most this many faces before unfolding, or `all` to keep every face as modelled.
+    /// By default a fine mesh (a scan, a sculpt) is simplified within `--detail`'s deviation budget.
+    #[arg(long, conflicts_with = "facet_size", value_parser = parse_faces)]
+    pub faces: Option<Faces>,
     /// Simplify the mesh to faces of about this size, mm.
     #[arg(long)]
     pub facet_size: Option<f64>,
+    /// How closely a fine mesh's simplified surface follows the model: fine (0.5 % of its size), standard
+    /// (1 %, the default), coarse (2 %) or as-modelled (every face).
+    #[arg(long, value_parser = ["fine", "standard", "coarse", "as-modelled"])]
+    pub detail: Option<String>,
+    /// The deviation budget of `--detail` in mm instead of a share of the model's size.
+    #[arg(long)]
+    pub max_deviation: Option<f64>,
     /// Split every face this many times before unfolding (finer facets, same surface).
     #[arg(long)]
     pub subdivide: Option<u32>,
@@ -198,6 +206,24 @@ fn parse_joint_groups(s: &str) -> Result<foldmold_core::settings::JointGroups, S
     })
 }
 
+/// `--faces`: a face count, or every face.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Faces {
+    /// Keep every face as modelled.
+    All,
+    /// Simplify to at most this many.
+    Count(usize),
+}
+
+fn parse_faces(s: &str) -> Result<Faces, String> {
+    if s.eq_ignore_ascii_case("all") {
+        return Ok(Faces::All);
+    }
+    s.parse()
+        .map(Faces::Count)
+        .map_err(|_| format!("{s:?}: give a face count (e.g. 2000) or `all` to keep every face"))
+}
+
 fn parse_group_material(s: &str) -> Result<(String, String), String> {
     let (g, m) = s
         .split_once('=')
@@ -303,9 +329,29 @@ impl Args {
         for (g, m) in &self.group_materials {
             s.group_materials.insert(g.clone(), m.clone());
         }
-        if self.faces.is_some() {
-            s.faces = self.faces;
-            s.facet_size = None;
+        match self.faces {
+            Some(Faces::All) => {
+                s.detail = Detail::AsModelled;
+                s.faces = None;
+                s.facet_size = None;
+                s.max_deviation = None;
+            }
+            Some(Faces::Count(n)) => {
+                s.faces = Some(n);
+                s.facet_size = None;
+            }
+            None => {}
+        }
+        if let Some(d) = &self.detail {
+            s.detail = match d.as_str() {
+                "fine" => Detail::Fine,
+                "coarse" => Detail::Coarse,
+                "as-modelled" => Detail::AsModelled,
+                _ => Detail::Standard,
+            };
+        }
+        if self.max_deviation.is_some() {
+            s.max_deviation = self.max_deviation;
         }
         if self.facet_size.is_some() {
             s.facet_size = self.facet_size;
@@ -462,14 +508,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         r.utilisation * 100.0
     );
     eprintln!(
-        "cut {:.0} mm, score {:.0} mm, {} seams; {:.0} ms (import {:.0}, unfold {:.0}, pack {:.0})",
+        "cut {:.0} mm, score {:.0} mm, {} seams; {:.0} ms (import {:.0}, resolution {:.0}, compensation {:.0}, \
+         unfold {:.0}, pack {:.0}, ribs {:.0})",
         r.cut_mm,
         r.score_mm,
         r.seams,
         start.elapsed().as_secs_f64() * 1e3,
         r.import_s * 1e3,
+        r.resolution_s * 1e3,
+        r.compensation_s * 1e3,
         r.unfold_s * 1e3,
-        r.layout_s * 1e3
+        r.layout_s * 1e3,
+        r.ribs_s * 1e3
     );
     if r.offset_mm > 0.0 {
         eprintln!(

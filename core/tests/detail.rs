@@ -1,0 +1,138 @@
+//! The default face resolution (`Settings::detail`, `max_deviation`): fine meshes are simplified to the
+//! coarsest surface within the deviation budget that unfolds into the fewest pieces, coarse ones are left
+//! alone, and the material's smallest foldable face is a floor.
+
+use foldmold_core::generate;
+use foldmold_core::settings::{Detail, Settings};
+use std::path::PathBuf;
+
+fn real(name: &str) -> (String, Vec<u8>) {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/meshes/real")
+        .join(name);
+    (name.to_string(), std::fs::read(&path).unwrap())
+}
+
+fn fitted() -> Settings {
+    Settings {
+        fit_size: Some(150.0),
+        sheet: "a4".into(),
+        ribs: [0, 0, 0],
+        no_compensation: true,
+        ..Settings::default()
+    }
+}
+
+#[test]
+fn a_scan_is_simplified_within_one_percent_of_its_size_into_fewer_pieces() {
+    let (name, bytes) = real("spot.obj");
+    let simplified = generate(&name, &bytes, &fitted()).unwrap();
+    let full = generate(
+        &name,
+        &bytes,
+        &Settings {
+            detail: Detail::AsModelled,
+            ..fitted()
+        },
+    )
+    .unwrap();
+    let r = &simplified.report;
+    assert_eq!(r.simplified_from, Some(5856));
+    let deviation = r.deviation_mm.unwrap();
+    assert!(deviation > 0.5 && deviation <= 1.5, "{deviation}");
+    assert!(r.faces < 5856 / 2, "{}", r.faces);
+    assert_eq!(simplified.pattern.mesh.simplified_from, Some(5856));
+    assert_eq!(full.report.faces, 5856);
+    assert_eq!(full.report.simplified_from, None);
+    assert!(
+        r.islands * 2 < full.report.islands,
+        "{} islands simplified, {} as modelled",
+        r.islands,
+        full.report.islands
+    );
+    assert!(r.islands <= 15, "{} islands", r.islands);
+}
+
+#[test]
+fn max_deviation_sets_the_budget_in_mm() {
+    let (name, bytes) = real("spot.obj");
+    let tight = generate(
+        &name,
+        &bytes,
+        &Settings {
+            max_deviation: Some(1.0),
+            ..fitted()
+        },
+    )
+    .unwrap();
+    let coarse = generate(
+        &name,
+        &bytes,
+        &Settings {
+            detail: Detail::Coarse,
+            ..fitted()
+        },
+    )
+    .unwrap();
+    assert!(tight.report.deviation_mm.unwrap() <= 1.0);
+    assert!(coarse.report.deviation_mm.unwrap() <= 3.0);
+    assert!(coarse.report.deviation_mm.unwrap() > 1.0);
+    assert!(tight.report.faces > coarse.report.faces);
+}
+
+#[test]
+fn coarse_meshes_are_left_as_they_are() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/grip.obj");
+    let bytes = std::fs::read(path).unwrap();
+    let g = generate("grip.obj", &bytes, &Settings::default()).unwrap();
+    assert_eq!(g.report.faces, 1200);
+    assert_eq!(g.report.simplified_from, None);
+    assert_eq!(g.report.deviation_mm, None);
+}
+
+#[test]
+fn the_material_sets_the_smallest_face() {
+    // Spot at 80 mm in cardboard (faces no smaller than 8 mm): the budget (0.8 mm) would keep far smaller
+    // faces, so the material's floor simplifies further and says so; at 4 mm the floor would lose the shape,
+    // so it is kept and the warning says the model is too small for the material.
+    let (name, bytes) = real("spot.obj");
+    let small = Settings {
+        fit_size: Some(80.0),
+        material: "cardboard".into(),
+        ..fitted()
+    };
+    let g = generate(&name, &bytes, &small).unwrap();
+    let codes: Vec<&str> = g.pattern.warnings.iter().map(|w| w.code.as_str()).collect();
+    assert!(codes.contains(&"detail-limited"), "{codes:?}");
+    let area = 2.0 * 80.0 * 80.0; // well above spot's surface at 80 mm
+    let most = (area / (3f64.sqrt() / 4.0 * 64.0)).ceil() as usize;
+    assert!(g.report.faces <= most, "{} faces", g.report.faces);
+    let tiny = Settings {
+        fit_size: Some(4.0),
+        ..small
+    };
+    let g = generate(&name, &bytes, &tiny).unwrap();
+    let codes: Vec<&str> = g.pattern.warnings.iter().map(|w| w.code.as_str()).collect();
+    assert!(codes.contains(&"detail-too-fine"), "{codes:?}");
+}
+
+#[test]
+fn contradicting_resolution_settings_are_refused() {
+    let s = Settings {
+        detail: Detail::AsModelled,
+        max_deviation: Some(1.0),
+        ..Settings::default()
+    };
+    assert_eq!(s.validate().unwrap_err().field, "max_deviation");
+    for bad in [0.0, -1.0, f64::NAN, 5000.0] {
+        let s = Settings {
+            max_deviation: Some(bad),
+            ..Settings::default()
+        };
+        assert_eq!(s.validate().unwrap_err().field, "max_deviation", "{bad}");
+    }
+    let json = r#"{"detail": "as_modelled"}"#;
+    let s: Settings = serde_json::from_str(json).unwrap();
+    assert_eq!(s.detail, Detail::AsModelled);
+    assert!(serde_json::from_str::<Settings>(r#"{"detail": "rough"}"#).is_err());
+}
