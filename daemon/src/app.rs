@@ -1288,7 +1288,11 @@ impl App {
             }),
         };
         let wall = Duration::from_secs(self.config.limits.generation_seconds.clamp(1, 120));
-        match run_child(&request, &[], &self.child_limits(wall)).await {
+        // Dropped with this future when the client goes away (the process is killed with it): counted abandoned.
+        let running = self.metrics.render_started();
+        let answer = run_child(&request, &[], &self.child_limits(wall)).await;
+        running.finished();
+        match answer {
             Ok(ChildAnswer::Rendered { .. }) => {
                 let bytes = tokio::fs::read(&tmp.0).await?;
                 if let Err(e) = tokio::fs::rename(&tmp.0, &cached).await {

@@ -279,6 +279,9 @@ pub struct Limits {
     pub request_seconds: u64,
     /// Seconds a client may leave between two pieces of a request's body; past it the request is dropped.
     pub body_idle_seconds: u64,
+    /// Seconds a client has to send a request's headers, from opening its connection (or from the end of the
+    /// previous answer on a kept-alive one); past it the connection is closed.
+    pub header_read_seconds: u64,
     /// Requests handled at once; past it a request is answered 503 at once (open event streams do not count).
     pub max_requests: usize,
     /// Per-person overrides, by name.
@@ -306,6 +309,7 @@ impl Default for Limits {
             max_stored_mib: 512,
             request_seconds: 300,
             body_idle_seconds: 30,
+            header_read_seconds: 20,
             max_requests: 512,
             people: BTreeMap::new(),
         }

@@ -23,6 +23,7 @@ pub mod generate;
 pub mod limits;
 pub mod metrics;
 pub mod model;
+pub mod server;
 pub mod store;
 pub mod workshop;
 
@@ -32,7 +33,7 @@ pub use store::{PgStore, SqliteStore, Store};
 use app::App;
 use devices::Device;
 use foldmold_drivers::Cutter;
-use std::future::{Future, IntoFuture};
+use std::future::Future;
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -193,10 +194,8 @@ async fn run(
         stopping.stop_cuts(Duration::from_secs(30)).await;
     });
     let router = api::router(app.clone());
-    let token = app.shutdown.clone();
-    let server = axum::serve(listener, router)
-        .with_graceful_shutdown(async move { token.cancelled().await })
-        .into_future();
+    let header_read = Duration::from_secs(app.config.limits.header_read_seconds.max(1));
+    let server = server::serve(listener, router, header_read, app.shutdown.clone());
     // Open requests get a few seconds to finish once the daemon is stopping, never more: the stop must end within
     // systemd's TimeoutStopSec whatever a client does.
     let drained = async {
@@ -204,7 +203,7 @@ async fn run(
         tokio::time::sleep(REQUEST_DRAIN).await;
     };
     tokio::select! {
-        served = server => served?,
+        () = server => {}
         () = drained => tracing::warn!(
             "requests were still open {} s after the stop began; they are dropped",
             REQUEST_DRAIN.as_secs()

@@ -1,6 +1,7 @@
 //! The measurements behind `/metrics`, kept and written (OpenMetrics text) by the `prometheus-client` crate.
 
 use prometheus_client::encoding::EncodeLabelSet;
+use prometheus_client::metrics::counter::Counter;
 use prometheus_client::metrics::family::Family;
 use prometheus_client::metrics::gauge::Gauge;
 use prometheus_client::metrics::histogram::Histogram;
@@ -11,6 +12,33 @@ use prometheus_client::registry::Registry;
 pub struct Metrics {
     generation: Histogram,
     cut: Histogram,
+    renders: Gauge,
+    renders_abandoned: Counter,
+}
+
+/// One PNG render being drawn, from [`Metrics::render_started`]: counted in `foldmold_renders_running` until
+/// dropped; dropped before [`RenderRunning::finished`] (its client went away), it also counts in
+/// `foldmold_renders_abandoned_total`.
+#[derive(Debug)]
+pub struct RenderRunning<'a> {
+    metrics: &'a Metrics,
+    finished: bool,
+}
+
+impl RenderRunning<'_> {
+    /// The render ended (drawn, refused or failed), not abandoned.
+    pub fn finished(mut self) {
+        self.finished = true;
+    }
+}
+
+impl Drop for RenderRunning<'_> {
+    fn drop(&mut self) {
+        self.metrics.renders.dec();
+        if !self.finished {
+            self.metrics.renders_abandoned.inc();
+        }
+    }
 }
 
 const GENERATION_BOUNDS: &[f64] = &[0.1, 0.5, 1.0, 2.0, 5.0, 10.0, 30.0, 60.0, 120.0, 300.0];
@@ -34,6 +62,8 @@ impl Default for Metrics {
         Metrics {
             generation: Histogram::new(GENERATION_BOUNDS.iter().copied()),
             cut: Histogram::new(CUT_BOUNDS.iter().copied()),
+            renders: Gauge::default(),
+            renders_abandoned: Counter::default(),
         }
     }
 }
@@ -48,8 +78,19 @@ impl Metrics {
         self.cut.observe(seconds);
     }
 
+    /// A PNG render starts drawing (in its process).
+    pub fn render_started(&self) -> RenderRunning<'_> {
+        self.renders.inc();
+        RenderRunning {
+            metrics: self,
+            finished: false,
+        }
+    }
+
     /// The text for `/metrics`: jobs by state (`foldmold_jobs`), generation and cut time
-    /// (`foldmold_generation_seconds`, `foldmold_cut_seconds`), device states (`foldmold_device_state`). The job
+    /// (`foldmold_generation_seconds`, `foldmold_cut_seconds`), device states (`foldmold_device_state`), PNG renders
+    /// drawing now (`foldmold_renders_running`) and stopped because their client went away
+    /// (`foldmold_renders_abandoned_total`). The job
     /// and device gauges are read at each scrape (from the store and the devices), the histograms are kept.
     pub fn render(
         &self,
@@ -76,6 +117,16 @@ impl Metrics {
             "foldmold_cut_seconds",
             "Time to cut one page",
             self.cut.clone(),
+        );
+        registry.register(
+            "foldmold_renders_running",
+            "PNG renders being drawn now",
+            self.renders.clone(),
+        );
+        registry.register(
+            "foldmold_renders_abandoned",
+            "PNG renders stopped because their client went away",
+            self.renders_abandoned.clone(),
         );
         let device_state = Family::<DeviceLabel, Gauge>::default();
         for (id, state) in devices {
@@ -149,6 +200,18 @@ mod tests {
             "{text}"
         );
         assert!(text.contains("foldmold_cut_seconds_count 0"), "{text}");
+        let drawn = m.render_started();
+        let gone = m.render_started();
+        let two = m.render(&[], &[]);
+        assert!(two.contains("foldmold_renders_running 2"), "{two}");
+        drawn.finished();
+        drop(gone);
+        let after = m.render(&[], &[]);
+        assert!(after.contains("foldmold_renders_running 0"), "{after}");
+        assert!(
+            after.contains("foldmold_renders_abandoned_total 1"),
+            "{after}"
+        );
         assert!(
             text.contains("foldmold_device_state{device=\"sim\",state=\"idle\"} 1"),
             "{text}"

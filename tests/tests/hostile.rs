@@ -192,15 +192,48 @@ async fn a_generation_past_its_time_is_stopped_its_output_discarded_and_the_work
 async fn hostile_patterns_are_refused_before_they_are_stored_or_planned() {
     let d = daemon("").await;
     let ana = d.client(&d.token("ana", Role::Maker).await);
-    // 150,000 paths (the default limit is 100,000).
+    // 300,000 paths (the default limit is 100,000): refused when the count passes the limit, while reading.
     let mut p = squares_pattern(1, 40.0);
     let path = json!({ "page": 0, "kind": "score", "piece": "P0", "closed": false, "points": [[30.0, 30.0], [40.0, 40.0]] });
-    p["paths"] = Value::Array(vec![path; 150_000]);
+    p["paths"] = Value::Array(vec![path.clone(); 300_000]);
+    let r = ana.submit_pattern(p).await;
+    assert_eq!(r.status, 422, "{:?}", r.json);
+    assert_eq!(r.json["field"], "pattern");
+    let msg = r.json["message"].as_str().unwrap();
+    assert!(
+        msg.contains("more than 100000 paths") && msg.contains("limits.max_pattern_paths"),
+        "{msg}"
+    );
+    healthy(&d).await;
+    // The reading stops at the limit: a document cut off after its 100,001st path is refused for the limit (a
+    // parse of the whole text would have said it is cut off).
+    let mut p = squares_pattern(1, 40.0);
+    p["paths"] = Value::Array(vec![path.clone(); 100_001]);
+    let mut body = serde_json::to_vec(&json!({ "pattern": p })).unwrap();
+    let cut = body.len() - 200;
+    body.truncate(cut);
+    let r = ana
+        .http
+        .post(format!("{}/api/v1/jobs", d.base))
+        .bearer_auth(d.token("bo", Role::Maker).await)
+        .header("content-type", "application/json")
+        .body(body)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status().as_u16(), 422);
+    let answer: Value = r.json().await.unwrap();
+    let msg = answer["message"].as_str().unwrap();
+    assert!(msg.contains("limits.max_pattern_paths"), "{msg}");
+    // Pieces are bounded as paths are.
+    let mut p = squares_pattern(1, 40.0);
+    let piece = p["pieces"][0].clone();
+    p["pieces"] = Value::Array(vec![piece; 100_001]);
     let r = ana.submit_pattern(p).await;
     assert_eq!(r.status, 422, "{:?}", r.json);
     let msg = r.json["message"].as_str().unwrap();
     assert!(
-        msg.contains("150000 paths") && msg.contains("limits.max_pattern_paths"),
+        msg.contains("more than 100000 pieces") && msg.contains("limits.max_pattern_paths"),
         "{msg}"
     );
     healthy(&d).await;
@@ -219,7 +252,8 @@ async fn hostile_patterns_are_refused_before_they_are_stored_or_planned() {
     assert_eq!(r.status, 422, "{:?}", r.json);
     let msg = r.json["message"].as_str().unwrap();
     assert!(
-        msg.contains("1000000 points") && msg.contains("limits.max_path_points"),
+        msg.contains("path 0 has more than 100000 points")
+            && msg.contains("limits.max_path_points"),
         "{msg}"
     );
     // A path past its sheet (the Cameo would clamp it to the edge).
@@ -546,5 +580,86 @@ async fn pages_carry_a_content_security_policy_and_nosniff() {
         r.headers().get("x-content-type-options").unwrap(),
         "nosniff"
     );
+    d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_trickles_or_never_ends_its_headers_is_dropped_at_the_header_limit() {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    use tokio::net::TcpStream;
+    let d = daemon("[limits]\nheader_read_seconds = 2\n").await;
+    let addr = d.base.trim_start_matches("http://").to_string();
+    let start = Instant::now();
+    // Part of a request, then silence.
+    let mut silent = TcpStream::connect(&addr).await.unwrap();
+    silent
+        .write_all(b"GET /healthz HTTP/1.1\r\nHost: foldmold\r\nX-Wait: ")
+        .await
+        .unwrap();
+    // A header trickled a byte every 200 ms, never ended.
+    let mut trickler = TcpStream::connect(&addr).await.unwrap();
+    let trickle = tokio::spawn(async move {
+        trickler
+            .write_all(b"GET /healthz HTTP/1.1\r\nHost: foldmold\r\nX-Slow: ")
+            .await
+            .unwrap();
+        let mut buf = [0u8; 64];
+        loop {
+            tokio::time::sleep(Duration::from_millis(200)).await;
+            if trickler.write_all(b"a").await.is_err() {
+                return start.elapsed();
+            }
+            // Closed by the daemon: the read ends (0 bytes) or fails (reset) at once.
+            if let Ok(r) =
+                tokio::time::timeout(Duration::from_millis(1), trickler.read(&mut buf)).await
+            {
+                if matches!(r, Ok(0) | Err(_)) {
+                    return start.elapsed();
+                }
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(30),
+                "the trickling client was never dropped"
+            );
+        }
+    });
+    // Meanwhile everyone else is answered, and a client whose headers take less than the limit too.
+    for _ in 0..4 {
+        healthy(&d).await;
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    let mut slowish = TcpStream::connect(&addr).await.unwrap();
+    for part in [
+        &b"GET /healthz HTTP/1.1\r\n"[..],
+        b"Host: foldmold\r\n",
+        b"Connection: close\r\n\r\n",
+    ] {
+        slowish.write_all(part).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(300)).await;
+    }
+    let mut answer = Vec::new();
+    slowish.read_to_end(&mut answer).await.unwrap();
+    assert!(
+        answer.starts_with(b"HTTP/1.1 200"),
+        "{}",
+        String::from_utf8_lossy(&answer)
+    );
+    // The silent one is closed at its limit, with nothing sent back.
+    let mut buf = [0u8; 256];
+    let read = tokio::time::timeout(Duration::from_secs(15), silent.read(&mut buf))
+        .await
+        .expect("the connection with unfinished headers was still open 15 s after its 2 s limit");
+    let closed_after = start.elapsed();
+    assert!(matches!(read, Ok(0) | Err(_)), "{read:?}");
+    assert!(
+        closed_after >= Duration::from_millis(1500) && closed_after < Duration::from_secs(6),
+        "closed after {closed_after:?}, the limit is 2 s"
+    );
+    let dropped_after = trickle.await.unwrap();
+    assert!(
+        dropped_after >= Duration::from_millis(1500) && dropped_after < Duration::from_secs(6),
+        "the trickling client was dropped after {dropped_after:?}, the limit is 2 s"
+    );
+    healthy(&d).await;
     d.stop().await;
 }

@@ -86,7 +86,8 @@ pub async fn submit(
     let limit = app.config.limits.upload_bytes_of(&person.name);
     let too_large = || {
         Error::TooLarge(format!(
-            "the upload is larger than {} MiB, the limit for {}; simplify or decimate the mesh",
+            "the upload is larger than {} MiB, the limit for {} (limits.max_upload_mib); simplify or decimate \
+             the mesh",
             limit >> 20,
             person.name
         ))
@@ -104,12 +105,16 @@ pub async fn submit(
         if bytes.len() as u64 > limit {
             return Err(too_large());
         }
+        // Counted before anything is built from it: a hostile document costs its bytes, not its parse.
+        let limits = WorkLimits::from(&app.config.limits);
+        crate::limits::prescan_submission(&bytes, &limits)?;
         let submission: PatternSubmission = parse_json(&bytes)?;
+        drop(bytes);
         let text = submission.pattern.to_string();
         let pattern =
             Pattern::from_json(&text).map_err(|e| Error::invalid("pattern", e.to_string()))?;
         check_pattern(&submission.pattern, &pattern)?;
-        crate::limits::check_pattern(&pattern, &WorkLimits::from(&app.config.limits))?;
+        crate::limits::check_pattern(&pattern, &limits)?;
         let json = pattern.to_json();
         app.check_storage(
             &person,
