@@ -84,8 +84,8 @@ def main():
     results.append(("one face of 100,000 corners", mesh("disc.obj", disc.encode())[0]))
     results.append(("a 20 MB number", mesh("big.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 " + b"9" * (20 << 20) + b"\nf 1 2 3\n")[0]))
     results.append(("14 MB of settings", mesh("box.obj", box(), json.dumps({"sheet": "a" * (14 << 20)}))[0]))
-    many = dict(square, paths=[dict(square["paths"][0])] * 150000)
-    results.append(("150,000 paths", pattern(many)[0]))
+    many = dict(square, paths=[dict(square["paths"][0])] * 300000)
+    results.append(("300,000 paths", pattern(many)[0]))
     one = dict(square, paths=[dict(square["paths"][0], closed=False,
                                    points=[[30 + (i % 100) * 0.1, 30 + (i // 10000) * 0.1] for i in range(1000000)])])
     results.append(("one path of 1,000,000 points", pattern(one)[0]))
