@@ -11,8 +11,10 @@
 //! `202` answered exists once with the content sent, nothing exists that was refused, event ids increase and
 //! every event seen before is still there unchanged, every job's last state event names its state, and every
 //! cut started in the last run matches an operator's cut request of that run (device, job, page). After each
-//! restart: jobs that were `generating` went back to `queued`, jobs that were `cutting` are `interrupted`, and no
-//! cut started by itself. At the end every job is `done` and no page was started again after it was cut whole.
+//! restart: jobs that were `generating` went back to `queued` (or, generating at an earlier kill too, are
+//! `failed` as poison jobs, not tried a third time), jobs that were `cutting` are `interrupted`, and no cut
+//! started by itself. At the end every job but the poison jobs is `done` and no page was started again after it
+//! was cut whole.
 //!
 //! It lives in the `foldmold` package because only here does Cargo name the binary (`CARGO_BIN_EXE_foldmold`).
 
@@ -434,6 +436,14 @@ struct StoredJob {
     pattern: Option<String>,
     pages: Option<i64>,
     pages_cut: i64,
+    error: Option<String>,
+}
+
+impl StoredJob {
+    /// Failed for having been generating during two crashes of the daemon (a poison job, not tried again).
+    fn poisoned(&self) -> bool {
+        self.state == "failed" && self.error.as_deref() == Some(foldmold_daemon::store::POISONED)
+    }
 }
 
 type StoredEvent = (
@@ -467,7 +477,7 @@ async fn read_store(dir: &Path) -> Snapshot {
         .collect();
     assert_eq!(check, ["ok"], "PRAGMA integrity_check");
     let jobs = sqlx::query(
-        "SELECT id, state, owner, mesh_sha256, pattern_sha256, pages, pages_cut FROM jobs ORDER BY id",
+        "SELECT id, state, owner, mesh_sha256, pattern_sha256, pages, pages_cut, error FROM jobs ORDER BY id",
     )
     .fetch_all(&mut db)
     .await
@@ -484,6 +494,7 @@ async fn read_store(dir: &Path) -> Snapshot {
             pattern,
             pages: r.get("pages"),
             pages_cut: r.get("pages_cut"),
+            error: r.get("error"),
         }
     })
     .collect();
@@ -753,6 +764,7 @@ async fn sigkill_at_random_points_loses_duplicates_and_recuts_nothing() {
     let mut lengths = log_lengths(dir);
     let mut kills: BTreeMap<KillAt, (usize, usize)> = BTreeMap::new();
     let (mut recovered_generating, mut recovered_cutting, mut cut_starts) = (0, 0, 0);
+    let mut poisoned = 0;
 
     for run in 0..=KILLS {
         let daemon = Daemon::start(dir).await;
@@ -764,14 +776,27 @@ async fn sigkill_at_random_points_loses_duplicates_and_recuts_nothing() {
                 if j.state == "generating" {
                     recovered_generating += 1;
                     let h = history(&base, &op, j.id).await;
+                    // Queued again, unless it was generating during an earlier crash too: then it is a poison
+                    // job, failed and not tried a third time.
+                    let crashed_before = h.iter().any(|e| {
+                        e.0 <= last_event
+                            && e.1 == "system"
+                            && e.2 == "generating"
+                            && e.3 == "queued"
+                    });
+                    let to = if crashed_before { "failed" } else { "queued" };
                     assert!(
                         h.iter().any(|e| e.0 > last_event
                             && e.1 == "system"
                             && e.2 == "generating"
-                            && e.3 == "queued"),
-                        "job {} was generating at the kill: {h:?}",
-                        j.id
+                            && e.3 == to),
+                        "job {} was generating at the kill (and {}at an earlier one): {h:?}",
+                        j.id,
+                        if crashed_before { "" } else { "not " }
                     );
+                    if crashed_before {
+                        poisoned += 1;
+                    }
                 }
                 if j.state == "cutting" {
                     recovered_cutting += 1;
@@ -821,7 +846,11 @@ async fn sigkill_at_random_points_loses_duplicates_and_recuts_nothing() {
                 let jobs = list["jobs"].as_array().unwrap();
                 let open: Vec<String> = jobs
                     .iter()
-                    .filter(|j| j["state"] != "done")
+                    .filter(|j| {
+                        j["state"] != "done"
+                            && !(j["state"] == "failed"
+                                && j["error"] == foldmold_daemon::store::POISONED)
+                    })
                     .map(|j| format!("{} {}", j["id"], j["state"]))
                     .collect();
                 if accepted(&l) >= JOBS && open.is_empty() {
@@ -975,7 +1004,7 @@ async fn sigkill_at_random_points_loses_duplicates_and_recuts_nothing() {
     }
     let all_whole: BTreeSet<String> = whole.keys().cloned().collect();
     let mut pages = 0;
-    for j in &snap.jobs {
+    for j in snap.jobs.iter().filter(|j| !j.poisoned()) {
         assert_eq!(j.state, "done", "job {} ends done", j.id);
         assert_eq!(Some(j.pages_cut), j.pages);
         for page in 0..j.pages.unwrap() {
@@ -1016,10 +1045,16 @@ async fn sigkill_at_random_points_loses_duplicates_and_recuts_nothing() {
         .iter()
         .filter(|s| matches!(s.outcome, Outcome::Refused(_)))
         .count();
+    // Every poison job is one the recovery checks saw generating at two kills; every other job is done (above).
+    assert_eq!(
+        snap.jobs.iter().filter(|j| j.poisoned()).count(),
+        poisoned,
+        "poison jobs"
+    );
     println!(
         "soak seed {seed}: {} jobs ({meshes} meshes, {} patterns), {} accepted, {lost} answers lost to a kill \
          ({lost_stored} of them stored), {refused} refused; kills (at: tried, hit) {kills:?}; recovered {recovered_generating} \
-         generating → queued, {recovered_cutting} cutting → interrupted; {} cut requests, {cut_starts} cut starts, \
+         generating ({poisoned} of them poison jobs, failed at a second crash), {recovered_cutting} cutting → interrupted; {} cut requests, {cut_starts} cut starts, \
          {complete} cuts complete for {pages} pages ({recut} cut again after a kill hid their end); {} events; {:.1} s",
         snap.jobs.len(),
         snap.jobs.len() - meshes,
