@@ -13,6 +13,8 @@
 # (default 3), wall clock and CPU (user + sys). Export Paper Model: one run of its export operator (unfold, tabs,
 # page layout, PDF) timed inside Blender by bench/epm_unfold.py, so Blender's start-up and the import are not in
 # it; a run that takes longer than the timeout (default 300 s, Blender's start-up included) shows as "> N s".
+# The last column is how many times FoldMold's whole run fits in the add-on's unfold call. Without `blender` on
+# PATH the add-on's side is skipped (said on stdout and stderr) and FoldMold's times are still measured.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -27,7 +29,7 @@ while (($#)); do
         --epm-timeout) epm_timeout="$2"; shift 2 ;;
         --runs) runs="$2"; shift 2 ;;
         --no-epm) use_epm=0; shift ;;
-        -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
         -*) echo "unknown option $1 (see --help)" >&2; exit 2 ;;
         *) meshes+=("$1"); shift ;;
     esac
@@ -38,8 +40,12 @@ if [[ ! -x "$foldmold" ]]; then
     exit 1
 fi
 if ((use_epm)) && ! command -v blender >/dev/null; then
-    echo "no blender on PATH: apt-get install -y blender (or run with --no-epm)" >&2
-    exit 1
+    # Still worth running: FoldMold's own times on the same meshes and settings.
+    echo "Export Paper Model SKIPPED: no \`blender\` on PATH (apt-get install -y blender, which ships the add-on);" \
+        "timing FoldMold alone" >&2
+    echo "Export Paper Model: skipped (no \`blender\` on PATH)."
+    echo
+    use_epm=0
 fi
 
 if ((${#meshes[@]} == 0)); then
@@ -116,8 +122,8 @@ if ((use_epm)); then
         2>/dev/null | grep -m1 '^VERSIONS ' | cut -d' ' -f2-)"
     echo "$versions; A4 portrait, 5 mm margin, fitted to 150 mm; FoldMold best of $runs runs; $(nproc) cores; $(date -u '+%Y-%m-%d %H:%M UTC')"
     echo
-    echo "| mesh | faces | FoldMold islands | sheets | ms (wall) | ms (CPU) | EPM islands | sheets | s (wall) | s (CPU) |"
-    echo "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
+    echo "| mesh | faces | FoldMold islands | sheets | ms (wall) | ms (CPU) | EPM islands | sheets | s (wall) | s (CPU) | EPM wall / FoldMold wall |"
+    echo "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
 else
     echo "FoldMold, A4 portrait, 5 mm margin, fitted to 150 mm; best of $runs runs; $(nproc) cores; $(date -u '+%Y-%m-%d %H:%M UTC')"
     echo
@@ -141,16 +147,17 @@ for mesh in "${meshes[@]}"; do
     echo "$name: Export Paper Model" >&2
     result="$(epm_once "$mesh")"
     if [[ -z "$result" ]]; then
-        epm="– | – | > $epm_timeout s | –"
+        epm="– | – | > $epm_timeout s | – | > $(python3 -c "print(f'{$epm_timeout * 1000 / max($wall_ms, 1):.0f}')")×"
     else
-        epm="$(python3 - "$result" "$faces" <<'EOF'
+        epm="$(python3 - "$result" "$faces" "$wall_ms" <<'EOF'
 import json, sys
 r = json.loads(sys.argv[1])
+ratio = f'{r["unfold_s"] * 1000 / max(float(sys.argv[3]), 1):.0f}×'
 if r["error"]:
     islands = r["islands"] if r["islands"] is not None else "–"
-    print(f'{islands} | failed: {r["error"]} | {r["unfold_s"]:.2f} | {r["unfold_cpu_s"]:.2f}')
+    print(f'{islands} | failed: {r["error"]} | {r["unfold_s"]:.2f} | {r["unfold_cpu_s"]:.2f} | –')
 else:
-    print(f'{r["islands"]} | {r["pages"]} | {r["unfold_s"]:.2f} | {r["unfold_cpu_s"]:.2f}')
+    print(f'{r["islands"]} | {r["pages"]} | {r["unfold_s"]:.2f} | {r["unfold_cpu_s"]:.2f} | {ratio}')
 if str(r["faces"]) != sys.argv[2]:
     print(f'note: Blender imported {r["faces"]} faces, FoldMold {sys.argv[2]}', file=sys.stderr)
 EOF

@@ -1203,11 +1203,17 @@ impl App {
                 std::env::current_exe().unwrap_or_else(|_| "foldmold".into())
             }
         });
+        let threads = l.threads_per_generation();
         ChildLimits {
             program,
             memory_bytes: l.generation_memory_mib.max(64).saturating_mul(1 << 20),
-            cpu_seconds: wall.as_secs().saturating_add(5),
+            // CPU time counts every thread: each may be busy for the whole wall-clock limit.
+            cpu_seconds: wall
+                .as_secs()
+                .saturating_add(5)
+                .saturating_mul(threads as u64),
             wall,
+            threads,
         }
     }
 

@@ -249,6 +249,9 @@ pub struct Limits {
     pub max_upload_mib: u64,
     /// Generation workers running at once.
     pub generation_workers: usize,
+    /// Threads (cores) each generation process spreads its work over (its `RAYON_NUM_THREADS`); 0 gives each
+    /// worker an equal share of the machine's cores (at least one).
+    pub generation_threads: usize,
     /// Seconds one generation may take before it is failed.
     pub generation_seconds: u64,
     /// Faces of the mesh to unfold, after subdivision: a submission over it is refused before any work.
@@ -285,12 +288,25 @@ pub struct Limits {
     pub people: BTreeMap<String, PersonLimits>,
 }
 
+impl Limits {
+    /// The threads one generation process gets: `generation_threads`, or when 0 the machine's cores shared
+    /// equally among the `generation_workers` (at least one each).
+    pub fn threads_per_generation(&self) -> usize {
+        if self.generation_threads > 0 {
+            return self.generation_threads;
+        }
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        (cores / self.generation_workers.max(1)).max(1)
+    }
+}
+
 impl Default for Limits {
     fn default() -> Self {
         Limits {
             max_queued_jobs: 20,
             max_upload_mib: 64,
             generation_workers: 1,
+            generation_threads: 0,
             generation_seconds: 300,
             max_faces: 250_000,
             max_face_corners: 1_000,

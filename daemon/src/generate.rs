@@ -94,6 +94,8 @@ pub struct ChildLimits {
     pub cpu_seconds: u64,
     /// The wall-clock time it is killed at.
     pub wall: Duration,
+    /// The threads it may use (`RAYON_NUM_THREADS` of the process).
+    pub threads: usize,
 }
 
 /// How a generation process ended without an answer.
@@ -136,6 +138,7 @@ pub async fn run_child(
     use tokio::io::{AsyncReadExt, AsyncWriteExt};
     let mut cmd = tokio::process::Command::new(&limits.program);
     cmd.arg("__generate")
+        .env("RAYON_NUM_THREADS", limits.threads.max(1).to_string())
         .stdin(std::process::Stdio::piped())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
@@ -514,6 +517,7 @@ mod tests {
             memory_bytes: 1 << 30,
             cpu_seconds: 10,
             wall: Duration::from_secs(5),
+            threads: 1,
         }
     }
 

@@ -9,6 +9,7 @@
 
 use pdf_writer::types::{LineCapStyle, LineJoinStyle};
 use pdf_writer::{Content, Finish, Name, Pdf, Rect, Ref, TextStr};
+use rayon::prelude::*;
 
 use super::{drawable, PAINT_ORDER};
 use crate::pattern::Pattern;
@@ -68,7 +69,12 @@ pub fn document(p: &Pattern) -> Vec<u8> {
             .pair(Name(b"Name"), TextStr(kind.as_str()));
     }
 
-    for page in 0..pages {
+    // The pages' content streams side by side (the rayon pool the caller runs in), written in page order.
+    let contents: Vec<Vec<u8>> = (0..pages)
+        .into_par_iter()
+        .map(|page| page_content(p, page))
+        .collect();
+    for (page, content) in contents.into_iter().enumerate() {
         let mut pg = pdf.page(page_ref(page));
         pg.parent(tree)
             .media_box(Rect::new(0.0, 0.0, w_pt, h_pt))
@@ -81,7 +87,6 @@ pub fn document(p: &Pattern) -> Vec<u8> {
             }
         }
         pg.finish();
-        let content = page_content(p, page);
         pdf.stream(content_ref(page), &content);
     }
     pdf.finish()

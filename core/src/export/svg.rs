@@ -7,6 +7,7 @@
 //! Strokes are 0.1 mm hairlines without fill. Numbers have at most 4 decimals; the output depends only on the
 //! pattern.
 
+use rayon::prelude::*;
 use std::fmt::Write;
 
 use super::{drawable, num, push_num, PAINT_ORDER, SHEET_GAP_MM};
@@ -29,8 +30,17 @@ pub fn document(p: &Pattern) -> String {
         pages as f64 * h + (pages - 1) as f64 * SHEET_GAP_MM
     };
     let mut out = header(p, w, total_h);
-    for page in 0..pages {
-        sheet_layer(&mut out, p, page, page as f64 * (h + SHEET_GAP_MM));
+    // The sheets side by side (the rayon pool the caller runs in), joined in page order.
+    let layers: Vec<String> = (0..pages)
+        .into_par_iter()
+        .map(|page| {
+            let mut layer = String::new();
+            sheet_layer(&mut layer, p, page, page as f64 * (h + SHEET_GAP_MM));
+            layer
+        })
+        .collect();
+    for layer in layers {
+        out.push_str(&layer);
     }
     out.push_str("</svg>\n");
     out

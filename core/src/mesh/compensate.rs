@@ -136,12 +136,7 @@ fn collapses(mesh: &Mesh, f: usize, positions: &[DVec3], n0: DVec3, a0: f64) -> 
     if n0 == DVec3::ZERO {
         return false;
     }
-    let pts: Vec<DVec3> = mesh.faces[f]
-        .verts
-        .iter()
-        .map(|&v| positions[v as usize])
-        .collect();
-    let nn = super::newell(&pts);
+    let nn = super::newell_at(positions, &mesh.faces[f].verts);
     // Newell's vector is twice the area times the normal: its part along the old normal is the area that faces
     // the old way.
     nn.dot(n0) * 0.5 <= MIN_AREA_RATIO * a0
@@ -155,34 +150,76 @@ fn limit(mesh: &Mesh, full: &[DVec3]) -> (Vec<DVec3>, Vec<f64>, usize) {
     let normals: Vec<DVec3> = (0..mesh.faces.len()).map(|f| mesh.normal(f)).collect();
     let areas: Vec<f64> = (0..mesh.faces.len()).map(|f| mesh.face_area(f)).collect();
     let mut scale = vec![1.0f64; n];
-    let place = |scale: &[f64]| -> Vec<DVec3> {
-        (0..n)
-            .map(|v| mesh.positions[v] + full[v] * scale[v])
-            .collect()
-    };
-    let mut positions = place(&scale);
+    let place = |v: usize, scale: &[f64]| mesh.positions[v] + full[v] * scale[v];
+    let mut positions: Vec<DVec3> = (0..n).map(|v| place(v, &scale)).collect();
     // Faces that collapsed before the original surface did (a degenerate face of the input) are not ours to fix.
     let broken: Vec<bool> = (0..mesh.faces.len())
         .map(|f| collapses(mesh, f, &mesh.positions, normals[f], areas[f]))
         .collect();
-    let bad = |positions: &[DVec3]| -> Vec<usize> {
-        (0..mesh.faces.len())
-            .filter(|&f| !broken[f] && collapses(mesh, f, positions, normals[f], areas[f]))
-            .collect()
+    let fails = |f: usize, positions: &[DVec3]| {
+        !broken[f] && collapses(mesh, f, positions, normals[f], areas[f])
     };
-    let mut failing = bad(&positions);
+    let mut failing: Vec<usize> = (0..mesh.faces.len())
+        .filter(|&f| fails(f, &positions))
+        .collect();
     let flipped = failing.len();
+    if failing.is_empty() {
+        return (positions, scale, flipped);
+    }
+    // The faces around each vertex: after a round only the faces at a vertex that moved can change.
+    let mut start = vec![0u32; n + 1];
+    for f in &mesh.faces {
+        for &v in &f.verts {
+            start[v as usize + 1] += 1;
+        }
+    }
+    for v in 0..n {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut around = vec![0u32; start[n] as usize];
+    for (fi, f) in mesh.faces.iter().enumerate() {
+        for &v in &f.verts {
+            around[fill[v as usize] as usize] = fi as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    let mut touched = vec![false; n];
+    let mut seen = vec![false; mesh.faces.len()];
     let mut round = 0;
     while !failing.is_empty() {
         let factor = if round < REDUCE_ROUNDS { 0.5 } else { 0.0 };
+        let mut moved: Vec<usize> = Vec::new();
         for &f in &failing {
             for &v in &mesh.faces[f].verts {
                 let s = &mut scale[v as usize];
                 *s = if *s < 0.01 { 0.0 } else { *s * factor };
+                if !touched[v as usize] {
+                    touched[v as usize] = true;
+                    moved.push(v as usize);
+                }
             }
         }
-        positions = place(&scale);
-        failing = bad(&positions);
+        // Every failing face has its corners among `moved`, so the faces around them are all that may fail now.
+        let mut check: Vec<usize> = Vec::new();
+        for &v in &moved {
+            touched[v] = false;
+            positions[v] = place(v, &scale);
+            for &f in &around[start[v] as usize..start[v + 1] as usize] {
+                if !seen[f as usize] {
+                    seen[f as usize] = true;
+                    check.push(f as usize);
+                }
+            }
+        }
+        check.sort_unstable();
+        for &f in &check {
+            seen[f] = false;
+        }
+        failing = check
+            .into_iter()
+            .filter(|&f| fails(f, &positions))
+            .collect();
         round += 1;
         if round > REDUCE_ROUNDS + 64 {
             // Cannot happen (every vertex reaches 0, where nothing collapses that did not before), but never loop.

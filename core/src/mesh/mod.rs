@@ -244,6 +244,19 @@ pub fn newell(points: &[DVec3]) -> DVec3 {
         .sum()
 }
 
+/// [`newell`] of the polygon `verts` with its corners at `positions`, without gathering them (the same sum).
+pub(crate) fn newell_at(positions: &[DVec3], verts: &[u32]) -> DVec3 {
+    let n = verts.len();
+    (0..n)
+        .map(|i| {
+            newell_term(
+                positions[verts[i] as usize],
+                positions[verts[(i + 1) % n] as usize],
+            )
+        })
+        .sum()
+}
+
 /// One edge's term of [`newell`].
 fn newell_term(a: DVec3, b: DVec3) -> DVec3 {
     DVec3::new(

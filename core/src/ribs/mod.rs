@@ -32,6 +32,7 @@ use crate::pattern::{self, Axis, Path, PathKind, Pattern, Piece, PieceKind, Warn
 use crate::settings::{RibPlane, Settings};
 use crate::shape::Shape;
 use glam::DVec2;
+use rayon::prelude::*;
 use region::{Region, P2};
 pub use split::Split;
 
@@ -201,28 +202,18 @@ pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
     // placed stay where they are.
     let auto = options.planes.is_empty();
     let (lo, hi) = mesh.bounds();
-    for (name, plane) in planes(mesh, options) {
+    // Each plane's place is found on its own (side by side in the rayon pool the caller runs in), then the ribs
+    // are taken in the planes' order.
+    let chosen: Vec<(String, RibPlane, Option<Candidate>)> = planes(mesh, options)
+        .into_par_iter()
+        .map(|(name, plane)| {
+            let c = place(mesh, &plane, options, auto, lo, hi);
+            (name, plane, c)
+        })
+        .collect();
+    for (name, plane, c) in chosen {
         let k = slice::index(plane.axis);
-        let step = SHIFT_STEP * (hi[k] - lo[k]);
-        let shifts: &[f64] = if auto {
-            &[0.0, 1.0, -1.0, 2.0, -2.0, 3.0, -3.0]
-        } else {
-            &[0.0]
-        };
-        let mut best: Option<(Candidate, (bool, usize, usize))> = None;
-        for &shift in shifts {
-            let offset = plane.offset + shift * step;
-            let c = conform(mesh, &plane, offset, options);
-            let key = c.score();
-            if best.as_ref().is_none_or(|(_, b)| key < *b) {
-                best = Some((c, key));
-            }
-            // The first place (nearest the even spacing) where the halves slide apart will do.
-            if !key.0 {
-                break;
-            }
-        }
-        let Some((c, _)) = best else { continue };
+        let Some(c) = c else { continue };
         let axis_name = ["x", "y", "z"][k];
         if c.section.loops.is_empty() {
             warnings.push(Warning::new(
@@ -265,10 +256,49 @@ pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
         ribs.push(rib);
     }
     cut_slots(&mut ribs, options.thickness + SLOT_PLAY_MM);
-    for rib in &mut ribs {
-        make_parts(rib, &mut warnings);
-    }
+    let parts_warnings: Vec<Vec<Warning>> = ribs
+        .par_iter_mut()
+        .map(|rib| {
+            let mut w = Vec::new();
+            make_parts(rib, &mut w);
+            w
+        })
+        .collect();
+    warnings.extend(parts_warnings.into_iter().flatten());
     (ribs, warnings)
+}
+
+/// Where a rib plane goes: evenly spaced ones (`auto`) may move by up to three steps either way, to the first
+/// place (nearest the even spacing) where the halves slide apart, else the best place tried.
+fn place(
+    mesh: &Mesh,
+    plane: &RibPlane,
+    options: &RibOptions,
+    auto: bool,
+    lo: glam::DVec3,
+    hi: glam::DVec3,
+) -> Option<Candidate> {
+    let k = slice::index(plane.axis);
+    let step = SHIFT_STEP * (hi[k] - lo[k]);
+    let shifts: &[f64] = if auto {
+        &[0.0, 1.0, -1.0, 2.0, -2.0, 3.0, -3.0]
+    } else {
+        &[0.0]
+    };
+    let mut best: Option<(Candidate, (bool, usize, usize))> = None;
+    for &shift in shifts {
+        let offset = plane.offset + shift * step;
+        let c = conform(mesh, plane, offset, options);
+        let key = c.score();
+        if best.as_ref().is_none_or(|(_, b)| key < *b) {
+            best = Some((c, key));
+        }
+        // The first place (nearest the even spacing) where the halves slide apart will do.
+        if !key.0 {
+            break;
+        }
+    }
+    best.map(|(c, _)| c)
 }
 
 /// How far an evenly spaced rib moves per step when it looks for a better place, as a share of the mold's
@@ -402,11 +432,11 @@ fn pieces_by_side(r: &Region, sides: &(Region, Region)) -> usize {
 fn cut_slots(ribs: &mut [Rib], width: f64) {
     let ext = width / 2.0 + 1.0;
     let sides: Vec<(Region, Region)> = ribs
-        .iter()
+        .par_iter()
         .map(|r| split::sides(&r.split, &holes_of(r), reach(r)))
         .collect();
     let mut count: Vec<usize> = ribs
-        .iter()
+        .par_iter()
         .zip(&sides)
         .map(|(r, s)| pieces_by_side(&r.full, s))
         .collect();

@@ -252,22 +252,36 @@ pub fn polygon(points: &[P2]) -> Region {
 
 /// The parameters `t` at which the line `origin + t·dir` enters and leaves a region, as sorted intervals.
 pub fn line_intervals(r: &Region, origin: P2, dir: P2) -> Vec<(f64, f64)> {
-    let normal = [-dir[1], dir[0]];
-    let side = |p: P2| (p[0] - origin[0]) * normal[0] + (p[1] - origin[1]) * normal[1];
-    let along = |p: P2| (p[0] - origin[0]) * dir[0] + (p[1] - origin[1]) * dir[1];
     let mut ts = Vec::new();
     for c in r.iter().flatten() {
         let n = c.len();
         for i in 0..n {
-            let (a, b) = (c[i], c[(i + 1) % n]);
-            let (sa, sb) = (side(a), side(b));
-            // Half-open rule: a vertex on the line counts on the positive side.
-            if (sa >= 0.0) != (sb >= 0.0) {
-                let f = sa / (sa - sb);
-                ts.push(along(a) + f * (along(b) - along(a)));
+            if let Some(t) = crossing(c[i], c[(i + 1) % n], origin, dir) {
+                ts.push(t);
             }
         }
     }
+    intervals(ts)
+}
+
+/// Where the edge `ab` crosses the line `origin + t·dir` (the `t`), by the half-open rule: a vertex on the line
+/// counts on the positive side.
+#[inline]
+fn crossing(a: P2, b: P2, origin: P2, dir: P2) -> Option<f64> {
+    let normal = [-dir[1], dir[0]];
+    let side = |p: P2| (p[0] - origin[0]) * normal[0] + (p[1] - origin[1]) * normal[1];
+    let along = |p: P2| (p[0] - origin[0]) * dir[0] + (p[1] - origin[1]) * dir[1];
+    let (sa, sb) = (side(a), side(b));
+    if (sa >= 0.0) != (sb >= 0.0) {
+        let f = sa / (sa - sb);
+        Some(along(a) + f * (along(b) - along(a)))
+    } else {
+        None
+    }
+}
+
+/// The crossings sorted and paired into intervals.
+fn intervals(mut ts: Vec<f64>) -> Vec<(f64, f64)> {
     ts.sort_by(f64::total_cmp);
     ts.chunks(2)
         .filter_map(|w| match w {
@@ -275,4 +289,89 @@ pub fn line_intervals(r: &Region, origin: P2, dir: P2) -> Vec<(f64, f64)> {
             _ => None,
         })
         .collect()
+}
+
+/// [`line_intervals`] for many lines parallel to `dir`, the line at `c` running through `c · perp(dir)`
+/// (`perp(d) = (-d.y, d.x)`): the same numbers as `line_intervals(r, [c·perp.x, c·perp.y], dir)` for each `c`,
+/// found by a sweep across the lines that only looks at the edges reaching each one (n log n rather than
+/// lines × edges).
+pub fn parallel_line_intervals(r: &Region, dir: P2, cs: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    let w = [-dir[1], dir[0]];
+    // Each edge with the span of `p · w` it covers; a line can only be crossed by an edge whose span, widened
+    // by far more than the rounding of `side` in `crossing`, holds it.
+    let mut edges: Vec<(f64, f64, P2, P2)> = Vec::new();
+    let mut scale = 1.0f64;
+    for c in r.iter().flatten() {
+        let n = c.len();
+        for i in 0..n {
+            let (a, b) = (c[i], c[(i + 1) % n]);
+            let (wa, wb) = (a[0] * w[0] + a[1] * w[1], b[0] * w[0] + b[1] * w[1]);
+            scale = scale.max(a[0].abs()).max(a[1].abs());
+            edges.push((wa.min(wb), wa.max(wb), a, b));
+        }
+    }
+    for &c in cs {
+        scale = scale.max(c.abs());
+    }
+    let eps = 1e-9 * scale;
+    edges.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut order: Vec<usize> = (0..cs.len()).collect();
+    order.sort_by(|&i, &j| cs[i].total_cmp(&cs[j]));
+    let mut out = vec![Vec::new(); cs.len()];
+    let mut active: Vec<usize> = Vec::new();
+    let mut next = 0;
+    for &q in &order {
+        let c = cs[q];
+        while next < edges.len() && edges[next].0 - eps <= c {
+            active.push(next);
+            next += 1;
+        }
+        active.retain(|&e| edges[e].1 + eps >= c);
+        let origin = [c * w[0], c * w[1]];
+        let ts: Vec<f64> = active
+            .iter()
+            .filter_map(|&e| crossing(edges[e].2, edges[e].3, origin, dir))
+            .collect();
+        out[q] = intervals(ts);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parallel_lines_give_the_same_intervals_as_one_line_at_a_time() {
+        // A star with a hole, holes' vertices on some of the lines, in several directions.
+        let star: Vec<P2> = (0..40)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::TAU / 40.0;
+                let r = if k % 2 == 0 { 50.0 } else { 21.5 };
+                [r * a.cos() + 3.0, r * a.sin() - 7.0]
+            })
+            .collect();
+        let hole: Vec<P2> = vec![[-5.0, -5.0], [-5.0, 5.0], [5.0, 5.0], [5.0, -5.0]];
+        let r: Region = vec![vec![star, hole]];
+        for deg in [0.0f64, 15.0, 30.0, 90.0, 137.0] {
+            let a = deg.to_radians();
+            let dir = [a.cos(), a.sin()];
+            let w = [-dir[1], dir[0]];
+            let mut cs: Vec<f64> = r
+                .iter()
+                .flatten()
+                .flatten()
+                .map(|p| p[0] * w[0] + p[1] * w[1])
+                .collect();
+            cs.extend((-60..60).map(|k| k as f64 * 0.97));
+            let many = parallel_line_intervals(&r, dir, &cs);
+            let mut crossed = 0;
+            for (c, got) in cs.iter().zip(&many) {
+                let one = line_intervals(&r, [c * w[0], c * w[1]], dir);
+                assert_eq!(&one, got, "line at {c} in direction {deg}°");
+                crossed += usize::from(!one.is_empty());
+            }
+            assert!(crossed > 100, "{crossed} lines crossed the star");
+        }
+    }
 }

@@ -68,8 +68,7 @@ fn evaluate(holes: &Region, dir: P2) -> (f64, f64, bool) {
     }
     let (mut max_lo, mut min_hi, mut gap) = (f64::NEG_INFINITY, f64::INFINITY, 0.0f64);
     let (mut first_mid, mut last_mid) = (None, 0.0);
-    for c in columns {
-        let iv = region::line_intervals(holes, [c * w[0], c * w[1]], dir);
+    for iv in region::parallel_line_intervals(holes, dir, &columns) {
         let (Some(first), Some(last)) = (iv.first(), iv.last()) else {
             continue;
         };

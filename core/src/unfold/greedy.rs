@@ -9,6 +9,7 @@ use crate::geom::{
 use crate::mesh::Mesh;
 use crate::pattern::Warning;
 use glam::DVec2;
+use rayon::prelude::*;
 use std::collections::BTreeSet;
 
 /// A candidate fold: an edge with exactly two consistently oriented faces.
@@ -67,14 +68,22 @@ pub(super) fn unfold(
         );
         (state, folded, score)
     };
-    let mut best = attempt(PRIORITIES[0]);
+    // With more than one thread the attempts run side by side (the rayon pool the caller runs in); the choice
+    // below is the same either way: attempts after a single island are made but not looked at.
+    let mut results: Vec<_> = if rayon::current_num_threads() > 1 {
+        PRIORITIES.par_iter().map(|&w| Some(attempt(w))).collect()
+    } else {
+        PRIORITIES.iter().map(|_| None).collect()
+    };
+    let mut made = |k: usize| results[k].take().unwrap_or_else(|| attempt(PRIORITIES[k]));
+    let mut best = made(0);
     let mut attempts = 1;
-    for &weights in &PRIORITIES[1..] {
+    for k in 1..PRIORITIES.len() {
         // A single island cannot be beaten.
         if best.2 .0 == 1 {
             break;
         }
-        let next = attempt(weights);
+        let next = made(k);
         attempts += 1;
         if next.2 .0 < best.2 .0 || (next.2 .0 == best.2 .0 && next.2 .1 < best.2 .1 - 1e-9) {
             best = next;

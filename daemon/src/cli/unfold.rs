@@ -140,6 +140,10 @@ pub struct Args {
     /// Resolution of a PNG preview.
     #[arg(long, default_value_t = 150.0)]
     pub dpi: f64,
+    /// Threads to spread the work over (the unfold's attempts, the ribs, the sheets): all cores by default
+    /// (or RAYON_NUM_THREADS). The pattern is the same whatever the number.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..))]
+    pub threads: Option<u16>,
 }
 
 fn parse_joint_edge(s: &str) -> Result<foldmold_core::settings::JointEdge, String> {
@@ -412,6 +416,12 @@ pub fn output_kind(path: &Path) -> anyhow::Result<OutputKind> {
 
 /// Runs `foldmold unfold`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(n) = args.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(usize::from(n))
+            .build_global()
+            .context("cannot start the worker threads (--threads)")?;
+    }
     let settings = args.settings()?;
     let kind = output_kind(&args.output)?;
     let name = args
