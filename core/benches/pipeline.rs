@@ -5,8 +5,8 @@
 //! margin, the model fitted to 150 mm, no ribs, no compensation, defaults otherwise. Two families of meshes,
 //! made here:
 //!
-//! - `torus`: a smooth torus of near-square quads (`n = 2k` segments), 98 to 100,352 faces;
-//! - `scan`: [`primitives::scan_blob`], an irregular lumpy triangle mesh like a scan, 100 to 100,000 faces.
+//! - `torus`: a smooth torus of near-square quads (`n = 2k` segments), 98 to 199,712 faces;
+//! - `scan`: [`primitives::scan_blob`], an irregular lumpy triangle mesh like a scan, 100 to 200,000 faces.
 //!
 //! `bench/scaling.py` reads criterion's estimates and fits the exponent of cost against faces between sizes.
 //! Set `FOLDMOLD_BENCH_MAX_FACES` (e.g. `20000`) to leave out the larger meshes.
@@ -36,10 +36,12 @@ fn meshes() -> Vec<(&'static str, usize, Polyhedron)> {
         ("torus", 1_000, torus(22)),
         ("torus", 10_000, torus(71)),
         ("torus", 100_000, torus(224)),
+        ("torus", 200_000, torus(316)),
         ("scan", 100, scan(10, 6)),
         ("scan", 1_000, scan(25, 21)),
         ("scan", 10_000, scan(100, 51)),
         ("scan", 100_000, scan(250, 201)),
+        ("scan", 200_000, scan(500, 201)),
     ]
     .into_iter()
     .filter(|(_, n, _)| *n <= max)

@@ -482,6 +482,20 @@ mod tests {
     use super::*;
 
     #[test]
+    fn each_generation_gets_the_threads_configured_or_a_share_of_the_cores() {
+        let c = Config::from_toml("[limits]\ngeneration_threads = 3\n").unwrap();
+        assert_eq!(c.limits.threads_per_generation(), 3);
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let shared = Config::from_toml("[limits]\ngeneration_workers = 1\n").unwrap();
+        assert_eq!(shared.limits.generation_threads, 0);
+        assert_eq!(shared.limits.threads_per_generation(), cores);
+        // More workers than cores: one thread each, never none.
+        let many =
+            Config::from_toml(&format!("[limits]\ngeneration_workers = {}\n", cores * 4)).unwrap();
+        assert_eq!(many.limits.threads_per_generation(), 1);
+    }
+
+    #[test]
     fn defaults_listen_on_loopback_with_one_sim_cutter() {
         let c = Config::from_toml("").unwrap();
         assert_eq!(c.listen.to_string(), "127.0.0.1:8080");

@@ -575,4 +575,30 @@ mod tests {
             "{missing:?}"
         );
     }
+
+    #[tokio::test]
+    async fn a_child_gets_the_threads_configured_for_it() {
+        // A stand-in that answers with the RAYON_NUM_THREADS it was given as its face count.
+        let dir = tempfile::tempdir().unwrap();
+        let echo = dir.path().join("echo-threads");
+        std::fs::write(
+            &echo,
+            "#!/bin/sh\ncat >/dev/null\necho \"{\\\"checked\\\":{\\\"faces\\\":$RAYON_NUM_THREADS}}\"\n",
+        )
+        .unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&echo, std::fs::Permissions::from_mode(0o755)).unwrap();
+        for threads in [1, 3] {
+            let l = ChildLimits {
+                threads,
+                ..limits(echo.to_str().unwrap())
+            };
+            assert_eq!(
+                run_child(&request(), b"", &l).await,
+                Ok(ChildAnswer::Checked {
+                    faces: threads as u64
+                })
+            );
+        }
+    }
 }

@@ -68,28 +68,39 @@ pub(super) fn unfold(
         );
         (state, folded, score)
     };
-    // With more than one thread the attempts run side by side (the rayon pool the caller runs in); the choice
-    // below is the same either way: attempts after a single island are made but not looked at.
-    let mut results: Vec<_> = if rayon::current_num_threads() > 1 {
-        PRIORITIES.par_iter().map(|&w| Some(attempt(w))).collect()
-    } else {
-        PRIORITIES.iter().map(|_| None).collect()
-    };
-    let mut made = |k: usize| results[k].take().unwrap_or_else(|| attempt(PRIORITIES[k]));
-    let mut best = made(0);
-    let mut attempts = 1;
-    for k in 1..PRIORITIES.len() {
-        // A single island cannot be beaten.
-        if best.2 .0 == 1 {
+    // With more than one thread the attempts run side by side, as many at once as the pool (the caller's) has
+    // threads, so that no more of them are held at once than run; the choice is the one of trying them one after
+    // the other: attempts after a single island are made but not looked at.
+    let at_once = rayon::current_num_threads().clamp(1, PRIORITIES.len());
+    let mut best: Option<(State, Vec<bool>, (usize, f64))> = None;
+    let mut attempts = 0;
+    'tries: for chunk in PRIORITIES.chunks(at_once) {
+        if best.as_ref().is_some_and(|b| b.2 .0 == 1) {
             break;
         }
-        let next = made(k);
-        attempts += 1;
-        if next.2 .0 < best.2 .0 || (next.2 .0 == best.2 .0 && next.2 .1 < best.2 .1 - 1e-9) {
-            best = next;
+        let made: Vec<_> = if at_once > 1 {
+            chunk.par_iter().map(|&w| attempt(w)).collect()
+        } else {
+            chunk.iter().map(|&w| attempt(w)).collect()
+        };
+        for next in made {
+            let Some(b) = &best else {
+                best = Some(next);
+                attempts = 1;
+                continue;
+            };
+            // A single island cannot be beaten.
+            if b.2 .0 == 1 {
+                break 'tries;
+            }
+            attempts += 1;
+            if next.2 .0 < b.2 .0 || (next.2 .0 == b.2 .0 && next.2 .1 < b.2 .1 - 1e-9) {
+                best = Some(next);
+            }
         }
     }
-    let (state, folded, _) = best;
+    // (PRIORITIES is not empty: there is a best.)
+    let (state, folded, _) = best.unwrap_or_else(|| attempt(PRIORITIES[0]));
     let mut warnings = Vec::new();
     let failed_keeps = candidates
         .iter()
