@@ -29,6 +29,11 @@ struct Candidate {
 /// Priority weights of one attempt: cost = angle_weight × angle/π − length_weight × length/longest.
 const PRIORITIES: [(f64, f64); 4] = [(1.0, 0.25), (1.0, 1.0), (0.3, 1.0), (1.0, 0.05)];
 
+/// Above this many faces the attempts run one after the other whatever the threads: each holds ~1 KiB a face
+/// while it runs, and two at once would take a 124,000-face model's run from ~190 MB to ~330 MB (see
+/// `bench/README.md`).
+const PARALLEL_ATTEMPTS_MAX_FACES: usize = 50_000;
+
 pub(super) fn unfold(
     mesh: &Mesh,
     options: &UnfoldOptions,
@@ -71,7 +76,11 @@ pub(super) fn unfold(
     // With more than one thread the attempts run side by side, as many at once as the pool (the caller's) has
     // threads, so that no more of them are held at once than run; the choice is the one of trying them one after
     // the other: attempts after a single island are made but not looked at.
-    let at_once = rayon::current_num_threads().clamp(1, PRIORITIES.len());
+    let at_once = if mesh.faces.len() <= PARALLEL_ATTEMPTS_MAX_FACES {
+        rayon::current_num_threads().clamp(1, PRIORITIES.len())
+    } else {
+        1
+    };
     let mut best: Option<(State, Vec<bool>, (usize, f64))> = None;
     let mut attempts = 0;
     'tries: for chunk in PRIORITIES.chunks(at_once) {
