@@ -249,6 +249,9 @@ pub struct Limits {
     pub max_upload_mib: u64,
     /// Generation workers running at once.
     pub generation_workers: usize,
+    /// Threads (cores) each generation process spreads its work over (its `RAYON_NUM_THREADS`); 0 gives each
+    /// worker an equal share of the machine's cores (at least one).
+    pub generation_threads: usize,
     /// Seconds one generation may take before it is failed.
     pub generation_seconds: u64,
     /// Faces of the mesh to unfold, after subdivision: a submission over it is refused before any work.
@@ -288,12 +291,25 @@ pub struct Limits {
     pub people: BTreeMap<String, PersonLimits>,
 }
 
+impl Limits {
+    /// The threads one generation process gets: `generation_threads`, or when 0 the machine's cores shared
+    /// equally among the `generation_workers` (at least one each).
+    pub fn threads_per_generation(&self) -> usize {
+        if self.generation_threads > 0 {
+            return self.generation_threads;
+        }
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        (cores / self.generation_workers.max(1)).max(1)
+    }
+}
+
 impl Default for Limits {
     fn default() -> Self {
         Limits {
             max_queued_jobs: 20,
             max_upload_mib: 64,
             generation_workers: 1,
+            generation_threads: 0,
             generation_seconds: 300,
             max_faces: 250_000,
             max_face_corners: 1_000,
@@ -468,6 +484,20 @@ impl Config {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn each_generation_gets_the_threads_configured_or_a_share_of_the_cores() {
+        let c = Config::from_toml("[limits]\ngeneration_threads = 3\n").unwrap();
+        assert_eq!(c.limits.threads_per_generation(), 3);
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let shared = Config::from_toml("[limits]\ngeneration_workers = 1\n").unwrap();
+        assert_eq!(shared.limits.generation_threads, 0);
+        assert_eq!(shared.limits.threads_per_generation(), cores);
+        // More workers than cores: one thread each, never none.
+        let many =
+            Config::from_toml(&format!("[limits]\ngeneration_workers = {}\n", cores * 4)).unwrap();
+        assert_eq!(many.limits.threads_per_generation(), 1);
+    }
 
     #[test]
     fn defaults_listen_on_loopback_with_one_sim_cutter() {

@@ -9,6 +9,7 @@ use crate::geom::{
 use crate::mesh::Mesh;
 use crate::pattern::Warning;
 use glam::DVec2;
+use rayon::prelude::*;
 use std::collections::BTreeSet;
 
 /// A candidate fold: an edge with exactly two consistently oriented faces.
@@ -27,6 +28,11 @@ struct Candidate {
 
 /// Priority weights of one attempt: cost = angle_weight × angle/π − length_weight × length/longest.
 const PRIORITIES: [(f64, f64); 4] = [(1.0, 0.25), (1.0, 1.0), (0.3, 1.0), (1.0, 0.05)];
+
+/// Above this many faces the attempts run one after the other whatever the threads: each holds ~1 KiB a face
+/// while it runs, and two at once would take a 124,000-face model's run from ~190 MB to ~330 MB (see
+/// `bench/README.md`).
+const PARALLEL_ATTEMPTS_MAX_FACES: usize = 50_000;
 
 pub(super) fn unfold(
     mesh: &Mesh,
@@ -67,20 +73,43 @@ pub(super) fn unfold(
         );
         (state, folded, score)
     };
-    let mut best = attempt(PRIORITIES[0]);
-    let mut attempts = 1;
-    for &weights in &PRIORITIES[1..] {
-        // A single island cannot be beaten.
-        if best.2 .0 == 1 {
+    // With more than one thread the attempts run side by side, as many at once as the pool (the caller's) has
+    // threads, so that no more of them are held at once than run; the choice is the one of trying them one after
+    // the other: attempts after a single island are made but not looked at.
+    let at_once = if mesh.faces.len() <= PARALLEL_ATTEMPTS_MAX_FACES {
+        rayon::current_num_threads().clamp(1, PRIORITIES.len())
+    } else {
+        1
+    };
+    let mut best: Option<(State, Vec<bool>, (usize, f64))> = None;
+    let mut attempts = 0;
+    'tries: for chunk in PRIORITIES.chunks(at_once) {
+        if best.as_ref().is_some_and(|b| b.2 .0 == 1) {
             break;
         }
-        let next = attempt(weights);
-        attempts += 1;
-        if next.2 .0 < best.2 .0 || (next.2 .0 == best.2 .0 && next.2 .1 < best.2 .1 - 1e-9) {
-            best = next;
+        let made: Vec<_> = if at_once > 1 {
+            chunk.par_iter().map(|&w| attempt(w)).collect()
+        } else {
+            chunk.iter().map(|&w| attempt(w)).collect()
+        };
+        for next in made {
+            let Some(b) = &best else {
+                best = Some(next);
+                attempts = 1;
+                continue;
+            };
+            // A single island cannot be beaten.
+            if b.2 .0 == 1 {
+                break 'tries;
+            }
+            attempts += 1;
+            if next.2 .0 < b.2 .0 || (next.2 .0 == b.2 .0 && next.2 .1 < b.2 .1 - 1e-9) {
+                best = Some(next);
+            }
         }
     }
-    let (state, folded, _) = best;
+    // (PRIORITIES is not empty: there is a best.)
+    let (state, folded, _) = best.unwrap_or_else(|| attempt(PRIORITIES[0]));
     let mut warnings = Vec::new();
     let failed_keeps = candidates
         .iter()
