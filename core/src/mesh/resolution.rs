@@ -51,12 +51,9 @@ pub struct Budgeted {
 /// error on scans), so each run is measured: the first at half the budget gives the ratio, the next aims just
 /// under the budget by it, and while a result is over the budget the limit is lowered and it runs again.
 pub fn simplify_within(mesh: &Mesh, budget: f64, locked: &[u32]) -> Vec<Budgeted> {
+    use rayon::prelude::*;
     let grid = TriangleGrid::new(mesh);
-    let mut out = Vec::new();
-    for options in [
-        meshopt::SimplifyOptions::None,
-        meshopt::SimplifyOptions::RegularizeLight,
-    ] {
+    let coarsest = |options: meshopt::SimplifyOptions| {
         let run = |limit: f64| {
             let m = simplify_with(mesh, 4, Some((limit, options)), locked);
             let deviation = deviation_from(&m, mesh, &grid);
@@ -81,8 +78,16 @@ pub fn simplify_within(mesh: &Mesh, budget: f64, locked: &[u32]) -> Vec<Budgeted
             // Aim at 97 % of the budget by the ratio measured; lower when over it.
             limit = 0.97 * budget / ratio * if within { 1.0 } else { 0.9 };
         }
-        out.extend(best);
-    }
+        best
+    };
+    // Both settings side by side; the results do not depend on the order they finish in.
+    let mut out: Vec<Budgeted> = [
+        meshopt::SimplifyOptions::None,
+        meshopt::SimplifyOptions::RegularizeLight,
+    ]
+    .par_iter()
+    .filter_map(|&options| coarsest(options))
+    .collect();
     out.sort_by_key(|b| b.mesh.faces.len());
     out
 }
@@ -281,24 +286,30 @@ pub fn deviation(a: &Mesh, b: &Mesh) -> f64 {
 
 /// [`deviation`] with `b`'s grid built already (to measure several meshes against one).
 fn deviation_from(a: &Mesh, b: &Mesh, grid_b: &TriangleGrid) -> f64 {
+    use rayon::prelude::*;
     let (lo, hi) = a.bounds();
     let step = ((hi - lo).length() / 200.0).max(1e-6);
-    let mut worst = 0.0f64;
-    for f in 0..a.faces.len() {
-        let pts: Vec<DVec3> = a.corners(f).collect();
-        for i in 1..pts.len() - 1 {
-            let (p0, p1, p2) = (pts[0], pts[i], pts[i + 1]);
-            let longest = p0.distance(p1).max(p1.distance(p2)).max(p2.distance(p0));
-            let k = ((longest / step).ceil() as usize).clamp(1, 16);
-            for s in 0..=k {
-                for t in 0..=k - s {
-                    let (u, v) = (s as f64 / k as f64, t as f64 / k as f64);
-                    let q = p0 + (p1 - p0) * u + (p2 - p0) * v;
-                    worst = worst.max(grid_b.distance(q));
+    // The largest of many distances: the same whatever the order, so the faces are measured side by side.
+    let from_a = (0..a.faces.len())
+        .into_par_iter()
+        .map(|f| {
+            let pts: Vec<DVec3> = a.corners(f).collect();
+            let mut worst = 0.0f64;
+            for i in 1..pts.len() - 1 {
+                let (p0, p1, p2) = (pts[0], pts[i], pts[i + 1]);
+                let longest = p0.distance(p1).max(p1.distance(p2)).max(p2.distance(p0));
+                let k = ((longest / step).ceil() as usize).clamp(1, 16);
+                for s in 0..=k {
+                    for t in 0..=k - s {
+                        let (u, v) = (s as f64 / k as f64, t as f64 / k as f64);
+                        let q = p0 + (p1 - p0) * u + (p2 - p0) * v;
+                        worst = worst.max(grid_b.distance(q));
+                    }
                 }
             }
-        }
-    }
+            worst
+        })
+        .reduce(|| 0.0, f64::max);
     let grid_a = TriangleGrid::new(a);
     let mut used = vec![false; b.positions.len()];
     for f in &b.faces {
@@ -306,10 +317,14 @@ fn deviation_from(a: &Mesh, b: &Mesh, grid_b: &TriangleGrid) -> f64 {
             used[v as usize] = true;
         }
     }
-    for (p, _) in b.positions.iter().zip(&used).filter(|(_, u)| **u) {
-        worst = worst.max(grid_a.distance(*p));
-    }
-    worst
+    let from_b = b
+        .positions
+        .par_iter()
+        .zip(&used)
+        .filter(|(_, u)| **u)
+        .map(|(p, _)| grid_a.distance(*p))
+        .reduce(|| 0.0, f64::max);
+    from_a.max(from_b)
 }
 
 /// Triangles of a mesh in a uniform grid, for nearest-point queries.
