@@ -15,6 +15,22 @@
     filters.addEventListener("change", function () { filters.submit(); });
   }
 
+  // Times in the reader's own time zone (the server writes UTC; the title keeps it).
+  function localTimes(root) {
+    var times = (root || document).querySelectorAll("time[datetime]");
+    for (var i = 0; i < times.length; i++) {
+      var t = times[i];
+      if (t.getAttribute("data-local")) continue;
+      var d = new Date(t.getAttribute("datetime"));
+      if (isNaN(d.getTime())) continue;
+      t.setAttribute("title", t.textContent);
+      t.textContent = d.toLocaleString([], { dateStyle: "medium", timeStyle: "short" });
+      t.setAttribute("data-local", "1");
+    }
+  }
+  localTimes(document);
+  document.addEventListener("foldmold:region", function (e) { localTimes(e.detail); });
+
   if (after === null || !window.EventSource || regions.length === 0) {
     return;
   }
@@ -53,6 +69,7 @@
         if (typeof html === "string") {
           region.innerHTML = html;
           region.setAttribute("data-updated", String(Date.now()));
+          document.dispatchEvent(new CustomEvent("foldmold:region", { detail: region }));
         }
       })
       .catch(function () { /* the stream's reconnect brings the next update */ });
@@ -69,40 +86,113 @@
   function duration(s) {
     if (typeof s !== "number" || !isFinite(s)) return "";
     s = Math.max(0, Math.round(s));
-    if (s < 60) return s + " s left";
+    if (s < 60) return s + " s";
     var m = Math.floor(s / 60);
     var r = s % 60;
-    if (m < 60) return m + " min " + (r < 10 ? "0" : "") + r + " s left";
-    return Math.floor(m / 60) + " h " + (m % 60) + " min left";
+    if (m < 60) return m + " min " + (r < 10 ? "0" : "") + r + " s";
+    return Math.floor(m / 60) + " h " + (m % 60) + " min";
   }
 
   function onProgress(e) {
     var note = null;
     try { note = JSON.parse(e.data); } catch (_) { return; }
     var boxes = document.querySelectorAll('[data-progress-job="' + note.job + '"]');
+    var sheetFraction = typeof note.sheet_progress === "number" ? note.sheet_progress : note.progress;
     for (var i = 0; i < boxes.length; i++) {
       var box = boxes[i];
       var bar = box.querySelector("progress");
-      var pct = Math.round(Math.max(0, Math.min(1, note.progress)) * 100);
+      var pct = Math.round(Math.max(0, Math.min(1, sheetFraction)) * 100);
       if (bar) {
-        bar.value = note.progress;
+        bar.value = sheetFraction;
         bar.max = 1;
         bar.textContent = pct + "%";
       }
       var label = box.querySelector(".pct");
       if (label) label.textContent = pct + "%";
+      var n = box.querySelector(".sheet-n");
+      if (n && typeof note.sheet === "number") n.textContent = String(note.sheet);
       var left = box.querySelector(".left");
-      if (left) left.textContent = note.paused ? "paused" : duration(note.seconds_left);
+      if (left) {
+        left.textContent = note.paused ? "paused"
+          : (typeof note.seconds_left === "number" ? duration(note.seconds_left) + " left for this sheet" : "");
+      }
+      var jobPct = box.querySelector(".job-pct");
+      var jobLeft = box.querySelector(".job-left");
+      if (jobLeft) {
+        var overall = Math.round(Math.max(0, Math.min(1, note.progress)) * 100) + "%";
+        jobLeft.textContent = "";
+        jobLeft.appendChild(document.createTextNode("job "));
+        var span = document.createElement("span");
+        span.className = "job-pct";
+        span.textContent = overall;
+        jobLeft.appendChild(span);
+        if (!note.paused && typeof note.job_seconds_left === "number") {
+          jobLeft.appendChild(document.createTextNode(" · " + duration(note.job_seconds_left) + " left for the job"));
+        }
+      } else if (jobPct) {
+        jobPct.textContent = Math.round(note.progress * 100) + "%";
+      }
       box.setAttribute("data-progress", String(note.progress));
+      box.classList.remove("stale");
     }
   }
 
-  var source = new EventSource("/dashboard/events?after=" + encodeURIComponent(after));
-  source.addEventListener("job", onStored);
-  source.addEventListener("device", onStored);
-  source.addEventListener("progress", onProgress);
-  source.addEventListener("open", function () { document.body.setAttribute("data-live-ready", "1"); });
+  // The connection: a banner says when it is lost and that it is being restored; live figures are marked stale
+  // until it is back, and every live region is fetched again then, so nothing missed stays shown.
+  var banner = document.createElement("div");
+  banner.id = "connection";
+  banner.className = "connection";
+  banner.setAttribute("role", "status");
+  banner.setAttribute("aria-live", "polite");
+  banner.hidden = true;
+  document.body.insertBefore(banner, document.body.firstChild);
+  var lost = false;
+  var lastId = after;
+  var source = null;
+  var retry = 1000;
+
+  function setLost(yes) {
+    if (yes === lost) return;
+    lost = yes;
+    document.body.setAttribute("data-connection", yes ? "lost" : "live");
+    banner.hidden = !yes;
+    banner.textContent = yes ? "Connection to the workshop lost \u2014 reconnecting\u2026 What you see may be out of date." : "";
+    var boxes = document.querySelectorAll("[data-progress-job]");
+    for (var i = 0; i < boxes.length; i++) boxes[i].classList.toggle("stale", yes);
+    if (!yes) {
+      for (var j = 0; j < regions.length; j++) refresh(regions[j]);
+    }
+  }
+
+  function track(handler) {
+    return function (e) {
+      if (e.lastEventId) lastId = e.lastEventId;
+      handler(e);
+    };
+  }
+
+  function connect() {
+    source = new EventSource("/dashboard/events?after=" + encodeURIComponent(lastId));
+    source.addEventListener("job", track(onStored));
+    source.addEventListener("device", track(onStored));
+    source.addEventListener("progress", onProgress);
+    source.addEventListener("open", function () {
+      retry = 1000;
+      setLost(false);
+      document.body.setAttribute("data-live-ready", "1");
+    });
+    source.addEventListener("error", function () {
+      setLost(true);
+      if (source.readyState === EventSource.CLOSED) {
+        // The browser gave up (the server answered with an error): try again, more slowly each time.
+        source.close();
+        setTimeout(connect, retry);
+        retry = Math.min(retry * 2, 15000);
+      }
+    });
+  }
+  connect();
   // Let go of the connection when the page goes away, so streams of pages left behind never hold the browser's
   // few connections to this host.
-  window.addEventListener("pagehide", function () { source.close(); });
+  window.addEventListener("pagehide", function () { if (source) source.close(); });
 })();

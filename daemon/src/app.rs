@@ -5,13 +5,13 @@
 
 use crate::bus::{Bus, ProgressNote};
 use crate::config::{Config, ToolDefaults};
-use crate::devices::{state_name, Device};
+use crate::devices::{state_name, Device, StopAsk};
 use crate::error::Error;
 use crate::files::Files;
 use crate::generate::{run_child, ChildAnswer, ChildError, ChildLimits, ChildMode, ChildRequest};
 use crate::limits::WorkLimits;
 use crate::metrics::Metrics;
-use crate::model::{now, Event, Job, JobState, Person, Role, SYSTEM};
+use crate::model::{now, Event, Job, JobState, Person, Role, Stop, SYSTEM};
 use crate::store::{
     CutAsk, DeviceRow, JobUpdate, NewEvent, NewJob, PatternRef, Store, StoreError,
     STOPPED_DURING_GENERATION,
@@ -72,6 +72,36 @@ pub struct CutRequest {
     /// Tool settings that replace the device's defaults for this cut.
     #[serde(default)]
     pub overrides: Overrides,
+}
+
+/// What a cancel asks (the body of `POST /api/v1/jobs/{id}/cancel`, optional): the whole job or only its running
+/// sheet, and why.
+#[derive(Debug, Clone, Default, Deserialize, serde::Serialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CancelRequest {
+    /// Why, in plain words: shown on the job's page and kept in its history.
+    #[serde(default)]
+    pub reason: Option<String>,
+    /// Stop only the sheet being cut: the job becomes `interrupted` (the sheet partly cut) and can be cut again;
+    /// only for a job that is cutting.
+    #[serde(default)]
+    pub only_sheet: bool,
+}
+
+impl CancelRequest {
+    /// The reason, trimmed, without control characters, at most 500 characters; `None` when empty.
+    pub fn clean_reason(&self) -> Option<String> {
+        let text: String = self
+            .reason
+            .as_deref()
+            .unwrap_or("")
+            .chars()
+            .map(|c| if c.is_control() { ' ' } else { c })
+            .take(500)
+            .collect();
+        let text = text.trim();
+        (!text.is_empty()).then(|| text.to_string())
+    }
 }
 
 /// Per-kind tool settings for one cut.
@@ -539,6 +569,7 @@ impl App {
             error: Some(None),
             paused: Some(false),
             cut_started_at: Some(now()),
+            stop: Some(None),
             ..JobUpdate::default()
         };
         let message = Some(format!("page {} of {pages} on {}", page + 1, device.id));
@@ -672,17 +703,27 @@ impl App {
             c.run(&job, &ctl, &mut send)
         });
         let mut last_saved: Option<Instant> = None;
+        // The sheets still to cut after this one: every uncut sheet but this.
+        let after_this =
+            (at.pages - at.pages_cut - i64::from(at.page >= at.pages_cut)).max(0) as f64;
+        let sheet_started = Instant::now();
         while let Some(p) = rx.recv().await {
             let fraction = p.fraction.clamp(0.0, 1.0);
             let overall = (at.page as f64 + fraction) / at.pages.max(1) as f64;
             let paused = control.is_paused();
             device.status().progress = Some(fraction);
+            let sheet_left = p.seconds_left.max(0.0);
+            let sheet_total = sheet_started.elapsed().as_secs_f64() + sheet_left;
             let note = ProgressNote {
                 job: at.job,
                 device: Some(device.id.clone()),
                 progress: overall,
                 paused,
                 seconds_left: Some(p.seconds_left),
+                sheet: Some(at.page + 1),
+                sheets: Some(at.pages),
+                sheet_progress: Some(fraction),
+                job_seconds_left: Some(sheet_left + after_this * sheet_total),
             };
             self.bus.progress(note.clone());
             if last_saved.is_none_or(|t| t.elapsed() >= Duration::from_millis(500)) {
@@ -755,18 +796,54 @@ impl App {
                 (JobState::Interrupted, update, msg, None)
             }
             Ok(Err(CutError::Cancelled)) => {
-                let update = JobUpdate {
-                    paused: Some(false),
-                    add_cut_s: Some(seconds),
-                    finished_at: Some(now()),
-                    ..JobUpdate::default()
-                };
-                (
-                    JobState::Cancelled,
-                    update,
-                    "the cut was cancelled; the cutter was left safe".to_string(),
-                    None,
-                )
+                let ask = cancel_by.clone().unwrap_or(StopAsk {
+                    by: SYSTEM.into(),
+                    reason: None,
+                    only_sheet: false,
+                });
+                let because = ask
+                    .reason
+                    .as_deref()
+                    .map(|r| format!(" ({r})"))
+                    .unwrap_or_default();
+                let stop = Some(Some(Stop {
+                    by: ask.by.clone(),
+                    reason: ask.reason.clone(),
+                    at: now(),
+                    scope: if ask.only_sheet { "sheet" } else { "job" }.into(),
+                }));
+                if ask.only_sheet {
+                    let msg = format!(
+                        "sheet {} of {} was stopped by {}{because}; it is partly cut. Take it off the device, load a \
+                         fresh sheet and cut sheet {} again, or cancel the job",
+                        at.page + 1,
+                        at.pages,
+                        ask.by,
+                        at.page + 1
+                    );
+                    let update = JobUpdate {
+                        error: Some(Some(msg.clone())),
+                        paused: Some(false),
+                        add_cut_s: Some(seconds),
+                        stop,
+                        ..JobUpdate::default()
+                    };
+                    (JobState::Interrupted, update, msg, None)
+                } else {
+                    let update = JobUpdate {
+                        paused: Some(false),
+                        add_cut_s: Some(seconds),
+                        finished_at: Some(now()),
+                        stop,
+                        ..JobUpdate::default()
+                    };
+                    (
+                        JobState::Cancelled,
+                        update,
+                        format!("the job was cancelled by {}{because}; the cutter was left safe", ask.by),
+                        None,
+                    )
+                }
             }
             Ok(Err(e @ (CutError::Setting(_) | CutError::NotReady(_) | CutError::TooLarge(_)))) => {
                 let msg = format!("the cut did not start, nothing was sent: {e}");
@@ -799,8 +876,8 @@ impl App {
                 (JobState::Interrupted, update, msg, Some(join.to_string()))
             }
         };
-        let actor = if to == JobState::Cancelled {
-            cancel_by.unwrap_or_else(|| SYSTEM.into())
+        let actor = if cancel_by.is_some() && matches!(to, JobState::Cancelled | JobState::Interrupted) {
+            cancel_by.map(|c| c.by).unwrap_or_else(|| SYSTEM.into())
         } else {
             SYSTEM.into()
         };
@@ -881,7 +958,9 @@ impl App {
             Ok(d) => d,
             Err(e) => {
                 let action = if pause { "pause" } else { "resume" };
-                return self.forward_running(person, &job, action, e).await;
+                return self
+                    .forward_running(person, &job, action, serde_json::json!({}), e)
+                    .await;
             }
         };
         let turn = device.turn.lock().await;
@@ -928,20 +1007,49 @@ impl App {
 
     /// Cancels a job: before cutting by its owner or an operator, a running cut by an operator.
     pub async fn cancel(&self, person: &Person, id: i64) -> Result<Job, Error> {
+        self.stop(person, id, &CancelRequest::default()).await
+    }
+
+    /// Cancels a job, or with `only_sheet` stops only its running sheet (the job becomes `interrupted`), recording
+    /// who and why.
+    pub async fn stop(&self, person: &Person, id: i64, req: &CancelRequest) -> Result<Job, Error> {
         let job = self.job(id).await?;
+        let reason = req.clean_reason();
+        let because = reason
+            .as_deref()
+            .map(|r| format!(" ({r})"))
+            .unwrap_or_default();
         if job.state == JobState::Cutting {
-            require(person, Role::Operator, "cancel a running cut")?;
+            let what = if req.only_sheet {
+                "stop a running sheet"
+            } else {
+                "cancel a running cut"
+            };
+            require(person, Role::Operator, what)?;
             let device = match self.cutting_device(&job) {
                 Ok(d) => d,
-                Err(e) => return self.forward_running(person, &job, "cancel", e).await,
+                Err(e) => {
+                    let body =
+                        serde_json::to_value(req).map_err(|e| Error::Internal(e.to_string()))?;
+                    return self.forward_running(person, &job, "cancel", body, e).await;
+                }
             };
             {
                 let mut status = device.status();
-                status.cancel_by = Some(person.name.clone());
+                status.cancel_by = Some(StopAsk {
+                    by: person.name.clone(),
+                    reason: reason.clone(),
+                    only_sheet: req.only_sheet,
+                });
                 if let Some(c) = &status.control {
                     c.cancel();
                 }
             }
+            let message = if req.only_sheet {
+                format!("stopping this sheet on {}{because}", device.id)
+            } else {
+                format!("stopping the cut on {} to cancel the job{because}", device.id)
+            };
             self.store
                 .record(NewEvent {
                     actor: person.name.clone(),
@@ -950,11 +1058,17 @@ impl App {
                     kind: "cancel_requested",
                     from: None,
                     to: None,
-                    message: Some(format!("stopping the cut on {}", device.id)),
+                    message: Some(message),
                 })
                 .await?;
             self.stored();
             return self.job(id).await;
+        }
+        if req.only_sheet {
+            return Err(Error::Conflict(format!(
+                "job {id} is {}, not cutting: there is no running sheet to stop",
+                job.state
+            )));
         }
         if job.owner != person.name {
             require(person, Role::Operator, "cancel someone else's job")?;
@@ -973,10 +1087,17 @@ impl App {
         }
         let update = JobUpdate {
             finished_at: Some(now()),
+            stop: Some(Some(Stop {
+                by: person.name.clone(),
+                reason: reason.clone(),
+                at: now(),
+                scope: "job".into(),
+            })),
             ..JobUpdate::default()
         };
+        let message = reason.map(|r| format!("cancelled: {r}"));
         Ok(self
-            .transition(id, &from, JobState::Cancelled, &person.name, None, update)
+            .transition(id, &from, JobState::Cancelled, &person.name, message, update)
             .await?)
     }
 

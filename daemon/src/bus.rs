@@ -30,6 +30,19 @@ pub struct ProgressNote {
     pub paused: bool,
     /// Estimated seconds left of the running page, if known.
     pub seconds_left: Option<f64>,
+    /// The sheet being cut, from 1 ("sheet 2 of 8").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sheet: Option<i64>,
+    /// The job's sheets.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sheets: Option<i64>,
+    /// 0–1 of the running sheet.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sheet_progress: Option<f64>,
+    /// Estimated seconds left of the whole job: this sheet's time left, plus each sheet still to cut after it at
+    /// this sheet's pace.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub job_seconds_left: Option<f64>,
 }
 
 /// The broadcaster.

@@ -102,8 +102,20 @@ pub struct Status {
     pub control: Option<CutControl>,
     /// Progress of the running page.
     pub progress: Option<f64>,
-    /// Who asked to cancel the running job.
-    pub cancel_by: Option<String>,
+    /// Who asked to stop the running job (or only its sheet), and why.
+    pub cancel_by: Option<StopAsk>,
+}
+
+/// A request to stop the running cut: who asked, why, and whether only the sheet stops (the job stays, interrupted)
+/// or the whole job is cancelled.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StopAsk {
+    /// Who asked.
+    pub by: String,
+    /// Why, in their words.
+    pub reason: Option<String>,
+    /// Only the running sheet: the job becomes `interrupted` rather than `cancelled`.
+    pub only_sheet: bool,
 }
 
 /// One device: what it is, its cutter and its status.

@@ -1,6 +1,6 @@
 //! The one place the daemon calls the pattern exporters of `foldmold-core`.
 
-use foldmold_core::export::{pdf, png, svg, ExportError};
+use foldmold_core::export::{dxf, pdf, png, svg, ExportError};
 use foldmold_core::pattern::Pattern;
 
 /// An exported file: its bytes and media type.
@@ -17,6 +17,8 @@ pub struct Exported {
 pub enum Format {
     /// SVG, every page.
     Svg,
+    /// DXF, every page, layers cut, score and draw.
+    Dxf,
     /// PDF, one page per sheet.
     Pdf,
     /// PNG at a resolution: one page, or every page side by side.
@@ -35,6 +37,10 @@ pub fn export(pattern: &Pattern, format: Format) -> Result<Exported, ExportError
         Format::Svg => Exported {
             bytes: svg::document(pattern).into_bytes(),
             content_type: "image/svg+xml",
+        },
+        Format::Dxf => Exported {
+            bytes: dxf::document(pattern).into_bytes(),
+            content_type: "image/vnd.dxf",
         },
         Format::Pdf => Exported {
             bytes: pdf::document(pattern),

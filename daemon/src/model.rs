@@ -131,6 +131,20 @@ pub struct MeshRef {
     pub bytes: i64,
 }
 
+/// Who stopped a job or its running sheet, and why.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct Stop {
+    /// The person's name (or `system`).
+    pub by: String,
+    /// Why, in their words (absent when they gave no reason).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// When (RFC 3339, UTC).
+    pub at: String,
+    /// `job`: the whole job was cancelled; `sheet`: only the running sheet was stopped, the job is `interrupted`.
+    pub scope: String,
+}
+
 /// When things happened to a job (RFC 3339, UTC) and how long they took.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, ToSchema)]
 pub struct Timings {
@@ -188,6 +202,9 @@ pub struct Job {
     pub timings: Timings,
     /// Where it waits in a device's cut queue, if it does.
     pub queue: Option<QueueSlot>,
+    /// Who stopped the job (cancelled it) or its running sheet, when and why; absent when nobody did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop: Option<Stop>,
     /// SHA-256 of the pattern file, once made.
     #[serde(skip)]
     pub pattern_sha256: Option<String>,

@@ -230,11 +230,12 @@ impl App {
         person: &Person,
         job: &Job,
         action: &str,
+        body: serde_json::Value,
         here: Error,
     ) -> Result<Job, Error> {
         match (&job.device, self.store.workshop()) {
             (Some(device), Some(_)) if self.device(device).is_err() => {
-                self.forward(person, job.id, device, action, serde_json::json!({}), here)
+                self.forward(person, job.id, device, action, body, here)
                     .await
             }
             _ => Err(here),
@@ -255,7 +256,14 @@ impl App {
                 },
                 "pause" => self.pause(&person, r.job, true).await,
                 "resume" => self.pause(&person, r.job, false).await,
-                "cancel" => self.cancel(&person, r.job).await,
+                "cancel" => {
+                    match serde_json::from_value::<crate::app::CancelRequest>(r.body.clone()) {
+                        Ok(req) => self.stop(&person, r.job, &req).await,
+                        Err(e) => Err(Error::BadRequest(format!(
+                            "a cancel request that does not read: {e}"
+                        ))),
+                    }
+                }
                 other => Err(Error::BadRequest(format!(
                     "unknown device request {other:?}"
                 ))),

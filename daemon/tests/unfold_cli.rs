@@ -49,6 +49,47 @@ fn unfold_writes_json_svg_pdf_and_png_of_the_cup() {
 }
 
 #[test]
+fn unfold_writes_a_dxf_the_dxf_crate_reads_with_the_patterns_paths() {
+    let dir = tempfile::tempdir().unwrap();
+    let (json, dxf_path) = (dir.path().join("cup.json"), dir.path().join("cup.dxf"));
+    for out in [&json, &dxf_path] {
+        let run = foldmold()
+            .arg("unfold")
+            .arg(example("cup.obj"))
+            .arg("-o")
+            .arg(out)
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    }
+    let p = foldmold_core::pattern::Pattern::from_json(&std::fs::read_to_string(&json).unwrap())
+        .unwrap();
+    let drawing = dxf::Drawing::load_file(dxf_path.to_str().unwrap()).expect("a readable DXF");
+    let mut per_layer = std::collections::BTreeMap::<String, usize>::new();
+    let mut max_x: f64 = 0.0;
+    for e in drawing.entities() {
+        assert!(matches!(e.specific, dxf::entities::EntityType::Polyline(_)));
+        *per_layer.entry(e.common.layer.clone()).or_default() += 1;
+        if let dxf::entities::EntityType::Polyline(pl) = &e.specific {
+            for v in pl.vertices() {
+                max_x = max_x.max(v.location.x);
+            }
+        }
+    }
+    for kind in [
+        foldmold_core::pattern::PathKind::Cut,
+        foldmold_core::pattern::PathKind::Score,
+        foldmold_core::pattern::PathKind::Draw,
+    ] {
+        let expected = p.paths.iter().filter(|q| q.kind == kind && q.points.len() >= 2).count();
+        assert_eq!(per_layer.get(kind.as_str()).copied().unwrap_or(0), expected, "{kind:?}");
+    }
+    // True size: the pieces reach across the sheet in mm, not in inches or points.
+    assert!(max_x > 100.0 && max_x <= p.sheet.width, "{max_x}");
+    assert_eq!(drawing.header.default_drawing_units, dxf::enums::Units::Millimeters);
+}
+
+#[test]
 fn settings_flags_reach_the_pattern() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("p.json");

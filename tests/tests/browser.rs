@@ -81,6 +81,9 @@ async fn browser(driver: &Driver, chromium: &Path, profile: &Path) -> Client {
         "--headless",
         "--no-sandbox",
         "--disable-gpu",
+        // WebGL on the CPU (SwiftShader), for the job page's 3D view.
+        "--enable-unsafe-swiftshader",
+        "--use-angle=swiftshader",
         "--disable-quic",
         "--no-first-run",
         "--disable-background-networking",
@@ -120,6 +123,23 @@ async fn wait_js(c: &Client, what: &str, script: &str) -> Value {
         );
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
+}
+
+/// Asserts that the page is no wider than the window (no sideways scrolling on a phone).
+async fn no_overflow(c: &Client, what: &str) {
+    let sizes = js(
+        c,
+        "return [document.documentElement.scrollWidth, document.body.scrollWidth, window.innerWidth];",
+    )
+    .await;
+    let n = |i: usize| sizes[i].as_f64().unwrap_or(f64::MAX);
+    assert!(
+        n(0) <= n(2) && n(1) <= n(2),
+        "{what}: the page is {} px wide (body {}) on a {} px window",
+        n(0),
+        n(1),
+        n(2)
+    );
 }
 
 async fn js(c: &Client, script: &str) -> Value {
@@ -351,7 +371,77 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         "return [...document.querySelectorAll('a[download]')].map(a => a.textContent);",
     )
     .await;
-    assert_eq!(downloads, json!(["PDF", "SVG", "JSON"]));
+    assert_eq!(downloads, json!(["PDF", "SVG", "DXF", "JSON"]));
+    let caption = js(
+        &c,
+        "return document.querySelector('.sheets figure[data-sheet=\"1\"] .material').textContent;",
+    )
+    .await;
+    assert_eq!(caption, "cardstock", "each sheet says its material");
+    let small = js(
+        &c,
+        "return [...document.querySelectorAll('a[download]')].map(a => { const r = a.getBoundingClientRect(); return Math.min(r.width, r.height); }).filter(s => s < 44).length;",
+    )
+    .await;
+    assert_eq!(small, 0, "every download link is at least 44 px both ways");
+    // The 3D view: the model drawn coloured by piece, linked both ways with the sheets.
+    let view = wait_js(
+        &c,
+        "the 3D view to draw (or say it cannot)",
+        "const b = document.querySelector('#model3d');
+         if (b?.dataset.noWebgl) return 'no-webgl';
+         return b?.querySelector('canvas[data-drawn]') && window.__foldmold3d ? 'drawn' : null;",
+    )
+    .await;
+    assert_eq!(view, "drawn", "headless chromium has WebGL through SwiftShader");
+    let pieces = js(&c, "return window.__foldmold3d.pieces;").await;
+    let islands: usize = js(&c, "return document.querySelector('#islands-count').textContent;")
+        .await
+        .as_str()
+        .and_then(|t| t.parse().ok())
+        .expect("the islands count");
+    assert_eq!(pieces.as_array().map(Vec::len), Some(islands), "one coloured piece per island: {pieces}");
+    let drawn = js(
+        &c,
+        "const cv = document.querySelector('#model3d canvas');
+         const c2 = document.createElement('canvas'); c2.width = cv.width; c2.height = cv.height;
+         const x = c2.getContext('2d'); x.drawImage(cv, 0, 0);
+         const d = x.getImageData(0, 0, c2.width, c2.height).data; let ink = 0;
+         for (let i = 0; i < d.length; i += 4) if (d[i] < 240 || d[i + 1] < 240 || d[i + 2] < 240) ink++;
+         const w = cv.clientWidth, h = cv.clientHeight, seen = new Set();
+         for (let i = 1; i < 12; i++) for (let j = 1; j < 12; j++) { const p = window.__foldmold3d.pieceAt(w * i / 12, h * j / 12); if (p) seen.add(p); }
+         return [ink / (d.length / 4), [...seen]];",
+    )
+    .await;
+    let share = drawn[0].as_f64().unwrap_or(0.0);
+    assert!(share > 0.05, "the model covers part of the view: {drawn}");
+    let seen = drawn[1].as_array().cloned().unwrap_or_default();
+    assert!(!seen.is_empty() && seen.iter().all(|p| pieces.as_array().unwrap().contains(p)), "{drawn}");
+    // Tap a face: its piece is picked and its sheet marked; pick a piece on a sheet: the model shows it.
+    let centre = js(
+        &c,
+        "const cv = document.querySelector('#model3d canvas'); const r = cv.getBoundingClientRect();
+         const id = window.__foldmold3d.pieceAt(r.width / 2, r.height / 2);
+         return id;",
+    )
+    .await;
+    if let Some(id3) = centre.as_str() {
+        js(&c, &format!("window.__foldmold3d.select('{id3}', true); return true;")).await;
+        let marked = js(&c, "return document.querySelectorAll('.sheets figure[data-selected]').length;").await;
+        assert_eq!(marked, 1, "the sheet of the picked face is marked");
+        let pressed = js(&c, "return document.querySelector('button.piece[aria-pressed=true]')?.dataset.piece;").await;
+        assert_eq!(pressed, id3);
+    }
+    let first = js(&c, "return document.querySelector('button.piece').dataset.piece;").await;
+    c.find(Locator::Css("button.piece"))
+        .await
+        .expect("a piece button")
+        .click()
+        .await
+        .expect("pick a piece on a sheet");
+    let selected = js(&c, "return window.__foldmold3d.selected();").await;
+    assert_eq!(selected, first, "picking a piece on a sheet shows it on the model");
+    shoot(&c, "job-3d.png").await;
     shoot(&c, "job.png").await;
     for path in [format!("/jobs/{id}"), "/devices".into(), "/".into()] {
         c.goto(&format!("{}{path}", d.base)).await.expect("page");
@@ -370,23 +460,8 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     c.goto(&format!("{}/devices", d.base))
         .await
         .expect("devices");
-    c.find(Locator::Css(&format!(
-        "section[data-device='sim'] a[data-start-job='{id}']"
-    )))
-    .await
-    .expect("a start link for the ready job on the idle device")
-    .click()
-    .await
-    .expect("open the start form");
-    wait_js(
-        &c,
-        "the job's start form",
-        &format!(
-            "return location.pathname === '/jobs/{id}' && document.readyState === 'complete';"
-        ),
-    )
-    .await;
-    let form = "form[action$='/cut']:has(input[name=device][value=sim])";
+    // One step from the device panel: the next job's sheet, its material and settings, the tick, start.
+    let form = format!("section[data-device='sim'] form[data-start-form='{id}']");
     let shown = js(
         &c,
         &format!("return document.querySelector(\"{form} table.tools caption\").textContent;"),
@@ -396,11 +471,12 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         shown,
         "Tool settings: the cardstock preset for a blade cutter"
     );
-    js(
+    let load = js(
         &c,
-        "document.querySelector('#start').scrollIntoView(); return true;",
+        &format!("return document.querySelector(\"{form} .load\").textContent;"),
     )
     .await;
+    assert_eq!(load, "Load an A4 sheet of cardstock");
     shoot(&c, "start.png").await;
     // The browser refuses to send the form until the material is confirmed.
     c.find(Locator::Css(&format!("{form} button[type=submit]")))
@@ -426,15 +502,20 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         .click()
         .await
         .expect("start");
-
     wait_js(
         &c,
-        "the job page to show the cut",
+        "the device panel to show the cut",
         &format!(
-            "return location.pathname === '/jobs/{id}' && document.querySelector('.job-head [data-state]')?.dataset.state === 'cutting';"
+            "return location.pathname === '/devices' && document.querySelector(\"section[data-device='sim'] [data-progress-job='{id}']\") !== null;"
         ),
     )
     .await;
+    let sheet_of = js(
+        &c,
+        &format!("return document.querySelector(\"[data-progress-job='{id}'] .sheet-of\").textContent;"),
+    )
+    .await;
+    assert_eq!(sheet_of, "Sheet 1 of 1");
     step(started, "cut started");
     // One of bo's jobs is asked for on the busy device: it waits in the device's queue.
     let blocker = id - 1;
@@ -493,9 +574,19 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     .await;
     assert_eq!(
         buttons,
-        json!(["pause", "cancel", "unqueue"]),
-        "an operator gets pause and cancel for a running cut, and can take the waiting job out of the queue"
+        json!(["pause", "stop-sheet", "cancel", "unqueue"]),
+        "an operator gets pause, stop this sheet and cancel the job for a running cut, and can take the waiting \
+         job out of the queue"
     );
+    let left = wait_js(
+        &c,
+        "the time left for the sheet and the job",
+        &format!("const b = document.querySelector(\"[data-progress-job='{id}']\");
+             const l = b?.querySelector('.left')?.textContent || '', j = b?.querySelector('.job-left')?.textContent || '';
+             return l.includes('left for this sheet') && j.includes('left for the job') ? [l, j] : null;"),
+    )
+    .await;
+    eprintln!("progress words: {left}");
     shoot(&c, "operator.png").await;
 
     step(started, "operator panel shown");
@@ -533,6 +624,21 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         still_marked(&c).await,
         "the queue followed the cut without reloading"
     );
+    // The state counts follow the live updates too (they once said "ready 1" with two ready rows).
+    let counts = wait_js(
+        &c,
+        "the counts to match the rows",
+        "const rows = {}; for (const r of document.querySelectorAll('tr[data-job]')) rows[r.dataset.state] = (rows[r.dataset.state] || 0) + 1;
+         const shown = {}; for (const li of document.querySelectorAll('[data-count-state]')) shown[li.dataset.countState] = Number(li.querySelector('.n').textContent);
+         const same = JSON.stringify(Object.entries(rows).sort()) === JSON.stringify(Object.entries(shown).sort());
+         return same && rows.done === 1 ? shown : null;",
+    )
+    .await;
+    assert_eq!(counts["done"], 1, "{counts}");
+    assert!(
+        still_marked(&c).await,
+        "the counts changed without reloading"
+    );
     let cut = d.sim("sim").last_cut().expect("the simulated cutter cut");
     assert!(
         cut.complete && !cut.strokes.is_empty(),
@@ -540,17 +646,187 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     );
 
     step(started, "done");
-    // And on a phone.
+    // On a phone: the waiting job is next on the idle device; start it from the panel, then stop its sheet, which
+    // asks first, records who and why, and leaves the job interrupted with the sheet partly cut.
     c.set_window_size(390, 844).await.expect("phone size");
     c.goto(&format!("{}/devices", d.base))
         .await
         .expect("devices");
+    let form = format!("section[data-device='sim'] form[data-start-form='{blocker}']");
+    wait_js(&c, "the next job's start form on the panel", &format!("return document.querySelector(\"{form}\") !== null;")).await;
+    c.find(Locator::Css(&format!("{form} input[name=material_loaded]")))
+        .await
+        .expect("material loaded checkbox")
+        .click()
+        .await
+        .expect("tick");
+    c.find(Locator::Css(&format!("{form} button[type=submit]")))
+        .await
+        .expect("start")
+        .click()
+        .await
+        .expect("start");
+    wait_js(
+        &c,
+        "the blocker cutting",
+        &format!("return document.querySelector(\"section[data-device='sim'] [data-progress-job='{blocker}']\") !== null;"),
+    )
+    .await;
+    no_overflow(&c, "/devices while cutting").await;
     shoot(&c, "devices-phone.png").await;
+    c.find(Locator::Css("section[data-device='sim'] summary[data-action='stop-sheet']"))
+        .await
+        .expect("stop this sheet")
+        .click()
+        .await
+        .expect("open the stop confirmation");
+    let confirm = "section[data-device='sim'] details[data-confirm='stop-sheet'] form";
+    wait_js(&c, "the stop confirmation", &format!("return document.querySelector(\"{confirm}\")?.offsetParent !== null;")).await;
+    shoot(&c, "stop-confirm-phone.png").await;
+    // Not without the tick.
+    c.find(Locator::Css(&format!("{confirm} button[type=submit]")))
+        .await
+        .expect("stop button")
+        .click()
+        .await
+        .expect("click stop");
+    let api = foldmold_tests::Api::new(&d.base, Some(&olga));
+    assert_eq!(api.job(blocker).await["state"], "cutting", "nothing stops without the tick");
+    // And a post without the confirmation (an old page, a script) only asks again.
+    let asked = js(
+        &c,
+        &format!("return fetch('/jobs/{blocker}/cancel', {{ method: 'POST', body: new URLSearchParams({{ back: '/devices' }}) }})
+             .then(r => r.text()).then(t => t.includes('Are you sure?'));"),
+    )
+    .await;
+    assert_eq!(asked, true);
+    assert_eq!(api.job(blocker).await["state"], "cutting");
+    c.find(Locator::Css(&format!("{confirm} input[name=reason]")))
+        .await
+        .expect("reason")
+        .send_keys("blade dull")
+        .await
+        .expect("type the reason");
+    c.find(Locator::Css(&format!("{confirm} input[name=confirm]")))
+        .await
+        .expect("tick")
+        .click()
+        .await
+        .expect("tick");
+    c.find(Locator::Css(&format!("{confirm} button[type=submit]")))
+        .await
+        .expect("stop button")
+        .click()
+        .await
+        .expect("stop");
+    let waited = Instant::now();
+    let stopped = loop {
+        let j = api.job(blocker).await;
+        if j["state"] == "interrupted" {
+            break j;
+        }
+        assert!(
+            waited.elapsed() < PATIENCE,
+            "the job should be interrupted after its sheet was stopped: {j}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    };
+    assert_eq!(stopped["stop"]["by"], "olga");
+    assert_eq!(stopped["stop"]["reason"], "blade dull");
+    assert_eq!(stopped["stop"]["scope"], "sheet");
+    c.goto(&format!("{}/jobs/{blocker}", d.base)).await.expect("job page");
+    let said = js(
+        &c,
+        "return [document.querySelector('[data-interrupted]')?.textContent || '', document.querySelector('.stopped-by')?.textContent || ''];",
+    )
+    .await;
+    let said = format!("{said}");
+    assert!(said.contains("is partly cut") && said.contains("What to do"), "{said}");
+    assert!(said.contains("Stopped by olga") && said.contains("blade dull"), "{said}");
+    no_overflow(&c, "an interrupted job").await;
+    shoot(&c, "job-interrupted-phone.png").await;
+    // Then cancel the whole job, with a reason.
+    c.find(Locator::Css("summary[data-action='cancel']"))
+        .await
+        .expect("cancel the job")
+        .click()
+        .await
+        .expect("open");
+    let confirm = "details[data-confirm='cancel'] form";
+    c.find(Locator::Css(&format!("{confirm} input[name=reason]")))
+        .await
+        .expect("reason")
+        .send_keys("not needed any more")
+        .await
+        .expect("type");
+    c.find(Locator::Css(&format!("{confirm} input[name=confirm]")))
+        .await
+        .expect("tick")
+        .click()
+        .await
+        .expect("tick");
+    c.find(Locator::Css(&format!("{confirm} button[type=submit]")))
+        .await
+        .expect("cancel button")
+        .click()
+        .await
+        .expect("cancel");
+    let cancelled = wait_js(
+        &c,
+        "the job page to say who cancelled and why",
+        "const s = document.querySelector('.status.cancelled'); return s ? s.textContent : null;",
+    )
+    .await;
+    let cancelled = format!("{cancelled}");
+    assert!(
+        cancelled.contains("Cancelled by olga") && cancelled.contains("not needed any more"),
+        "{cancelled}"
+    );
+    shoot(&c, "job-cancelled-phone.png").await;
+
+    // No page is wider than the screen, from 360 to 430 px.
+    let pages = [
+        "/".to_string(),
+        "/?state=done".into(),
+        "/submit".into(),
+        "/devices".into(),
+        format!("/jobs/{id}"),
+        format!("/jobs/{blocker}"),
+        format!("/jobs/{}", blocker - 1),
+    ];
+    for width in [360u32, 390, 430] {
+        c.set_window_size(width, 844).await.expect("phone size");
+        for path in &pages {
+            c.goto(&format!("{}{path}", d.base)).await.expect("page");
+            wait_js(&c, "the page", "return document.readyState === 'complete';").await;
+            no_overflow(&c, &format!("{path} at {width} px")).await;
+        }
+    }
+    c.set_window_size(390, 844).await.expect("phone size");
     c.goto(&format!("{}/", d.base)).await.expect("queue");
     shoot(&c, "queue-phone.png").await;
+    c.goto(&format!("{}/jobs/{id}", d.base)).await.expect("job");
+    shoot(&c, "job-phone.png").await;
+
+    // The daemon goes away: the live page says so instead of freezing.
+    c.goto(&format!("{}/devices", d.base)).await.expect("devices");
+    wait_js(&c, "the live stream", "return document.body.dataset.liveReady === '1';").await;
+    let stopping = tokio::spawn(d.stop());
+    let banner = wait_js(
+        &c,
+        "the connection-lost banner",
+        "const b = document.querySelector('#connection');
+         return document.body.dataset.connection === 'lost' && b && !b.hidden && b.offsetHeight > 0 ? b.textContent : null;",
+    )
+    .await;
+    assert!(
+        format!("{banner}").contains("reconnecting"),
+        "{banner}"
+    );
+    shoot(&c, "connection-lost-phone.png").await;
+    let _ = stopping.await;
 
     c.close().await.expect("close the browser");
     drop(driver);
-    let _ = d.stop().await;
     eprintln!("browser test took {:.1} s", started.elapsed().as_secs_f64());
 }

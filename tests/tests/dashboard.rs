@@ -694,15 +694,31 @@ async fn an_operator_pauses_resumes_and_cancels_a_cut_from_the_forms() {
         (303, format!("/jobs/{big}").as_str())
     );
     assert_eq!(d.client(&ana).job(big).await["paused"], false);
+    // A cancel without the confirmation tick only asks again: nothing stops.
     let r = op.post(&format!("/jobs/{big}/cancel"), &[]).await;
+    assert_eq!(r.status, 200, "{}", r.body);
+    assert!(r.body.contains("Are you sure?"), "{}", r.body);
+    assert_eq!(d.client(&ana).job(big).await["state"], "cutting");
+    let r = op
+        .post(
+            &format!("/jobs/{big}/cancel"),
+            &[("confirm", "1"), ("reason", "wrong paper loaded")],
+        )
+        .await;
     assert_eq!(r.status, 303, "{}", r.body);
     d.client(&ana).wait_state(big, "cancelled").await;
+    let job = d.client(&ana).job(big).await;
+    assert_eq!(job["stop"]["by"], "olga", "{job}");
+    assert_eq!(job["stop"]["reason"], "wrong paper loaded");
+    assert_eq!(job["stop"]["scope"], "job");
     let history = op.get(&format!("/jobs/{big}")).await.body;
     for what in [
         "paused",
         "resumed",
         "cancel requested",
         "cutting → cancelled",
+        "Cancelled by olga",
+        "Why: wrong paper loaded",
     ] {
         assert!(
             history.contains(what),

@@ -1,4 +1,5 @@
-//! Exporters: a [`Pattern`] rendered as SVG (for Inkscape, Silhouette Studio, LightBurn), PDF (for printing at
+//! Exporters: a [`Pattern`] rendered as SVG (for Inkscape, Silhouette Studio, LightBurn), DXF (for Silhouette
+//! Studio basic, LaserGRBL, LightBurn), PDF (for printing at
 //! true size) and PNG (a preview). Each takes a `&Pattern` and returns the file's bytes; none reads or writes
 //! files.
 //!
@@ -9,6 +10,7 @@
 
 use crate::pattern::{Path, PathKind, Pattern, Point2};
 
+pub mod dxf;
 pub mod pdf;
 pub mod png;
 pub mod svg;

@@ -514,9 +514,9 @@ pub async fn delete(
     Ok(StatusCode::NO_CONTENT)
 }
 
-/// Download the pattern: `pattern.json`, `pattern.svg`, `pattern.pdf` or `pattern.png` (`?dpi=`).
+/// Download the pattern: `pattern.json`, `pattern.svg`, `pattern.dxf`, `pattern.pdf` or `pattern.png` (`?dpi=`).
 #[utoipa::path(get, path = "/api/v1/jobs/{id}/{file}", tag = "jobs",
-    params(("id" = i64, Path), ("file" = String, Path, description = "pattern.json, pattern.svg, pattern.pdf or pattern.png"),
+    params(("id" = i64, Path), ("file" = String, Path, description = "pattern.json, pattern.svg, pattern.dxf, pattern.pdf or pattern.png"),
            ("dpi" = Option<f64>, Query, description = "PNG resolution, 10–1200, default 96"),
            ("page" = Option<usize>, Query, description = "PNG: one page (0-based) instead of all")),
     responses((status = 200, description = "The file"), (status = 404, body = super::ErrorBody),
@@ -530,6 +530,7 @@ pub async fn download(
     let format = match file.as_str() {
         "pattern.json" => None,
         "pattern.svg" => Some(Format::Svg),
+        "pattern.dxf" => Some(Format::Dxf),
         "pattern.pdf" => Some(Format::Pdf),
         "pattern.png" => {
             let dpi = match q.get("dpi") {
@@ -555,7 +556,7 @@ pub async fn download(
         }
         _ => {
             return Err(Error::NotFound(format!(
-                "no {file:?} here: try pattern.json, pattern.svg, pattern.pdf or pattern.png"
+                "no {file:?} here: try pattern.json, pattern.svg, pattern.dxf, pattern.pdf or pattern.png"
             )))
         }
     };
@@ -654,16 +655,24 @@ pub async fn resume(
 }
 
 /// Cancel: a job before cutting (its owner or an operator) or a running cut (operator; the job becomes
-/// `cancelled` once the cutter has stopped safely, announced on `/events`).
+/// `cancelled` once the cutter has stopped safely, announced on `/events`). The optional body gives the reason,
+/// and `only_sheet: true` stops only the running sheet: the job becomes `interrupted` and can be cut again.
 #[utoipa::path(post, path = "/api/v1/jobs/{id}/cancel", tag = "cutting", params(("id" = i64, Path)),
+    request_body(content = Option<crate::app::CancelRequest>, description = "Optional: why, and whether only the running sheet stops"),
     responses((status = 202, body = Job), (status = 403, body = super::ErrorBody), (status = 409, body = super::ErrorBody)),
     security(("bearer" = [])))]
 pub async fn cancel(
     caller: Caller,
     axum::extract::State(app): axum::extract::State<State>,
     Path(id): Path<String>,
+    body: Bytes,
 ) -> Result<Response, Error> {
-    let job = app.cancel(&caller.0, job_id(&id)?).await?;
+    let req: crate::app::CancelRequest = if body.iter().all(u8::is_ascii_whitespace) {
+        crate::app::CancelRequest::default()
+    } else {
+        parse_json(&body)?
+    };
+    let job = app.stop(&caller.0, job_id(&id)?, &req).await?;
     Ok((StatusCode::ACCEPTED, Json(job)).into_response())
 }
 

@@ -28,7 +28,7 @@ impl Modify for Bearer {
     ),
     components(schemas(
         crate::model::Job, crate::model::JobState, crate::model::Event, crate::model::Person, crate::model::Role,
-        crate::model::MeshRef, crate::model::Timings, crate::model::QueueSlot, crate::app::CutRequest, crate::app::Overrides,
+        crate::model::MeshRef, crate::model::Timings, crate::model::QueueSlot, crate::model::Stop, crate::app::CutRequest, crate::app::CancelRequest, crate::app::Overrides,
         crate::devices::DeviceView, crate::bus::ProgressNote, super::ErrorBody, jobs::JobList, jobs::EventList,
         jobs::PatternSubmission, devices::DeviceList, tokens::NewToken, tokens::MadeToken, tokens::PersonList
     )),

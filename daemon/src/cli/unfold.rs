@@ -1,4 +1,4 @@
-//! `foldmold unfold MESH -o OUT`: a mesh in, a pattern file out (JSON, SVG, PDF or PNG by OUT's extension).
+//! `foldmold unfold MESH -o OUT`: a mesh in, a pattern file out (JSON, SVG, DXF, PDF or PNG by OUT's extension).
 
 use anyhow::{bail, Context};
 use foldmold_core::export;
@@ -14,7 +14,7 @@ use std::time::Instant;
 pub struct Args {
     /// The mesh: .obj, .stl or .ply.
     pub mesh: PathBuf,
-    /// Where to write: .json (foldmold.pattern/1), .svg, .pdf or .png.
+    /// Where to write: .json (foldmold.pattern/1), .svg, .dxf, .pdf or .png.
     #[arg(short, long)]
     pub output: PathBuf,
     /// Settings as a JSON file (the daemon's `settings`); flags given here override it.
@@ -386,6 +386,8 @@ pub enum OutputKind {
     Json,
     /// SVG, one layer per sheet.
     Svg,
+    /// DXF (R12), layers cut, score and draw, true size in mm.
+    Dxf,
     /// PDF, one page per sheet.
     Pdf,
     /// PNG preview.
@@ -401,10 +403,11 @@ pub fn output_kind(path: &Path) -> anyhow::Result<OutputKind> {
     Ok(match ext.as_deref() {
         Some("json") => OutputKind::Json,
         Some("svg") => OutputKind::Svg,
+        Some("dxf") => OutputKind::Dxf,
         Some("pdf") => OutputKind::Pdf,
         Some("png") => OutputKind::Png,
         _ => bail!(
-            "{}: write to a file ending in .json, .svg, .pdf or .png",
+            "{}: write to a file ending in .json, .svg, .dxf, .pdf or .png",
             path.display()
         ),
     })
@@ -442,6 +445,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         OutputKind::Svg => {
             let svg = export::svg::document(pattern);
             write_atomically(&args.output, |w| w.write_all(svg.as_bytes()))?
+        }
+        OutputKind::Dxf => {
+            let dxf = export::dxf::document(pattern);
+            write_atomically(&args.output, |w| w.write_all(dxf.as_bytes()))?
         }
         OutputKind::Pdf => {
             let pdf = export::pdf::document(pattern);

@@ -2,7 +2,9 @@
 //! progress bar and time left, its error; for operators the pause, resume, cancel and reset buttons, and the jobs
 //! waiting to be cut, each a link to its start form.
 
-use super::job::action_button;
+use super::job::{action_button, sheet_material, start_form, stop_controls};
+use super::sheets::{self, Summary};
+use std::sync::Arc;
 use super::page::{
     html_response, is_operator, job_name, job_progress, state_badge, Page, PageError, Section,
 };
@@ -39,20 +41,40 @@ async fn waiting(app: &State) -> Result<Vec<Job>, PageError> {
     Ok(jobs)
 }
 
+/// A queue row's or a waiting job's sheet size and material: `A4 · cardstock`.
+fn sheet_words(job: &Job, summary: Option<&Summary>) -> String {
+    let size = job
+        .settings
+        .get("sheet")
+        .and_then(|v| v.as_str())
+        .map(sheets::sheet_label)
+        .unwrap_or_else(|| "—".into());
+    let page = sheets::next_page(job);
+    let material = sheet_material(job, summary, page);
+    match job.pages {
+        Some(p) if p > 0 => format!("{size} · {material} · sheet {} of {p}", page + 1),
+        _ => format!("{size} · {material}"),
+    }
+}
+
 async fn panel(app: &State, viewer: &Person) -> Result<Markup, PageError> {
     let operator = is_operator(viewer);
     let waiting = waiting(app).await?;
     let views = views(app).await?;
-    // The jobs on and waiting for the devices, by id.
-    let mut on: BTreeMap<i64, Job> = BTreeMap::new();
+    // The jobs on and waiting for the devices, by id, with their sheets.
+    let mut on: BTreeMap<i64, (Job, Option<Arc<Summary>>)> = BTreeMap::new();
     for v in &views {
         for id in v.current_job.iter().chain(v.queue.iter()) {
             if let Some(job) = app.store.job(*id).await? {
-                on.insert(*id, job);
+                let summary = sheets::of_job(app, &job).await;
+                on.insert(*id, (job, summary));
             }
         }
     }
-    let unqueued: Vec<&Job> = waiting.iter().filter(|j| j.queue.is_none()).collect();
+    let mut unqueued: Vec<(&Job, Option<Arc<Summary>>)> = Vec::new();
+    for j in waiting.iter().filter(|j| j.queue.is_none()) {
+        unqueued.push((j, sheets::of_job(app, j).await));
+    }
     Ok(html! {
         div.devices {
             @for view in &views {
@@ -64,8 +86,9 @@ async fn panel(app: &State, viewer: &Person) -> Result<Markup, PageError> {
                     @if let Some(e) = &view.last_error {
                         div.alert.error role="alert" { strong { "Device error" } (e) }
                     }
-                    @if let Some(job) = view.current_job.and_then(|id| on.get(&id)) {
+                    @if let Some((job, summary)) = view.current_job.and_then(|id| on.get(&id)) {
                         p.on-it { "Job " a href={ "/jobs/" (job.id) } { "#" (job.id) " " (job_name(job)) } " for " (job.owner) }
+                        p.sheet-words { (sheet_words(job, summary.as_deref())) }
                         (job_progress(job))
                         @if operator && job.state == JobState::Cutting {
                             div.actions.op-controls {
@@ -74,8 +97,8 @@ async fn panel(app: &State, viewer: &Person) -> Result<Markup, PageError> {
                                 } @else {
                                     (action_button(job.id, "pause", "Pause", "secondary", "/devices"))
                                 }
-                                (action_button(job.id, "cancel", "Cancel the cut", "danger", "/devices"))
                             }
+                            (stop_controls(job, viewer, "/devices", None))
                         }
                     } @else if view.state == "idle" {
                         p.on-it { "Free" }
@@ -85,22 +108,40 @@ async fn panel(app: &State, viewer: &Person) -> Result<Markup, PageError> {
                             button type="submit" data-action="reset" { "Reset " (view.id) }
                         }
                     }
+                    @let first_ready = (view.queue.is_empty() && operator).then(|| unqueued.first()).flatten()
+                        .map(|(j, s)| (*j, s.clone()));
+                    @let next_up = view.queue.first().and_then(|id| on.get(id)).map(|(j, s)| (j, s.clone())).or(first_ready);
+                    @if let Some((job, summary)) = next_up {
+                        @if view.state == "idle" {
+                            div.next-up data-next-job=(job.id) {
+                                h3 { "Next: job #" (job.id) " " (job_name(job)) }
+                                @if job.state == JobState::Interrupted {
+                                    p.interrupted { span.badge.s-interrupted { "interrupted" } " "
+                                        "Sheet " (sheets::next_page(job) + 1) " is partly cut: take it off, load a fresh sheet." }
+                                }
+                                @if operator {
+                                    (start_form(job, summary.as_deref(), view, "/devices", false))
+                                } @else {
+                                    p { (sheet_words(job, summary.as_deref())) }
+                                }
+                            }
+                        }
+                    }
                     @if !view.queue.is_empty() {
                         h3 { "Queue (" (view.queue.len()) ")" }
                         ol.queue-list {
-                            @for (i, id) in view.queue.iter().enumerate() {
+                            @for id in &view.queue {
                                 li data-queued-job=(id) {
-                                    @if let Some(job) = on.get(id) {
+                                    @if let Some((job, summary)) = on.get(id) {
                                         a href={ "/jobs/" (id) } { "#" (id) " " (job_name(job)) } " (" (job.owner) ")"
+                                        @if job.state == JobState::Interrupted { " " span.badge.s-interrupted { "interrupted" } }
+                                        br;
+                                        span.sheet-words { (sheet_words(job, summary.as_deref())) }
                                     } @else {
                                         a href={ "/jobs/" (id) } { "#" (id) }
                                     }
                                     @if operator {
                                         " "
-                                        @if i == 0 && view.state == "idle" {
-                                            a.op-action.button href={ "/jobs/" (id) "#start-" (view.id) } data-start-job=(id) { "Start…" }
-                                            " "
-                                        }
                                         (action_button(*id, "unqueue", "Take out", "secondary", "/devices"))
                                     }
                                 }
@@ -110,13 +151,16 @@ async fn panel(app: &State, viewer: &Person) -> Result<Markup, PageError> {
                     @if operator && !matches!(view.state.as_str(), "error" | "offline") && !unqueued.is_empty() {
                         h3 { "Ready to cut" }
                         ol {
-                            @for job in &unqueued {
+                            @for (job, summary) in &unqueued {
                                 li {
                                     a.op-action href={ "/jobs/" (job.id) "#start-" (view.id) } data-start-job=(job.id) {
                                         @if view.state == "idle" && view.queue.is_empty() { "Start" } @else { "Queue" }
                                         " #" (job.id) " " (job_name(job))
                                     }
-                                    " (" (job.owner) ", " (job.state.as_str()) ")"
+                                    " (" (job.owner) ")"
+                                    @if job.state == JobState::Interrupted { " " span.badge.s-interrupted { "interrupted" } }
+                                    br;
+                                    span.sheet-words { (sheet_words(job, summary.as_deref())) }
                                 }
                             }
                         }

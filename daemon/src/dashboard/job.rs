@@ -2,9 +2,10 @@
 //! the sheet previews and downloads behind the cookie.
 
 use super::page::{
-    html_response, is_operator, job_name, job_progress, state_badge, time_tag, Page, PageError,
-    Section,
+    self, html_response, is_operator, job_name, job_progress, state_badge, time_tag, Confirm, Page,
+    PageError, Section,
 };
+use super::sheets::{self, Summary};
 use super::session::Viewer;
 use super::tools;
 use crate::api::State;
@@ -63,17 +64,73 @@ fn ribs_text(job: &Job) -> String {
     }
 }
 
+/// A warning code in plain words, as a group heading.
+fn warning_heading(code: &str) -> String {
+    let known = match code {
+        "tab-shortened" => "Glue tabs made shorter to fit",
+        "tab-dropped" => "Glue tabs left out",
+        "joint-too-short" => "Seams too short for their joinery",
+        "joint-features-left-out" => "Joinery left out on some seams",
+        "joint-fallback" => "Simpler joinery used on some seams",
+        "fold-too-sharp" => "Folds sharper than the material bends well",
+        "valley-folds" => "Valley folds (fold away from the printed side)",
+        "piece-too-thin" => "Pieces thin enough to tear",
+        "island-much-larger" => "One piece much larger than the rest",
+        "split-faces" => "Faces split between pieces",
+        "several-components" => "The model is in several parts",
+        "non-manifold-edges" => "Edges shared by more than two faces",
+        "non-orientable" => "A surface with no inside and outside",
+        "inconsistent-winding" | "flipped-normals" => "Faces turned inside out (fixed)",
+        "duplicate-faces" => "Duplicate faces (removed)",
+        "degenerate-faces" => "Faces without area (removed)",
+        "compensation-reduced" => "Less cavity compensation than asked in places",
+        "top-opening" | "no-top-opening" => "The opening to pour through",
+        "keep-edge-impossible" => "Edges that could not stay uncut",
+        "rib-not-slidable" => "Ribs that do not slide into their slots",
+        "rib-degenerate" | "rib-open-section" => "Ribs left out",
+        "rib-too-weak" => "Weak ribs",
+        "rib-misses-mold" => "Ribs that miss the mold",
+        "faces-not-reached" => "Faces no rib supports",
+        "unknown-group" => "Unknown material groups",
+        _ => "",
+    };
+    if !known.is_empty() {
+        return known.to_string();
+    }
+    let words = code.replace(['-', '_'], " ");
+    let mut c = words.chars();
+    match c.next() {
+        Some(f) => f.to_uppercase().collect::<String>() + c.as_str(),
+        None => "Other".into(),
+    }
+}
+
+/// The warnings grouped by kind, each group a heading in plain words with its count; the messages inside.
 fn warning_list(job: &Job) -> Markup {
+    let mut groups: Vec<(String, Vec<&serde_json::Value>)> = Vec::new();
+    for w in &job.warnings {
+        let code = w.get("code").and_then(|c| c.as_str()).unwrap_or("");
+        match groups.iter_mut().find(|(c, _)| c == code) {
+            Some((_, items)) => items.push(w),
+            None => groups.push((code.to_string(), vec![w])),
+        }
+    }
     html! {
         @if job.warnings.is_empty() {
             @if job.pages.is_some() { p { "No warnings." } }
         } @else {
-            ul.warnings {
-                @for w in &job.warnings {
-                    li {
-                        @if let Some(code) = w.get("code").and_then(|c| c.as_str()) { code { (code) } " " }
-                        (w.get("message").and_then(|m| m.as_str()).unwrap_or(""))
-                        @if let Some(piece) = w.get("piece").and_then(|p| p.as_str()) { " (piece " (piece) ")" }
+            div.warnings {
+                @for (code, items) in &groups {
+                    details.warning-group data-code=(code) open[groups.len() == 1] {
+                        summary { (warning_heading(code)) " " span.count { "(" (items.len()) ")" } }
+                        ul {
+                            @for w in items {
+                                li {
+                                    @if let Some(piece) = w.get("piece").and_then(|p| p.as_str()) { strong { "Piece " (piece) ": " } }
+                                    (w.get("message").and_then(|m| m.as_str()).unwrap_or(""))
+                                }
+                            }
+                        }
                     }
                 }
             }
@@ -96,28 +153,78 @@ fn event_text(e: &Event) -> String {
 
 fn history(events: &[Event]) -> Markup {
     html! {
-        table.history {
-            caption { "Who did what" }
-            thead { tr { th scope="col" { "When" } th scope="col" { "Who" } th scope="col" { "What" } } }
-            tbody {
-                @for e in events {
-                    tr { td { (time_tag(&e.at)) } td { (e.actor) } td { (event_text(e)) } }
+        div.scroll {
+            table.history {
+                caption { "Who did what" }
+                thead { tr { th scope="col" { "When" } th scope="col" { "Who" } th scope="col" { "What" } } }
+                tbody {
+                    @for e in events.iter().rev() {
+                        tr { td { (time_tag(&e.at)) } td { (e.actor) } td { (event_text(e)) } }
+                    }
                 }
             }
         }
     }
 }
 
-fn start_forms(job: &Job, devices: &[DeviceView]) -> Markup {
-    let material = material_of(job);
+/// The sheet a job cuts next (0-based): the one it asked for in a queue, otherwise the first uncut one.
+fn next_page(job: &Job) -> i64 {
+    sheets::next_page(job)
+}
+
+/// The material of the job's sheet `page` (0-based): the pattern's, sheet by sheet, or the job's own.
+pub fn sheet_material(job: &Job, summary: Option<&Summary>, page: i64) -> String {
+    match summary {
+        Some(s) => s.material_of(page).to_string(),
+        None => material_of(job),
+    }
+}
+
+/// The start form of one device (an idle one whose turn the job is): the sheet's material, its preset settings,
+/// the "material loaded" tick and the start button. Used on the job page and inline on the device panel.
+pub fn start_form(
+    job: &Job,
+    summary: Option<&Summary>,
+    view: &DeviceView,
+    back: &str,
+    settings_open: bool,
+) -> Markup {
     let pages = job.pages.unwrap_or(0);
-    let next = job.pages_cut.min(pages.saturating_sub(1)) + 1;
+    let page = next_page(job);
+    let material = sheet_material(job, summary, page);
     let sheet = setting_text(job, "sheet");
+    html! {
+        form.op-action.stack.start-form method="post" action={ "/jobs/" (job.id) "/cut" } data-start-form=(job.id) {
+            input type="hidden" name="device" value=(view.id);
+            input type="hidden" name="back" value=(back);
+            p.next-sheet { "Sheet " strong { (page + 1) } " of " (pages) " is next. "
+                strong.load { (sheets::load_words(&sheet, &material)) } "." }
+            details open[settings_open] {
+                summary { "Cutter settings for " (material) }
+                (tools::table_for(&material, view))
+                label.check {
+                    input type="checkbox" name="device_defaults" value="1";
+                    "Use the device's defaults instead of the material's"
+                }
+                (tools::table(&view.tools, "Device defaults"))
+            }
+            label.check.loaded {
+                input type="checkbox" name="material_loaded" value="1" required;
+                "The " (material) " sheet is loaded on " (view.id) " and aligned"
+            }
+            div.actions { button type="submit" { "Start sheet " (page + 1) " on " (view.id) } }
+        }
+    }
+}
+
+fn start_forms(job: &Job, summary: Option<&Summary>, devices: &[DeviceView]) -> Markup {
+    let page = next_page(job);
+    let material = sheet_material(job, summary, page);
+    let back = format!("/jobs/{}", job.id);
     html! {
         section #start aria-labelledby="start-h" {
             h2 #start-h { "Start the cut" }
-            p { "Sheet " strong { (next) } " of " (pages) " is next. Load a " strong { (sheet) } " sheet of "
-                strong { (material) } ", then start it on a device. A busy device keeps it in its queue until its turn." }
+            p { "A busy device keeps the job in its queue until its turn." }
             div.devices {
                 @for view in devices {
                     @let id = format!("start-{}", view.id);
@@ -129,26 +236,10 @@ fn start_forms(job: &Job, devices: &[DeviceView]) -> Markup {
                         @if matches!(view.state.as_str(), "offline" | "error") {
                             p { (view.id) " is " (view.state) "; an operator resets it on the Devices page." }
                         } @else if now {
-                            form.op-action.stack method="post" action={ "/jobs/" (job.id) "/cut" } {
-                                input type="hidden" name="device" value=(view.id);
-                                (tools::table_for(&material, view))
-                                details {
-                                    summary { "The device's own defaults" }
-                                    (tools::table(&view.tools, "Device defaults"))
-                                    label.check {
-                                        input type="checkbox" name="device_defaults" value="1";
-                                        "Use the device's defaults instead of the material's"
-                                    }
-                                }
-                                label.check {
-                                    input type="checkbox" name="material_loaded" value="1" required;
-                                    "The " (material) " sheet is loaded on " (view.id) " and aligned"
-                                }
-                                div.actions { button type="submit" { "Start on " (view.id) } }
-                            }
+                            (start_form(job, summary, view, &back, true))
                         } @else if let Some(at) = waiting_here {
                             p { "Waiting in " (view.id) "'s queue: " strong { "number " (at + 1) } " of " (view.queue.len()) "." }
-                            (action_button(job.id, "unqueue", "Take it out of the queue", "secondary", &format!("/jobs/{}", job.id)))
+                            (action_button(job.id, "unqueue", "Take it out of the queue", "secondary", &back))
                         } @else {
                             form.op-action.stack method="post" action={ "/jobs/" (job.id) "/cut" } {
                                 input type="hidden" name="device" value=(view.id);
@@ -164,34 +255,108 @@ fn start_forms(job: &Job, devices: &[DeviceView]) -> Markup {
     }
 }
 
-fn controls(job: &Job, viewer: &Person, devices: &[DeviceView]) -> Markup {
+/// The confirmations of "stop this sheet" and "cancel the job" for a job, as the viewer may use them.
+pub fn stop_controls(job: &Job, viewer: &Person, back: &str, open: Option<&str>) -> Markup {
     let operator = is_operator(viewer);
-    let back = format!("/jobs/{}", job.id);
+    let pages = job.pages.unwrap_or(0);
+    let cut = job.pages_cut;
+    let action = format!("/jobs/{}/cancel", job.id);
+    let cut_words = if pages > 0 {
+        format!(" {cut} of {pages} sheets are cut; they stay cut, the rest will not be.")
+    } else {
+        String::new()
+    };
     let cancellable = matches!(
         job.state,
         JobState::Queued | JobState::Generating | JobState::Ready | JobState::Interrupted
     ) && (operator || job.owner == viewer.name);
     html! {
         @if operator && job.state == JobState::Cutting {
-            div.actions.op-controls aria-label="Cut controls" {
-                @if job.paused {
-                    (action_button(job.id, "resume", "Resume", "", &back))
-                } @else {
-                    (action_button(job.id, "pause", "Pause", "secondary", &back))
-                }
-                (action_button(job.id, "cancel", "Cancel the cut", "danger", &back))
-            }
+            @let (sheet, sheets, _) = page::sheet_at(job);
+            (Confirm {
+                action: action.clone(),
+                back,
+                open: "Stop this sheet…",
+                name: "stop-sheet",
+                consequence: format!("The cutter stops sheet {sheet} of {sheets} and lifts its tool. The sheet is left partly cut; the job stays, and you cut sheet {sheet} again on a fresh sheet, or cancel the job then."),
+                tick: format!("Yes, stop sheet {sheet} of job {}", job.id),
+                button: format!("Stop sheet {sheet}"),
+                hidden: &[("only_sheet", "1")],
+                operator: true,
+                ask_why: true,
+            }.render(open == Some("stop-sheet")))
+            (Confirm {
+                action: action.clone(),
+                back,
+                open: "Cancel the job…",
+                name: "cancel",
+                consequence: format!("The cutter stops now and the whole job {} is cancelled: it cannot be cut again without submitting it again.{cut_words}", job.id),
+                tick: format!("Yes, cancel all of job {}", job.id),
+                button: format!("Cancel job {}", job.id),
+                hidden: &[],
+                operator: true,
+                ask_why: true,
+            }.render(open == Some("cancel")))
         }
         @if cancellable {
-            div.actions {
-                form.inline method="post" action={ "/jobs/" (job.id) "/cancel" } {
-                    input type="hidden" name="back" value=(back);
-                    button.secondary type="submit" { "Cancel this job" }
+            (Confirm {
+                action: action.clone(),
+                back,
+                open: "Cancel this job…",
+                name: "cancel",
+                consequence: format!("Job {} is cancelled: nothing more is made or cut of it.{cut_words}", job.id),
+                tick: format!("Yes, cancel job {}", job.id),
+                button: format!("Cancel job {}", job.id),
+                hidden: &[],
+                operator,
+                ask_why: true,
+            }.render(open == Some("cancel")))
+        }
+    }
+}
+
+fn controls(job: &Job, viewer: &Person, devices: &[DeviceView], summary: Option<&Summary>) -> Markup {
+    let operator = is_operator(viewer);
+    let back = format!("/jobs/{}", job.id);
+    html! {
+        div.actions.job-actions {
+            @if operator && job.state == JobState::Cutting {
+                div.actions.op-controls aria-label="Cut controls" {
+                    @if job.paused {
+                        (action_button(job.id, "resume", "Resume", "", &back))
+                    } @else {
+                        (action_button(job.id, "pause", "Pause", "secondary", &back))
+                    }
                 }
+            }
+            (stop_controls(job, viewer, &back, None))
+        }
+        @if (operator || job.owner == viewer.name) && matches!(job.state, JobState::Failed | JobState::Cancelled | JobState::Done) {
+            div.actions.after-actions {
+                @if job.mesh.is_some() {
+                    a.button href={ "/submit?from=" (job.id) } data-owner-action="edit" { "Edit the settings and submit again" }
+                    @if job.state == JobState::Failed {
+                        form.inline method="post" action={ "/jobs/" (job.id) "/retry" } {
+                            button.secondary type="submit" data-owner-action="retry" { "Try again as it was" }
+                        }
+                    }
+                }
+                (Confirm {
+                    action: format!("/jobs/{}/delete", job.id),
+                    back: "/",
+                    open: "Delete this job…",
+                    name: "delete",
+                    consequence: format!("Job {} and its files are deleted for good; its history stays in the workshop's log.", job.id),
+                    tick: format!("Yes, delete job {}", job.id),
+                    button: format!("Delete job {}", job.id),
+                    hidden: &[],
+                    operator: false,
+                    ask_why: false,
+                }.render(false))
             }
         }
         @if operator && matches!(job.state, JobState::Ready | JobState::Interrupted) && job.pages.unwrap_or(0) > 0 {
-            (start_forms(job, devices))
+            (start_forms(job, summary, devices))
         }
     }
 }
@@ -206,73 +371,269 @@ pub fn action_button(job: i64, action: &str, label: &str, class: &str, back: &st
     }
 }
 
-fn body(job: &Job, events: &[Event], viewer: &Person, devices: &[DeviceView]) -> Markup {
+/// What the job's state means for the maker and operator, in one plain statement with what to do.
+fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Markup {
+    let pages = job.pages.unwrap_or(0);
+    let sheet = setting_text(job, "sheet");
+    html! {
+        @match job.state {
+            JobState::Queued => { div.alert.status role="status" { strong { "Waiting for a pattern maker" } "It starts as soon as one is free." } }
+            JobState::Generating => { div.alert.status role="status" { strong { "Making the pattern" } "This takes from seconds to a few minutes." (job_progress(job)) } }
+            JobState::Cutting => {
+                @let (n, m, _) = page::sheet_at(job);
+                div.alert.status.cutting role="status" {
+                    strong { "Cutting sheet " (n) " of " (m) @if let Some(d) = &job.device { " on " (d) } @if job.paused { " (paused)" } }
+                    (job_progress(job))
+                }
+            }
+            JobState::Ready if job.pages_cut > 0 => {
+                @let page = next_page(job);
+                div.alert.ok.status role="status" {
+                    strong { (job.pages_cut) " of " (pages) " sheets cut; sheet " (page + 1) " is next" }
+                    (sheets::load_words(&sheet, &sheet_material(job, summary, page))) ", then start it."
+                }
+            }
+            JobState::Ready => {
+                div.alert.ok.status role="status" {
+                    strong { "Ready to cut: " (pages) " " @if pages == 1 { "sheet" } @else { "sheets" } }
+                    "An operator starts it on a device."
+                }
+            }
+            JobState::Interrupted => {
+                @let page = next_page(job);
+                div.alert.warn.status role="alert" data-interrupted="1" {
+                    strong { "Interrupted: sheet " (page + 1) " of " (pages) " is partly cut" }
+                    @if let Some(e) = &job.error { p { (e) } }
+                    p { "What to do: take the partly cut sheet off the device, " (sheets::load_words(&sheet, &sheet_material(job, summary, page)).to_lowercase())
+                        ", then start sheet " (page + 1) " again below; or cancel the job." }
+                }
+            }
+            JobState::Done => { div.alert.ok.status role="status" { strong { "All " (pages) " sheets are cut" } "Fold and glue the pieces; the 3D view and the sheet previews show where each goes." } }
+            JobState::Failed => {
+                div.alert.error.status role="alert" {
+                    strong { "The pattern could not be made" }
+                    @if let Some(e) = &job.error { p.error-words { (form_words(e)) } }
+                    @if let Some([x, y, z]) = size {
+                        @let fit = setting(job, "fit_size").and_then(|v| v.as_f64());
+                        p.model-size { "The model as uploaded is " (format!("{x:.1} × {y:.1} × {z:.1}")) " (file units, read as mm)"
+                            @if let Some(f) = fit { ", fitted to " (f) " mm" } @else { ", with no \u{201c}Fit to size\u{201d}" } "."
+                            @if fit.is_none() && x.max(y).max(z) < 30.0 { " That is very small for a mold: submit it again with a \u{201c}Fit to size (mm)\u{201d}, e.g. 150." } }
+                    }
+                }
+            }
+            JobState::Cancelled => {
+                div.alert.status.cancelled role="status" data-stopped-by=[job.stop.as_ref().map(|s| s.by.as_str())] {
+                    @if let Some(stop) = &job.stop {
+                        strong { "Cancelled by " (stop.by) " " (time_tag(&stop.at)) }
+                        @if let Some(r) = &stop.reason { p.reason { "Why: " (r) } } @else { p.reason { "No reason given." } }
+                    } @else {
+                        strong { "Cancelled" }
+                    }
+                    @if pages > 0 { p { (job.pages_cut) " of " (pages) " sheets had been cut." } }
+                }
+            }
+        }
+        @if let (Some(stop), JobState::Interrupted) = (&job.stop, job.state) {
+            p.stopped-by data-stopped-by=(stop.by) { "Stopped by " strong { (stop.by) } " " (time_tag(&stop.at))
+                @if let Some(r) = &stop.reason { ": " (r) } }
+        }
+        @if let Some(slot) = &job.queue {
+            div.alert.warn role="status" { strong { "Waiting for " (slot.device) } "Number " (slot.position) " in its cut queue." }
+        }
+        @if job.state == JobState::Ready {
+            @if let Some(e) = &job.error { div.alert.error role="alert" { strong { "The last cut did not start" } (e) } }
+        }
+    }
+}
+
+/// A pattern maker's error in the words of the submit form: the command line's flags, which the form does not
+/// have, become what to do on the form.
+pub fn form_words(message: &str) -> String {
+    const WORDS: [(&str, &str); 9] = [
+        ("--fit-size", "\u{201c}Fit to size (mm)\u{201d}"),
+        ("--fit-height", "\u{201c}Fit to size (mm)\u{201d}"),
+        ("--scale", "\u{201c}Fit to size (mm)\u{201d}"),
+        ("--units", "\u{201c}Fit to size (mm)\u{201d}"),
+        ("--faces", "a mesh with fewer faces (simplify it before uploading)"),
+        ("--facet-size", "a mesh with fewer, larger faces"),
+        ("--no-compensation", "a thinner material"),
+        ("--seam-angle", "another joint choice"),
+        ("--open-faces", "a closed mesh"),
+    ];
+    let mut out = message.to_string();
+    for (flag, words) in WORDS {
+        out = out.replace(&format!("({flag})"), &format!("({words})"));
+        out = out.replace(&format!("`{flag}`"), words);
+        out = out.replace(flag, words);
+    }
+    out
+}
+
+/// The size of the uploaded model in its file's units, `x × y × z`, for a failed job's page (the size is often
+/// why: a mesh in metres read as millimetres is a 2 mm mold).
+async fn model_size(app: &State, job: &Job) -> Option<[f64; 3]> {
+    let mesh = job.mesh.clone()?;
+    if mesh.bytes > 64 << 20 {
+        return None;
+    }
+    let bytes = app.files.upload(&mesh.sha256).ok()?;
+    tokio::task::spawn_blocking(move || {
+        let raw = foldmold_core::mesh::parse(&mesh.file, &bytes).ok()?;
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in &raw.positions {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let size = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+        size.iter().all(|v| v.is_finite()).then_some(size)
+    })
+    .await
+    .ok()?
+}
+
+fn number(v: Option<f64>) -> Option<f64> {
+    v.filter(|v| v.is_finite())
+}
+
+/// The numbers a maker cares about: sheets, cut, cavity volume, cut length, paper use.
+fn key_numbers(job: &Job, summary: Option<&Summary>) -> Markup {
+    let report = job.report.as_ref();
+    let get = |k: &str| number(report.and_then(|r| r.get(k)).and_then(|v| v.as_f64()));
+    let cavity = get("cavity_volume_mm3");
+    let cut_mm = get("cut_mm").or(summary.map(|s| s.cut_mm));
+    let score_mm = get("score_mm").or(summary.map(|s| s.score_mm));
+    let used = get("utilisation");
+    let pages = job.pages;
+    html! {
+        dl.facts.key {
+            div { dt { "Sheets" } dd #sheets-count { @if let Some(p) = pages { (p) } @else { "—" } } }
+            div { dt { "Cut so far" } dd #cut-count { (job.pages_cut) " of " @if let Some(p) = pages { (p) } @else { "—" } } }
+            div { dt { "Cavity volume" } dd #cavity { @if let Some(v) = cavity { (format!("{:.0}", v / 1000.0)) " ml" } @else { "—" } } }
+            div { dt { "Cut length" } dd #cut-length { @if let Some(v) = cut_mm { (format!("{:.1}", v / 1000.0)) " m" } @else { "—" }
+                @if let Some(v) = score_mm { span.sub { " + " (format!("{:.1}", v / 1000.0)) " m scored" } } } }
+            div { dt { "Paper use" } dd #paper-use { @if let Some(u) = used { (format!("{:.0}", u * 100.0)) " % of the sheets" } @else { "—" } } }
+            div { dt { "Material" } dd { @match summary {
+                Some(s) if s.mixed() => {
+                    @let mut names: Vec<&str> = s.sheets.iter().map(|x| x.material.as_str()).collect();
+                    @let _ = { names.sort_unstable(); names.dedup(); };
+                    (names.join(", "))
+                }
+                _ => (material_of(job)),
+            } } }
+        }
+    }
+}
+
+fn downloads(job: &Job) -> Markup {
+    html! {
+        section.downloads aria-labelledby="downloads-h" {
+            h2 #downloads-h { "Downloads" }
+            ul.download-list {
+                li { a.button.secondary href={ "/jobs/" (job.id) "/files/pattern.pdf" } download { "PDF" } span.hint { "print at true size" } }
+                li { a.button.secondary href={ "/jobs/" (job.id) "/files/pattern.svg" } download { "SVG" } span.hint { "Inkscape, Cricut, LightBurn" } }
+                li { a.button.secondary href={ "/jobs/" (job.id) "/files/pattern.dxf" } download { "DXF" } span.hint { "Silhouette Studio, LaserGRBL, LightBurn" } }
+                li { a.button.secondary href={ "/jobs/" (job.id) "/files/pattern.json" } download { "JSON" } span.hint { "the pattern file" } }
+            }
+        }
+    }
+}
+
+fn sheet_list(job: &Job, summary: Option<&Summary>) -> Markup {
+    let pages = job.pages.unwrap_or(0);
+    let next = (matches!(job.state, JobState::Ready | JobState::Interrupted | JobState::Cutting))
+        .then(|| next_page(job) + 1);
+    html! {
+        div.sheets {
+            @for p in 1..=pages {
+                @let info = summary.and_then(|s| s.sheets.get((p - 1) as usize));
+                @let material = sheet_material(job, summary, p - 1);
+                @let cut = p <= job.pages_cut;
+                figure.sheet data-sheet=(p) data-material=(material) data-cut[cut] data-next[next == Some(p)] {
+                    a.enlarge href={ "/jobs/" (job.id) "/sheets/" (p) "?large=1" } target="_blank" aria-label={ "Sheet " (p) " large" } {
+                        img src={ "/jobs/" (job.id) "/sheets/" (p) } alt={ "Preview of sheet " (p) " of " (pages) } loading="lazy";
+                    }
+                    figcaption {
+                        span.sheet-title { "Sheet " (p) " of " (pages) }
+                        @if cut { " " span.badge.s-done { "cut" } }
+                        @else if next == Some(p) { " " span.badge.s-ready { "next" } }
+                        br;
+                        span.material { (material) }
+                        @if let Some(i) = info {
+                            span.pieces {
+                                " · "
+                                @if i.islands > 0 { (i.islands) @if i.islands == 1 { " skin piece" } @else { " skin pieces" } }
+                                @if i.islands > 0 && i.ribs > 0 { ", " }
+                                @if i.ribs > 0 { (i.ribs) @if i.ribs == 1 { " rib" } @else { " ribs" } }
+                            }
+                            @if !i.pieces.is_empty() {
+                                br;
+                                span.piece-ids {
+                                    @for (k, id) in i.pieces.iter().enumerate() {
+                                        @if k > 0 { " " }
+                                        button.piece type="button" data-piece=(id) { (id) }
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+fn body(
+    job: &Job,
+    events: &[Event],
+    viewer: &Person,
+    devices: &[DeviceView],
+    summary: Option<&Summary>,
+    size: Option<[f64; 3]>,
+) -> Markup {
+    let pages = job.pages.unwrap_or(0);
     let islands = job
         .report
         .as_ref()
         .and_then(|r| r.get("islands"))
         .and_then(|v| v.as_u64());
-    let pages = job.pages.unwrap_or(0);
     html! {
         div.job-head {
             h1 { "Job " (job.id) ": " (job_name(job)) }
             (state_badge(job.state.as_str()))
             @if job.paused { span.badge.s-paused { "paused" } }
         }
-        dl.facts {
-            div { dt { "Owner" } dd { (job.owner) } }
-            div { dt { "Sheets" } dd #sheets-count { @if let Some(p) = job.pages { (p) } @else { "—" } } }
-            div { dt { "Islands" } dd #islands-count { @if let Some(n) = islands { (n) } @else { "—" } } }
-            div { dt { "Cut" } dd { (job.pages_cut) " of " @if let Some(p) = job.pages { (p) } @else { "—" } } }
-            div { dt { "Device" } dd { (job.device.as_deref().unwrap_or("—")) } }
-            div { dt { "Sheet" } dd { (setting_text(job, "sheet")) } }
-            div { dt { "Material" } dd { (material_of(job)) } }
-            div { dt { "Joint" } dd { (setting_text(job, "joint")) } }
-            div { dt { "Ribs" } dd { (ribs_text(job)) } }
-            div { dt { "Submitted" } dd { (time_tag(&job.created_at)) } }
-        }
-        (job_progress(job))
-        @if let Some(slot) = &job.queue {
-            div.alert.warn role="status" { strong { "Waiting for " (slot.device) } "Number " (slot.position) " in its cut queue." }
-        }
-        @if let Some(e) = &job.error {
-            div.alert.error role="alert" { strong { "Error" } (e) }
-        }
-        (controls(job, viewer, devices))
-        div.two {
-            section aria-labelledby="sheets-h" {
-                h2 #sheets-h { "Sheets" }
-                @if pages > 0 {
-                    div.sheets {
-                        @for p in 1..=pages {
-                            figure {
-                                img src={ "/jobs/" (job.id) "/sheets/" (p) } alt={ "Preview of sheet " (p) " of " (pages) }
-                                    loading="lazy";
-                                figcaption { "Sheet " (p) " of " (pages) @if p <= job.pages_cut { " · cut" } }
-                            }
-                        }
-                    }
-                } @else if matches!(job.state, JobState::Queued | JobState::Generating) {
-                    p { "The pattern is being made; its sheets appear here when it is ready." }
-                } @else {
-                    p { "This job has no pattern." }
-                }
+        (status(job, summary, size))
+        (key_numbers(job, summary))
+        @if pages > 0 { (downloads(job)) }
+        (controls(job, viewer, devices, summary))
+        section aria-labelledby="sheets-h" {
+            h2 #sheets-h { "Sheets" }
+            @if pages > 0 {
+                div #model3d.model3d data-job=(job.id) hidden {}
+                (sheet_list(job, summary))
+            } @else if matches!(job.state, JobState::Queued | JobState::Generating) {
+                p { "The pattern is being made; its sheets appear here when it is ready." }
+            } @else {
+                p { "This job has no pattern." }
             }
-            div {
-                section aria-labelledby="warnings-h" {
-                    h2 #warnings-h { "Warnings" }
-                    (warning_list(job))
-                }
-                @if pages > 0 {
-                    section aria-labelledby="downloads-h" {
-                        h2 #downloads-h { "Downloads" }
-                        ul {
-                            li { a href={ "/jobs/" (job.id) "/files/pattern.pdf" } download { "PDF" } " (print and cut by hand)" }
-                            li { a href={ "/jobs/" (job.id) "/files/pattern.svg" } download { "SVG" } " (every sheet)" }
-                            li { a href={ "/jobs/" (job.id) "/files/pattern.json" } download { "JSON" } " (the pattern file)" }
-                        }
-                    }
-                }
+        }
+        section aria-labelledby="warnings-h" {
+            h2 #warnings-h { "Warnings" @if !job.warnings.is_empty() { " (" (job.warnings.len()) ")" } }
+            (warning_list(job))
+        }
+        section aria-labelledby="details-h" {
+            h2 #details-h { "Details" }
+            dl.facts.details {
+                div { dt { "Owner" } dd { (job.owner) } }
+                div { dt { "Islands" } dd #islands-count { @if let Some(n) = islands { (n) } @else { "—" } } }
+                div { dt { "Device" } dd { (job.device.as_deref().unwrap_or("—")) } }
+                div { dt { "Sheet size" } dd { (sheets::sheet_label(&setting_text(job, "sheet"))) } }
+                div { dt { "Joint" } dd { (setting_text(job, "joint").replace('_', " ")) } }
+                div { dt { "Ribs" } dd { (ribs_text(job)) } }
+                div { dt { "Submitted" } dd { (time_tag(&job.created_at)) } }
             }
         }
         section aria-labelledby="history-h" {
@@ -299,9 +660,12 @@ pub async fn page(
     let live = format!("/dashboard/fragments/jobs/{}", job.id);
     let on = format!("job:{}", job.id);
     let devices = super::devices::views(&app).await?;
+    let summary = sheets::of_job(&app, &job).await;
+    let size = if job.state == JobState::Failed { model_size(&app, &job).await } else { None };
     let content = html! {
         p { a href="/" { "← The queue" } }
-        div #job data-live=(live) data-live-on=(on) { (body(&job, &events, &viewer.0, &devices)) }
+        div #job data-live=(live) data-live-on=(on) { (body(&job, &events, &viewer.0, &devices, summary.as_deref(), size)) }
+        script src="/dashboard/assets/model3d.js" defer {}
     };
     Ok(html_response(
         StatusCode::OK,
@@ -324,9 +688,11 @@ pub async fn fragment(
 ) -> Result<Response, PageError> {
     let (job, events) = load(&app, &id).await?;
     let devices = super::devices::views(&app).await?;
+    let summary = sheets::of_job(&app, &job).await;
+    let size = if job.state == JobState::Failed { model_size(&app, &job).await } else { None };
     Ok(html_response(
         StatusCode::OK,
-        body(&job, &events, &viewer.0, &devices),
+        body(&job, &events, &viewer.0, &devices, summary.as_deref(), size),
     ))
 }
 
@@ -397,7 +763,59 @@ pub async fn sheet(
         .into_response())
 }
 
-/// A download of the pattern: `pattern.pdf`, `pattern.svg` or `pattern.json`.
+/// The most mesh faces the 3D view is sent (a bigger pattern shows its flat previews only).
+const MODEL_FACES: usize = 60_000;
+
+/// The model for the 3D view: each island piece's faces as triangles in model space (mm, 0.01 mm precision),
+/// with the sheet the piece is on, from the pattern's `pieces[].faces[].xyz`.
+pub async fn model(
+    _viewer: Viewer,
+    axum::extract::State(app): axum::extract::State<State>,
+    Path(id): Path<String>,
+) -> Result<Response, PageError> {
+    let (_job, text) = pattern_of(&app, &id).await?;
+    let body = tokio::task::spawn_blocking(move || -> Result<String, Error> {
+        let pattern = Pattern::from_json(&text)
+            .map_err(|e| Error::Internal(format!("the stored pattern is unreadable: {e}")))?;
+        drop(text);
+        let faces: usize = pattern.pieces.iter().map(|p| p.faces.len()).sum();
+        if faces > MODEL_FACES {
+            return Err(Error::Conflict(format!(
+                "the model has {faces} faces, more than the {MODEL_FACES} the 3D view shows; use the sheet previews"
+            )));
+        }
+        let r = |v: f64| (v * 100.0).round() / 100.0;
+        let pieces: Vec<serde_json::Value> = pattern
+            .pieces
+            .iter()
+            .filter(|p| !p.faces.is_empty())
+            .map(|p| {
+                let mut tri: Vec<f64> = Vec::new();
+                for f in &p.faces {
+                    for k in 1..f.xyz.len().saturating_sub(1) {
+                        for c in [f.xyz[0], f.xyz[k], f.xyz[k + 1]] {
+                            tri.extend(c.iter().map(|v| r(*v)));
+                        }
+                    }
+                }
+                serde_json::json!({ "id": p.id, "sheet": p.page + 1, "tri": tri })
+            })
+            .collect();
+        Ok(serde_json::json!({ "pieces": pieces }).to_string())
+    })
+    .await
+    .map_err(|e| Error::Internal(e.to_string()))??;
+    Ok((
+        [
+            (header::CONTENT_TYPE, "application/json"),
+            (header::CACHE_CONTROL, "private, max-age=86400"),
+        ],
+        body,
+    )
+        .into_response())
+}
+
+/// A download of the pattern: `pattern.pdf`, `pattern.svg`, `pattern.dxf` or `pattern.json`.
 pub async fn download(
     _viewer: Viewer,
     axum::extract::State(app): axum::extract::State<State>,
@@ -406,10 +824,11 @@ pub async fn download(
     let format = match file.as_str() {
         "pattern.json" => None,
         "pattern.svg" => Some(Format::Svg),
+        "pattern.dxf" => Some(Format::Dxf),
         "pattern.pdf" => Some(Format::Pdf),
         _ => {
             return Err(Error::NotFound(format!(
-                "no {file:?} here: try pattern.pdf, pattern.svg or pattern.json"
+                "no {file:?} here: try pattern.pdf, pattern.svg, pattern.dxf or pattern.json"
             ))
             .into())
         }
@@ -444,4 +863,26 @@ pub async fn download(
         bytes,
     )
         .into_response())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_speak_the_forms_words_not_the_command_lines() {
+        let cow = "piece C has 3 sliver(s) narrower than 1 mm cut free on two sides: they may tear when cut; \
+                   simplify the mesh (--faces) or add seams; or use --fit-size";
+        let said = form_words(cow);
+        assert!(!said.contains("--"), "{said}");
+        assert!(said.contains("(a mesh with fewer faces (simplify it before uploading))"), "{said}");
+        assert!(said.contains("\u{201c}Fit to size (mm)\u{201d}"), "{said}");
+        assert_eq!(form_words("nothing to change"), "nothing to change");
+    }
+
+    #[test]
+    fn warning_codes_read_as_plain_words() {
+        assert_eq!(warning_heading("tab-shortened"), "Glue tabs made shorter to fit");
+        assert_eq!(warning_heading("some-new-code"), "Some new code");
+    }
 }

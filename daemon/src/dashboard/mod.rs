@@ -12,12 +12,13 @@
 //! | `GET /submit`, `POST /submit` | upload a mesh with sheet, material, joint and ribs |
 //! | `GET /jobs/{id}` | a job: sheets, counts, warnings, history, downloads, controls |
 //! | `GET /jobs/{id}/sheets/{n}` | sheet `n` (from 1) as PNG |
-//! | `GET /jobs/{id}/files/pattern.{pdf,svg,json}` | downloads |
-//! | `POST /jobs/{id}/{cut,pause,resume,cancel,unqueue}`, `POST /devices/{id}/reset` | actions |
+//! | `GET /jobs/{id}/files/pattern.{pdf,svg,dxf,json}` | downloads |
+//! | `GET /jobs/{id}/model.json` | the island pieces' faces in 3D, for the job page's 3D view |
+//! | `POST /jobs/{id}/{cut,pause,resume,cancel,unqueue,retry,delete}`, `POST /devices/{id}/reset` | actions |
 //! | `GET /devices` | the device panel |
 //! | `GET /dashboard/events` | the live stream |
 //! | `GET /dashboard/fragments/...` | the live regions' HTML |
-//! | `GET /dashboard/assets/{app.css,app.js}` | the embedded style and script (no cookie needed) |
+//! | `GET /dashboard/assets/{app.css,app.js,model3d.js}` | the embedded style and scripts (no cookie needed); `model3d.js` is a small hand-written WebGL viewer (no library) |
 
 mod actions;
 mod devices;
@@ -27,6 +28,7 @@ mod page;
 mod queue;
 pub mod session;
 mod submit;
+mod sheets;
 mod tools;
 
 use crate::api::State;
@@ -42,6 +44,32 @@ use std::convert::Infallible;
 
 const CSS: &str = include_str!("../../assets/app.css");
 const JS: &str = include_str!("../../assets/app.js");
+const MODEL_JS: &str = include_str!("../../assets/model3d.js");
+
+/// The favicon: a folded sheet in the brand's colours.
+const ICON: &str = "<svg xmlns=\"http://www.w3.org/2000/svg\" viewBox=\"0 0 32 32\"><rect width=\"32\" height=\"32\" rx=\"6\" \
+     fill=\"#111827\"/><path d=\"M7 25V9l9-4 9 4v16l-9-4z\" fill=\"#93c5fd\"/><path d=\"M16 5v16\" stroke=\"#1d4ed8\" \
+     stroke-width=\"2\"/></svg>";
+
+async fn icon() -> impl IntoResponse {
+    (
+        [
+            (header::CONTENT_TYPE, "image/svg+xml"),
+            (header::CACHE_CONTROL, "public, max-age=86400"),
+        ],
+        ICON,
+    )
+}
+
+async fn model_js() -> impl IntoResponse {
+    (
+        [
+            (header::CONTENT_TYPE, "text/javascript; charset=utf-8"),
+            (header::CACHE_CONTROL, "public, max-age=300"),
+        ],
+        MODEL_JS,
+    )
+}
 
 async fn css() -> impl IntoResponse {
     (
@@ -96,11 +124,14 @@ pub fn router(app: &State) -> Router<State> {
         .route("/jobs/{id}", get(job::page))
         .route("/jobs/{id}/sheets/{sheet}", get(job::sheet))
         .route("/jobs/{id}/files/{file}", get(job::download))
+        .route("/jobs/{id}/model.json", get(job::model))
         .route("/jobs/{id}/cut", post(actions::cut))
         .route("/jobs/{id}/pause", post(actions::pause))
         .route("/jobs/{id}/resume", post(actions::resume))
         .route("/jobs/{id}/cancel", post(actions::cancel))
         .route("/jobs/{id}/unqueue", post(actions::unqueue))
+        .route("/jobs/{id}/retry", post(actions::retry))
+        .route("/jobs/{id}/delete", post(actions::delete))
         .route("/devices", get(devices::page))
         .route("/devices/{id}/reset", post(actions::reset))
         .route("/dashboard/events", get(events))
@@ -109,4 +140,7 @@ pub fn router(app: &State) -> Router<State> {
         .route("/dashboard/fragments/devices", get(devices::fragment))
         .route("/dashboard/assets/app.css", get(css))
         .route("/dashboard/assets/app.js", get(js))
+        .route("/dashboard/assets/model3d.js", get(model_js))
+        .route("/dashboard/assets/icon.svg", get(icon))
+        .route("/favicon.ico", get(icon))
 }

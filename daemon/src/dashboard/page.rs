@@ -53,6 +53,7 @@ impl Page<'_> {
                     meta name="color-scheme" content="light";
                     title { (self.title) " · FoldMold" }
                     link rel="stylesheet" href="/dashboard/assets/app.css";
+                    link rel="icon" type="image/svg+xml" href="/dashboard/assets/icon.svg";
                 }
                 body data-after=[self.after] {
                     a.skip href="#main" { "Skip to the content" }
@@ -166,26 +167,96 @@ pub fn job_name(job: &Job) -> String {
     }
 }
 
-/// A progress bar for a generating or cutting job (updated live by the page's script), or nothing.
+/// The sheet (1-based) a cutting job is on and how far into it, from its overall progress.
+pub fn sheet_at(job: &Job) -> (i64, i64, f64) {
+    let pages = job.pages.unwrap_or(1).max(1);
+    let done = job.progress.clamp(0.0, 1.0) * pages as f64;
+    let page = (done.floor() as i64).clamp(0, pages - 1);
+    (page + 1, pages, (done - page as f64).clamp(0.0, 1.0))
+}
+
+/// A progress bar for a generating or cutting job (updated live by the page's script), or nothing. A cut shows
+/// the sheet it is on ("Sheet 2 of 8"), how far into that sheet, and the time left for the sheet and for the job.
 pub fn job_progress(job: &Job) -> Markup {
     match job.state {
         JobState::Generating => html! {
-            div.progress data-progress-job=(job.id) {
+            div.progress.generating data-progress-job=(job.id) {
                 progress aria-label={ "Making the pattern of job " (job.id) } { "making the pattern" }
-                span.left { "making the pattern" }
+                span.left { "making the pattern…" }
             }
         },
         JobState::Cutting => {
-            let pct = (job.progress.clamp(0.0, 1.0) * 100.0).round();
+            let (sheet, sheets, fraction) = sheet_at(job);
+            let pct = (fraction * 100.0).round();
+            let overall = (job.progress.clamp(0.0, 1.0) * 100.0).round();
             html! {
                 div.progress data-progress-job=(job.id) data-progress=(job.progress) {
-                    progress max="1" value=(job.progress) aria-label={ "Cut progress of job " (job.id) } { (pct) "%" }
-                    span.pct { (pct) "%" }
-                    span.left { @if job.paused { "paused" } @else { "" } }
+                    div.bar-row {
+                        span.sheet-of { "Sheet " span.sheet-n { (sheet) } " of " (sheets) }
+                        progress max="1" value=(fraction) aria-label={ "Progress of the sheet being cut, job " (job.id) } { (pct) "%" }
+                        span.pct { (pct) "%" }
+                    }
+                    div.times {
+                        span.left { @if job.paused { "paused" } @else { "" } }
+                        span.job-left { "job " span.job-pct { (overall) "%" } }
+                    }
                 }
             }
         }
         _ => html! {},
+    }
+}
+
+/// A destructive action behind a confirmation: a button that opens a short form saying what will happen, asking
+/// why (kept in the job's history) and for a tick, then the real button. Without the tick the browser does not
+/// send it, and the server asks again.
+pub struct Confirm<'a> {
+    /// The form's target (`/jobs/12/cancel`).
+    pub action: String,
+    /// Where to go afterwards.
+    pub back: &'a str,
+    /// The opening button's words ("Cancel the job…").
+    pub open: &'a str,
+    /// `data-action` of the opening button (`cancel`, `stop-sheet`).
+    pub name: &'a str,
+    /// What will happen, in plain words.
+    pub consequence: String,
+    /// The tick box's words.
+    pub tick: String,
+    /// The final button's words.
+    pub button: String,
+    /// Extra hidden fields.
+    pub hidden: &'a [(&'a str, &'a str)],
+    /// Whether this is an operator-only action (marked `op-action`).
+    pub operator: bool,
+    /// Whether to ask why (kept with the job).
+    pub ask_why: bool,
+}
+
+impl Confirm<'_> {
+    /// The markup.
+    pub fn render(&self, open: bool) -> Markup {
+        html! {
+            details.confirm data-confirm=(self.name) open[open] {
+                summary.button.danger role="button" data-action=[self.operator.then_some(self.name)]
+                    data-owner-action=[(!self.operator).then_some(self.name)] { (self.open) }
+                form.stack.confirm-form.op-action[self.operator] method="post" action=(self.action) {
+                    input type="hidden" name="back" value=(self.back);
+                    input type="hidden" name="confirm_form" value="1";
+                    @for (k, v) in self.hidden { input type="hidden" name=(k) value=(v); }
+                    p { (self.consequence) }
+                    @if self.ask_why { div.field {
+                        label for={ "why-" (self.name) } { "Why? " span.hint { "(shown on the job's page and in its history)" } }
+                        input #{ "why-" (self.name) } type="text" name="reason" maxlength="500" autocomplete="off";
+                    } }
+                    label.check {
+                        input type="checkbox" name="confirm" value="1" required;
+                        (self.tick)
+                    }
+                    div.actions { button.danger type="submit" data-confirmed=(self.name) { (self.button) } }
+                }
+            }
+        }
     }
 }
 

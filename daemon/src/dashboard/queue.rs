@@ -103,7 +103,28 @@ async fn jobs(app: &State, filters: &Filters, viewer: &str) -> Result<(Vec<Job>,
     Ok((jobs, total))
 }
 
-/// The table of jobs (the live region's content).
+/// The jobs by state, as badges with their counts (part of the live region, so they follow the table).
+fn counts(counts: &[(JobState, i64)]) -> Markup {
+    html! {
+        ul.counts aria-label="Jobs by state" {
+            @for (state, n) in counts {
+                @if *n > 0 { li data-count-state=(state.as_str()) { (state_badge(state.as_str())) " " span.n { (n) } } }
+            }
+        }
+    }
+}
+
+/// The live region's content: the counts and the table, from the same moment.
+async fn region(app: &State, filters: &Filters, viewer: &str) -> Result<Markup, PageError> {
+    let (jobs, total) = jobs(app, filters, viewer).await?;
+    let by_state = app.store.count_by_state().await?;
+    Ok(html! {
+        (counts(&by_state))
+        (table(&jobs, total, filters))
+    })
+}
+
+/// The table of jobs.
 fn table(jobs: &[Job], total: i64, filters: &Filters) -> Markup {
     let filtered = *filters != Filters::default();
     html! {
@@ -122,7 +143,10 @@ fn table(jobs: &[Job], total: i64, filters: &Filters) -> Markup {
                     @for job in jobs {
                         tr data-job=(job.id) data-state=(job.state.as_str()) {
                             td.num data-label="Job" { a href={ "/jobs/" (job.id) } { "#" (job.id) } }
-                            td.mesh data-label="Mesh" { a href={ "/jobs/" (job.id) } { (job_name(job)) } }
+                            td.mesh data-label="Mesh" {
+                                a href={ "/jobs/" (job.id) } { (job_name(job)) }
+                                span.sheet-words { (sheet_words(job)) }
+                            }
                             td data-label="Owner" { (job.owner) }
                             td data-label="State" {
                                 (state_badge(job.state.as_str()))
@@ -154,6 +178,23 @@ fn table(jobs: &[Job], total: i64, filters: &Filters) -> Markup {
     }
 }
 
+/// A job's sheet size and material, for its row: `A4 · cardstock, 3 sheets`.
+fn sheet_words(job: &Job) -> String {
+    let size = job
+        .settings
+        .get("sheet")
+        .and_then(|v| v.as_str())
+        .map(super::sheets::sheet_label);
+    let mut words = match size {
+        Some(s) => format!("{s} · {}", super::job::material_of(job)),
+        None => super::job::material_of(job),
+    };
+    if let Some(p) = job.pages {
+        words.push_str(&format!(", {p} {}", if p == 1 { "sheet" } else { "sheets" }));
+    }
+    words
+}
+
 /// The live region's URL for these filters.
 fn fragment_url(filters: &Filters) -> String {
     let q = filters.query();
@@ -173,16 +214,10 @@ pub async fn page(
     let person = &viewer.0;
     let filters = Filters::read(&q);
     let after = app.store.last_event_id().await?;
-    let (jobs, total) = jobs(&app, &filters, &person.name).await?;
-    let counts = app.store.count_by_state().await?;
+    let content = region(&app, &filters, &person.name).await?;
     let device_ids: Vec<&str> = app.devices.iter().map(|d| d.id.as_str()).collect();
     let body = html! {
         h1 { "Cut queue" }
-        ul.counts aria-label="Jobs by state" {
-            @for (state, n) in &counts {
-                @if *n > 0 { li { (state_badge(state.as_str())) " " (n) } }
-            }
-        }
         form.filters method="get" action="/" aria-label="Filter the jobs" {
             label.check for="f-mine" {
                 input #f-mine type="checkbox" name="mine" value="1" checked[filters.mine];
@@ -211,7 +246,7 @@ pub async fn page(
             @if filters != Filters::default() { a href="/" { "Clear the filters" } }
         }
         div #queue data-live=(fragment_url(&filters)) {
-            (table(&jobs, total, &filters))
+            (content)
         }
     };
     Ok(html_response(
@@ -234,8 +269,10 @@ pub async fn fragment(
     Query(q): Query<BTreeMap<String, String>>,
 ) -> Result<Response, PageError> {
     let filters = Filters::read(&q);
-    let (jobs, total) = jobs(&app, &filters, &viewer.0.name).await?;
-    Ok(html_response(StatusCode::OK, table(&jobs, total, &filters)))
+    Ok(html_response(
+        StatusCode::OK,
+        region(&app, &filters, &viewer.0.name).await?,
+    ))
 }
 
 #[cfg(test)]

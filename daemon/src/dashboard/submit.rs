@@ -31,6 +31,9 @@ struct Choices {
     joint: String,
     ribs: [String; 3],
     fit_size: String,
+    /// The job whose upload is kept when no new file is chosen ("edit and resubmit"), and its mesh's name.
+    from_job: String,
+    from_file: String,
 }
 
 impl Default for Choices {
@@ -42,7 +45,23 @@ impl Default for Choices {
             joint: d.joint,
             ribs: d.ribs.map(|n| n.to_string()),
             fit_size: String::new(),
+            from_job: String::new(),
+            from_file: String::new(),
         }
+    }
+}
+
+/// The label a field has on the form, for an error about it (never the API's field name).
+fn field_label(field: &str) -> &str {
+    match field {
+        "fit_size" => "Fit to size (mm)",
+        "mesh" => "Mesh file",
+        "sheet" => "Sheet",
+        "material" => "Material",
+        "joint" => "Joints",
+        "ribs" => "Support ribs",
+        "" => "the form",
+        _ => "the settings",
     }
 }
 
@@ -58,13 +77,19 @@ fn form(choices: &Choices, error: Option<(&str, &str)>) -> Markup {
         h1 { "Submit a mold" }
         p.lede { "Upload a mesh and choose how to unfold it. The pattern is made in the background; the job's page shows each sheet and any warnings before an operator cuts it." }
         @if let Some((field, message)) = error {
-            div.alert.error role="alert" id="submit-error" { strong { "Not submitted (" (field) ")" } (message) }
+            div.alert.error role="alert" id="submit-error" { strong { "Not submitted: " (field_label(field)) } (super::job::form_words(message)) }
         }
         form.card.stack method="post" action="/submit" enctype="multipart/form-data" {
             div.field {
                 label for="mesh" { "Mesh file" }
-                input #mesh type="file" name="mesh" required accept=".obj,.stl,.ply" aria-describedby="mesh-hint" aria-invalid=[invalid("mesh")];
-                span.hint #mesh-hint { "OBJ, STL or PLY. Units are millimetres." }
+                @if choices.from_job.is_empty() {
+                    input #mesh type="file" name="mesh" required accept=".obj,.stl,.ply" aria-describedby="mesh-hint" aria-invalid=[invalid("mesh")];
+                    span.hint #mesh-hint { "OBJ, STL or PLY. Units are millimetres." }
+                } @else {
+                    input type="hidden" name="from_job" value=(choices.from_job);
+                    input #mesh type="file" name="mesh" accept=".obj,.stl,.ply" aria-describedby="mesh-hint" aria-invalid=[invalid("mesh")];
+                    span.hint #mesh-hint data-kept=(choices.from_file) { "Leave empty to keep " strong { (choices.from_file) } " from job " (choices.from_job) ", or choose another file. Units are millimetres." }
+                }
             }
             div.grid-form {
                 div.field {
@@ -126,9 +151,56 @@ fn page(viewer: &Person, choices: &Choices, error: Option<(&str, &str)>) -> Mark
     .render()
 }
 
-/// The form.
-pub async fn show(viewer: Viewer) -> Response {
-    html_response(StatusCode::OK, page(&viewer.0, &Choices::default(), None))
+/// The form; `?from=ID` fills it with job ID's settings and keeps its upload ("edit and resubmit").
+pub async fn show(
+    viewer: Viewer,
+    axum::extract::State(app): axum::extract::State<State>,
+    axum::extract::Query(q): axum::extract::Query<std::collections::BTreeMap<String, String>>,
+) -> Result<Response, PageError> {
+    let mut choices = Choices::default();
+    if let Some(from) = q.get("from") {
+        let job = kept_job(&app, &viewer.0, from).await?;
+        fill_from(&mut choices, &job);
+    }
+    Ok(html_response(StatusCode::OK, page(&viewer.0, &choices, None)))
+}
+
+/// The job whose upload a resubmission keeps: the viewer's own (or any, for an operator), with a mesh.
+async fn kept_job(app: &State, person: &Person, id: &str) -> Result<crate::model::Job, Error> {
+    let job = app.job(super::job::job_id(id)?).await?;
+    if job.owner != person.name {
+        crate::app::require(person, crate::model::Role::Operator, "resubmit someone else's mesh")?;
+    }
+    if job.mesh.is_none() {
+        return Err(Error::Conflict(format!(
+            "job {} was submitted as a pattern, not a mesh: there is no mesh to resubmit",
+            job.id
+        )));
+    }
+    Ok(job)
+}
+
+fn fill_from(choices: &mut Choices, job: &crate::model::Job) {
+    let text = |k: &str| job.settings.get(k).and_then(|v| v.as_str()).map(str::to_string);
+    if let Some(v) = text("sheet") {
+        choices.sheet = v;
+    }
+    if let Some(v) = text("material") {
+        choices.material = v;
+    }
+    if let Some(v) = text("joint") {
+        choices.joint = v;
+    }
+    if let Some(a) = job.settings.get("ribs").and_then(|v| v.as_array()) {
+        for (i, n) in a.iter().take(3).enumerate() {
+            choices.ribs[i] = n.to_string();
+        }
+    }
+    if let Some(f) = job.settings.get("fit_size").and_then(|v| v.as_f64()) {
+        choices.fit_size = f.to_string();
+    }
+    choices.from_job = job.id.to_string();
+    choices.from_file = job.mesh.as_ref().map(|m| m.file.clone()).unwrap_or_default();
 }
 
 /// The most ribs along one axis, as the API's settings allow.
@@ -235,6 +307,23 @@ async fn take(
     }
     let settings = Settings::from_json(&settings.to_string())
         .map_err(|e| Error::invalid(&e.field, e.to_string()))?;
+    let mesh = match mesh {
+        Some((file, bytes)) if !file.is_empty() || !bytes.is_empty() => Some((file, bytes)),
+        _ if !choices.from_job.is_empty() => {
+            // Edit and resubmit: the earlier job's upload, as it was stored.
+            let job = kept_job(app, person, &choices.from_job).await?;
+            let m = job.mesh.clone().ok_or_else(|| Error::invalid("mesh", "choose a mesh file"))?;
+            let bytes = app.files.upload(&m.sha256).map_err(|_| {
+                Error::invalid(
+                    "mesh",
+                    format!("the upload of job {} is no longer stored: choose the file again", job.id),
+                )
+            })?;
+            choices.from_file = m.file.clone();
+            Some((m.file, bytes))
+        }
+        other => other,
+    };
     let (file, bytes) = mesh
         .ok_or_else(|| Error::invalid("mesh", "choose a mesh file (OBJ, STL or PLY) to upload"))?;
     if file.is_empty() || bytes.is_empty() {
@@ -308,6 +397,7 @@ async fn read_form(
             "ribs_x" => choices.ribs[0] = text,
             "ribs_y" => choices.ribs[1] = text,
             "ribs_z" => choices.ribs[2] = text,
+            "from_job" => choices.from_job = text,
             _ => {}
         }
     }

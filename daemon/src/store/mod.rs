@@ -159,6 +159,8 @@ pub struct JobUpdate {
     pub progress: Option<f64>,
     /// The paused flag.
     pub paused: Option<bool>,
+    /// Who stopped the job or its sheet (`Some(None)` clears it).
+    pub stop: Option<Option<crate::model::Stop>>,
     /// The made pattern.
     pub pattern: Option<PatternRef>,
     /// The generation report.

@@ -14,7 +14,9 @@ use super::{
     CutAsk, DeviceRequest, DeviceRow, JobFilter, JobUpdate, NewEvent, NewJob, Notice, QueuedCut,
     RequestAnswer, Store, StoreError, Workshop, WorkshopDevice,
 };
-use crate::model::{now, Event, Job, JobState, MeshRef, Person, QueueSlot, Role, Timings, SYSTEM};
+use crate::model::{
+    now, Event, Job, JobState, MeshRef, Person, QueueSlot, Role, Stop, Timings, SYSTEM,
+};
 use async_trait::async_trait;
 use futures::StreamExt;
 use sqlx::postgres::{PgConnectOptions, PgListener, PgPoolOptions, PgRow};
@@ -40,7 +42,7 @@ pub struct PgStore {
 
 const JOB_COLUMNS: &str = "id, state, owner, created_at, updated_at, mesh_file, mesh_sha256, mesh_bytes, settings, \
      pattern_sha256, device, progress, paused, pages, pages_cut, warnings, report, error, generation_started_at, \
-     generated_at, generation_s, cut_started_at, finished_at, cut_s, \
+     generated_at, generation_s, cut_started_at, finished_at, cut_s, stopped_by, stop_reason, stopped_at, stop_scope, \
      (SELECT q.device FROM cut_queue q WHERE q.job_id = jobs.id) AS queue_device, \
      (SELECT COUNT(*) FROM cut_queue q JOIN cut_queue mine ON mine.job_id = jobs.id \
       WHERE q.device = mine.device AND q.seq <= mine.seq) AS queue_position";
@@ -366,6 +368,20 @@ fn job_from_row(row: &PgRow) -> Result<Job, StoreError> {
             cut_s: row.try_get("cut_s")?,
         },
         pattern_sha256: row.try_get("pattern_sha256")?,
+        stop: match (
+            row.try_get::<Option<String>, _>("stopped_by")?,
+            row.try_get::<Option<String>, _>("stopped_at")?,
+        ) {
+            (Some(by), Some(at)) => Some(Stop {
+                by,
+                at,
+                reason: row.try_get("stop_reason")?,
+                scope: row
+                    .try_get::<Option<String>, _>("stop_scope")?
+                    .unwrap_or_else(|| "job".into()),
+            }),
+            _ => None,
+        },
         queue: row
             .try_get::<Option<String>, _>("queue_device")?
             .map(|device| -> Result<QueueSlot, StoreError> {
@@ -428,6 +444,12 @@ async fn apply_update(
     }
     if let Some(v) = &u.error {
         set!("error", v);
+    }
+    if let Some(stop) = &u.stop {
+        set!("stopped_by", stop.as_ref().map(|s| s.by.clone()));
+        set!("stop_reason", stop.as_ref().and_then(|s| s.reason.clone()));
+        set!("stopped_at", stop.as_ref().map(|s| s.at.clone()));
+        set!("stop_scope", stop.as_ref().map(|s| s.scope.clone()));
     }
     if let Some(v) = u.progress {
         set!("progress", v);
