@@ -55,7 +55,18 @@
     }, 120);
   }
 
+  // Someone in the middle of a confirmation or typing in a region keeps it as it is until they are done.
+  function busy(region) {
+    if (region.querySelector("details.confirm[open]")) return true;
+    var a = document.activeElement;
+    return !!(a && region.contains(a) && /^(INPUT|TEXTAREA|SELECT)$/.test(a.tagName));
+  }
+
   function load(region) {
+    if (busy(region)) {
+      setTimeout(function () { refresh(region); }, 1000);
+      return;
+    }
     fetch(region.getAttribute("data-live"), { credentials: "same-origin", headers: { "Accept": "text/html" } })
       .then(function (r) {
         if (r.redirected || r.status === 401) {

@@ -85,7 +85,8 @@
       }
     });
     var centre = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2];
-    var radius = Math.max(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) * 0.6 || 1;
+    // Half the bounding box's diagonal, with a margin: the model fits the view whichever way it is turned.
+    var radius = Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) * 0.55 || 1;
 
     function buffer(data) {
       var b = gl.createBuffer();

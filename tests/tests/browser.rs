@@ -460,8 +460,24 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     c.goto(&format!("{}/devices", d.base))
         .await
         .expect("devices");
-    // One step from the device panel: the next job's sheet, its material and settings, the tick, start.
-    let form = format!("section[data-device='sim'] form[data-start-form='{id}']");
+    // A ready job that is not the device's next: its start link leads to its page's start form.
+    c.find(Locator::Css(&format!(
+        "section[data-device='sim'] a[data-start-job='{id}']"
+    )))
+    .await
+    .expect("a start link for the ready job on the idle device")
+    .click()
+    .await
+    .expect("open the start form");
+    wait_js(
+        &c,
+        "the job's start form",
+        &format!(
+            "return location.pathname === '/jobs/{id}' && document.readyState === 'complete';"
+        ),
+    )
+    .await;
+    let form = format!("#start-sim form[data-start-form='{id}']");
     let shown = js(
         &c,
         &format!("return document.querySelector(\"{form} table.tools caption\").textContent;"),
@@ -504,9 +520,9 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         .expect("start");
     wait_js(
         &c,
-        "the device panel to show the cut",
+        "the job page to show the cut",
         &format!(
-            "return location.pathname === '/devices' && document.querySelector(\"section[data-device='sim'] [data-progress-job='{id}']\") !== null;"
+            "return location.pathname === '/jobs/{id}' && document.querySelector('.job-head [data-state]')?.dataset.state === 'cutting';"
         ),
     )
     .await;

@@ -799,3 +799,87 @@ async fn a_maker_over_the_job_limit_sending_a_large_mesh_gets_the_429_page_and_n
     assert_eq!(uploads, 0, "the mesh was not stored");
     let _ = d.stop().await;
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stopping_a_sheet_keeps_the_job_interrupted_and_says_who_and_why() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.token("ana", Role::Maker).await;
+    let olga = d.token("olga", Role::Operator).await;
+    let op = Browserish::with_token(&d.base, &olga);
+    let big = d
+        .client(&ana)
+        .submit_pattern(squares_pattern(2, 250.0))
+        .await
+        .json["id"]
+        .as_i64()
+        .unwrap();
+    let r = op
+        .post(
+            &format!("/jobs/{big}/cut"),
+            &[("device", "sim-b"), ("material_loaded", "1")],
+        )
+        .await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    // A maker may not stop someone's sheet, even to be asked to confirm.
+    let maker = Browserish::with_token(&d.base, &ana);
+    let r = maker
+        .post(&format!("/jobs/{big}/cancel"), &[("only_sheet", "1")])
+        .await;
+    assert_eq!(r.status, 403, "{}", r.body);
+    let r = op
+        .post(
+            &format!("/jobs/{big}/cancel"),
+            &[
+                ("only_sheet", "1"),
+                ("confirm", "1"),
+                ("reason", "the mat slipped"),
+                ("back", "/devices"),
+            ],
+        )
+        .await;
+    assert_eq!((r.status, r.location.as_str()), (303, "/devices"), "{}", r.body);
+    d.client(&ana).wait_state(big, "interrupted").await;
+    let job = d.client(&ana).job(big).await;
+    assert_eq!(job["stop"]["by"], "olga", "{job}");
+    assert_eq!(job["stop"]["reason"], "the mat slipped");
+    assert_eq!(job["stop"]["scope"], "sheet");
+    assert_eq!(job["pages_cut"], 0);
+    let error = job["error"].as_str().unwrap_or_default();
+    assert!(
+        error.contains("sheet 1 of 2 was stopped by olga (the mat slipped)") && error.contains("partly cut"),
+        "{error}"
+    );
+    let page = op.get(&format!("/jobs/{big}")).await.body;
+    assert!(page.contains("Interrupted: sheet 1 of 2 is partly cut"), "{page}");
+    assert!(page.contains("Stopped by <strong>olga</strong>"), "{page}");
+    // The job goes on: sheet 1 again, then a cancel through the API with a reason.
+    let r = op
+        .post(
+            &format!("/jobs/{big}/cut"),
+            &[("device", "sim-b"), ("material_loaded", "1")],
+        )
+        .await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    let job = d.client(&ana).job(big).await;
+    assert_eq!(job["state"], "cutting");
+    assert!(job.get("stop").is_none(), "a new cut clears the stop: {job}");
+    let r = d
+        .client(&olga)
+        .post(
+            &format!("/api/v1/jobs/{big}/cancel"),
+            json!({"reason": "enough for today"}),
+        )
+        .await;
+    assert_eq!(r.status, 202, "{:?}", r.json);
+    d.client(&ana).wait_state(big, "cancelled").await;
+    let job = d.client(&ana).job(big).await;
+    assert_eq!(job["stop"]["scope"], "job");
+    assert_eq!(job["stop"]["reason"], "enough for today");
+    // Stopping a sheet of a job that is not cutting says there is none.
+    let r = d
+        .client(&olga)
+        .post(&format!("/api/v1/jobs/{big}/cancel"), json!({"only_sheet": true}))
+        .await;
+    assert_eq!(r.status, 409, "{:?}", r.json);
+    let _ = d.stop().await;
+}

@@ -498,6 +498,17 @@ fn number(v: Option<f64>) -> Option<f64> {
     v.filter(|v| v.is_finite())
 }
 
+/// The materials of a pattern's sheets, each once: `kraft-board, cardboard`.
+fn materials_of(s: &Summary) -> String {
+    let mut names: Vec<&str> = Vec::new();
+    for sheet in &s.sheets {
+        if !names.contains(&sheet.material.as_str()) {
+            names.push(&sheet.material);
+        }
+    }
+    names.join(", ")
+}
+
 /// The numbers a maker cares about: sheets, cut, cavity volume, cut length, paper use.
 fn key_numbers(job: &Job, summary: Option<&Summary>) -> Markup {
     let report = job.report.as_ref();
@@ -516,11 +527,7 @@ fn key_numbers(job: &Job, summary: Option<&Summary>) -> Markup {
                 @if let Some(v) = score_mm { span.sub { " + " (format!("{:.1}", v / 1000.0)) " m scored" } } } }
             div { dt { "Paper use" } dd #paper-use { @if let Some(u) = used { (format!("{:.0}", u * 100.0)) " % of the sheets" } @else { "—" } } }
             div { dt { "Material" } dd { @match summary {
-                Some(s) if s.mixed() => {
-                    @let mut names: Vec<&str> = s.sheets.iter().map(|x| x.material.as_str()).collect();
-                    @let _ = { names.sort_unstable(); names.dedup(); };
-                    (names.join(", "))
-                }
+                Some(s) if s.mixed() => (materials_of(s)),
                 _ => (material_of(job)),
             } } }
         }

@@ -74,7 +74,62 @@ on_both!(
     concurrent_submissions_never_pass_the_job_limit,
     a_job_generating_during_two_crashes_in_a_row_is_not_tried_again,
     files_in_use_and_failed_jobs_are_counted,
+    who_stopped_a_job_and_why_is_kept_and_cleared,
 );
+
+async fn who_stopped_a_job_and_why_is_kept_and_cleared(t: TestStore) {
+    let s = t.s();
+    let id = ready_id(s, "ana").await;
+    assert_eq!(s.job(id).await.unwrap().unwrap().stop, None);
+    let stop = crate::model::Stop {
+        by: "olga".into(),
+        reason: Some("blade dull".into()),
+        at: crate::model::now(),
+        scope: "sheet".into(),
+    };
+    let (job, _) = s
+        .transition(
+            id,
+            &[JobState::Ready],
+            JobState::Interrupted,
+            "olga",
+            Some("sheet 1 stopped".into()),
+            JobUpdate {
+                stop: Some(Some(stop.clone())),
+                ..JobUpdate::default()
+            },
+        )
+        .await
+        .unwrap();
+    assert_eq!(job.stop.as_ref(), Some(&stop));
+    assert_eq!(s.job(id).await.unwrap().unwrap().stop, Some(stop.clone()));
+    let listed = s
+        .jobs(&JobFilter {
+            limit: 10,
+            ..JobFilter::default()
+        })
+        .await
+        .unwrap()
+        .0;
+    assert_eq!(listed.iter().find(|j| j.id == id).and_then(|j| j.stop.clone()), Some(stop));
+    // A new cut clears it.
+    let (job, _) = s
+        .transition(
+            id,
+            &[JobState::Interrupted],
+            JobState::Cutting,
+            "olga",
+            None,
+            JobUpdate {
+                stop: Some(None),
+                ..JobUpdate::default()
+            },
+        )
+        .await
+        .unwrap();
+    assert_eq!(job.stop, None);
+    assert_eq!(s.job(id).await.unwrap().unwrap().stop, None);
+}
 
 async fn a_job_generating_during_two_crashes_in_a_row_is_not_tried_again(t: TestStore) {
     let s = t.s();
