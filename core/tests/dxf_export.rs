@@ -26,10 +26,17 @@ fn read(text: &str) -> Drawing {
 #[test]
 fn layers_colours_entity_counts_and_coordinates_match_the_pattern() {
     let p = pattern();
-    assert!(p.pages >= 2, "the test wants several sheets, got {}", p.pages);
+    assert!(
+        p.pages >= 2,
+        "the test wants several sheets, got {}",
+        p.pages
+    );
     let text = dxf_export::document(&p);
     let drawing = read(&text);
-    assert_eq!(drawing.header.default_drawing_units, dxf::enums::Units::Millimeters);
+    assert_eq!(
+        drawing.header.default_drawing_units,
+        dxf::enums::Units::Millimeters
+    );
 
     let layers: BTreeMap<String, Option<u8>> = drawing
         .layers()
@@ -45,7 +52,10 @@ fn layers_colours_entity_counts_and_coordinates_match_the_pattern() {
         let EntityType::Polyline(pl) = &e.specific else {
             panic!("only polylines are written, found {:?}", e.specific);
         };
-        let pts = pl.vertices().map(|v| [v.location.x, v.location.y]).collect();
+        let pts = pl
+            .vertices()
+            .map(|v| [v.location.x, v.location.y])
+            .collect();
         read_back
             .entry(e.common.layer.clone())
             .or_default()
@@ -57,7 +67,10 @@ fn layers_colours_entity_counts_and_coordinates_match_the_pattern() {
         let mut expected: Vec<(bool, Vec<[f64; 2]>)> = Vec::new();
         for page in 0..p.pages {
             let top = (p.pages - 1 - page) as f64 * step + h;
-            for path in p.paths_on(page).filter(|q| q.kind == kind && q.points.len() >= 2) {
+            for path in p
+                .paths_on(page)
+                .filter(|q| q.kind == kind && q.points.len() >= 2)
+            {
                 expected.push((
                     path.closed,
                     path.points.iter().map(|[x, y]| [*x, top - y]).collect(),
@@ -65,17 +78,27 @@ fn layers_colours_entity_counts_and_coordinates_match_the_pattern() {
             }
         }
         let got = read_back.remove(kind.as_str()).unwrap_or_default();
-        assert!(!expected.is_empty() || kind == PathKind::Draw, "{kind:?} has paths");
+        assert!(
+            !expected.is_empty() || kind == PathKind::Draw,
+            "{kind:?} has paths"
+        );
         assert_eq!(got.len(), expected.len(), "{kind:?} polylines");
         for (i, ((gc, gp), (ec, ep))) in got.iter().zip(&expected).enumerate() {
             assert_eq!(gc, ec, "{kind:?} #{i} closed");
             assert_eq!(gp.len(), ep.len(), "{kind:?} #{i} vertices");
             for (g, e) in gp.iter().zip(ep) {
-                assert!((g[0] - e[0]).abs() < 1e-3 && (g[1] - e[1]).abs() < 1e-3, "{kind:?} #{i}: {g:?} vs {e:?}");
+                assert!(
+                    (g[0] - e[0]).abs() < 1e-3 && (g[1] - e[1]).abs() < 1e-3,
+                    "{kind:?} #{i}: {g:?} vs {e:?}"
+                );
             }
         }
     }
-    assert!(read_back.is_empty(), "no other layers have entities: {:?}", read_back.keys());
+    assert!(
+        read_back.is_empty(),
+        "no other layers have entities: {:?}",
+        read_back.keys()
+    );
 
     // Every point is on the drawing: x within the sheet, y within the stack of sheets.
     let total = p.pages as f64 * h + (p.pages - 1) as f64 * SHEET_GAP_MM;
@@ -96,13 +119,18 @@ fn one_page_alone_sits_on_its_sheet_at_the_origin() {
     let n = drawing.entities().count();
     let expected = p.paths_on(1).filter(|q| q.points.len() >= 2).count();
     assert_eq!(n, expected);
-    let first = p.paths_on(1).find(|q| q.kind == PathKind::Draw || q.kind == PathKind::Score || q.kind == PathKind::Cut).unwrap();
+    let first = p
+        .paths_on(1)
+        .find(|q| q.kind == PathKind::Draw || q.kind == PathKind::Score || q.kind == PathKind::Cut)
+        .unwrap();
     // Draws come first, so find the first entity of the first path's layer.
     let e = drawing
         .entities()
         .find(|e| e.common.layer == first.kind.as_str())
         .unwrap();
-    let EntityType::Polyline(pl) = &e.specific else { panic!() };
+    let EntityType::Polyline(pl) = &e.specific else {
+        panic!()
+    };
     let v = pl.vertices().next().unwrap();
     let [x, y] = p.paths_on(1).find(|q| q.kind == first.kind).unwrap().points[0];
     assert!((v.location.x - x).abs() < 1e-3);

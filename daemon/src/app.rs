@@ -840,7 +840,10 @@ impl App {
                     (
                         JobState::Cancelled,
                         update,
-                        format!("the job was cancelled by {}{because}; the cutter was left safe", ask.by),
+                        format!(
+                            "the job was cancelled by {}{because}; the cutter was left safe",
+                            ask.by
+                        ),
                         None,
                     )
                 }
@@ -876,11 +879,12 @@ impl App {
                 (JobState::Interrupted, update, msg, Some(join.to_string()))
             }
         };
-        let actor = if cancel_by.is_some() && matches!(to, JobState::Cancelled | JobState::Interrupted) {
-            cancel_by.map(|c| c.by).unwrap_or_else(|| SYSTEM.into())
-        } else {
-            SYSTEM.into()
-        };
+        let actor =
+            if cancel_by.is_some() && matches!(to, JobState::Cancelled | JobState::Interrupted) {
+                cancel_by.map(|c| c.by).unwrap_or_else(|| SYSTEM.into())
+            } else {
+                SYSTEM.into()
+            };
         let mut update = update;
         if matches!(to, JobState::Ready | JobState::Interrupted) {
             // The job's next sheet (or the decision about the interrupted one) comes before other jobs.
@@ -1048,7 +1052,10 @@ impl App {
             let message = if req.only_sheet {
                 format!("stopping this sheet on {}{because}", device.id)
             } else {
-                format!("stopping the cut on {} to cancel the job{because}", device.id)
+                format!(
+                    "stopping the cut on {} to cancel the job{because}",
+                    device.id
+                )
             };
             self.store
                 .record(NewEvent {
@@ -1097,7 +1104,14 @@ impl App {
         };
         let message = reason.map(|r| format!("cancelled: {r}"));
         Ok(self
-            .transition(id, &from, JobState::Cancelled, &person.name, message, update)
+            .transition(
+                id,
+                &from,
+                JobState::Cancelled,
+                &person.name,
+                message,
+                update,
+            )
             .await?)
     }
 

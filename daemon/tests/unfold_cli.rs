@@ -60,7 +60,11 @@ fn unfold_writes_a_dxf_the_dxf_crate_reads_with_the_patterns_paths() {
             .arg(out)
             .output()
             .unwrap();
-        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
     }
     let p = foldmold_core::pattern::Pattern::from_json(&std::fs::read_to_string(&json).unwrap())
         .unwrap();
@@ -81,12 +85,23 @@ fn unfold_writes_a_dxf_the_dxf_crate_reads_with_the_patterns_paths() {
         foldmold_core::pattern::PathKind::Score,
         foldmold_core::pattern::PathKind::Draw,
     ] {
-        let expected = p.paths.iter().filter(|q| q.kind == kind && q.points.len() >= 2).count();
-        assert_eq!(per_layer.get(kind.as_str()).copied().unwrap_or(0), expected, "{kind:?}");
+        let expected = p
+            .paths
+            .iter()
+            .filter(|q| q.kind == kind && q.points.len() >= 2)
+            .count();
+        assert_eq!(
+            per_layer.get(kind.as_str()).copied().unwrap_or(0),
+            expected,
+            "{kind:?}"
+        );
     }
     // True size: the pieces reach across the sheet in mm, not in inches or points.
     assert!(max_x > 100.0 && max_x <= p.sheet.width, "{max_x}");
-    assert_eq!(drawing.header.default_drawing_units, dxf::enums::Units::Millimeters);
+    assert_eq!(
+        drawing.header.default_drawing_units,
+        dxf::enums::Units::Millimeters
+    );
 }
 
 #[test]

@@ -393,14 +393,24 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
          return b?.querySelector('canvas[data-drawn]') && window.__foldmold3d ? 'drawn' : null;",
     )
     .await;
-    assert_eq!(view, "drawn", "headless chromium has WebGL through SwiftShader");
+    assert_eq!(
+        view, "drawn",
+        "headless chromium has WebGL through SwiftShader"
+    );
     let pieces = js(&c, "return window.__foldmold3d.pieces;").await;
-    let islands: usize = js(&c, "return document.querySelector('#islands-count').textContent;")
-        .await
-        .as_str()
-        .and_then(|t| t.parse().ok())
-        .expect("the islands count");
-    assert_eq!(pieces.as_array().map(Vec::len), Some(islands), "one coloured piece per island: {pieces}");
+    let islands: usize = js(
+        &c,
+        "return document.querySelector('#islands-count').textContent;",
+    )
+    .await
+    .as_str()
+    .and_then(|t| t.parse().ok())
+    .expect("the islands count");
+    assert_eq!(
+        pieces.as_array().map(Vec::len),
+        Some(islands),
+        "one coloured piece per island: {pieces}"
+    );
     let drawn = js(
         &c,
         "const cv = document.querySelector('#model3d canvas');
@@ -416,7 +426,10 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     let share = drawn[0].as_f64().unwrap_or(0.0);
     assert!(share > 0.05, "the model covers part of the view: {drawn}");
     let seen = drawn[1].as_array().cloned().unwrap_or_default();
-    assert!(!seen.is_empty() && seen.iter().all(|p| pieces.as_array().unwrap().contains(p)), "{drawn}");
+    assert!(
+        !seen.is_empty() && seen.iter().all(|p| pieces.as_array().unwrap().contains(p)),
+        "{drawn}"
+    );
     // Tap a face: its piece is picked and its sheet marked; pick a piece on a sheet: the model shows it.
     let centre = js(
         &c,
@@ -426,13 +439,29 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     )
     .await;
     if let Some(id3) = centre.as_str() {
-        js(&c, &format!("window.__foldmold3d.select('{id3}', true); return true;")).await;
-        let marked = js(&c, "return document.querySelectorAll('.sheets figure[data-selected]').length;").await;
+        js(
+            &c,
+            &format!("window.__foldmold3d.select('{id3}', true); return true;"),
+        )
+        .await;
+        let marked = js(
+            &c,
+            "return document.querySelectorAll('.sheets figure[data-selected]').length;",
+        )
+        .await;
         assert_eq!(marked, 1, "the sheet of the picked face is marked");
-        let pressed = js(&c, "return document.querySelector('button.piece[aria-pressed=true]')?.dataset.piece;").await;
+        let pressed = js(
+            &c,
+            "return document.querySelector('button.piece[aria-pressed=true]')?.dataset.piece;",
+        )
+        .await;
         assert_eq!(pressed, id3);
     }
-    let first = js(&c, "return document.querySelector('button.piece').dataset.piece;").await;
+    let first = js(
+        &c,
+        "return document.querySelector('button.piece').dataset.piece;",
+    )
+    .await;
     c.find(Locator::Css("button.piece"))
         .await
         .expect("a piece button")
@@ -440,7 +469,10 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         .await
         .expect("pick a piece on a sheet");
     let selected = js(&c, "return window.__foldmold3d.selected();").await;
-    assert_eq!(selected, first, "picking a piece on a sheet shows it on the model");
+    assert_eq!(
+        selected, first,
+        "picking a piece on a sheet shows it on the model"
+    );
     shoot(&c, "job-3d.png").await;
     shoot(&c, "job.png").await;
     for path in [format!("/jobs/{id}"), "/devices".into(), "/".into()] {
@@ -528,7 +560,9 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     .await;
     let sheet_of = js(
         &c,
-        &format!("return document.querySelector(\"[data-progress-job='{id}'] .sheet-of\").textContent;"),
+        &format!(
+            "return document.querySelector(\"[data-progress-job='{id}'] .sheet-of\").textContent;"
+        ),
     )
     .await;
     assert_eq!(sheet_of, "Sheet 1 of 1");
@@ -669,7 +703,12 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         .await
         .expect("devices");
     let form = format!("section[data-device='sim'] form[data-start-form='{blocker}']");
-    wait_js(&c, "the next job's start form on the panel", &format!("return document.querySelector(\"{form}\") !== null;")).await;
+    wait_js(
+        &c,
+        "the next job's start form on the panel",
+        &format!("return document.querySelector(\"{form}\") !== null;"),
+    )
+    .await;
     c.find(Locator::Css(&format!("{form} input[name=material_loaded]")))
         .await
         .expect("material loaded checkbox")
@@ -690,14 +729,21 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     .await;
     no_overflow(&c, "/devices while cutting").await;
     shoot(&c, "devices-phone.png").await;
-    c.find(Locator::Css("section[data-device='sim'] summary[data-action='stop-sheet']"))
-        .await
-        .expect("stop this sheet")
-        .click()
-        .await
-        .expect("open the stop confirmation");
+    c.find(Locator::Css(
+        "section[data-device='sim'] summary[data-action='stop-sheet']",
+    ))
+    .await
+    .expect("stop this sheet")
+    .click()
+    .await
+    .expect("open the stop confirmation");
     let confirm = "section[data-device='sim'] details[data-confirm='stop-sheet'] form";
-    wait_js(&c, "the stop confirmation", &format!("return document.querySelector(\"{confirm}\")?.offsetParent !== null;")).await;
+    wait_js(
+        &c,
+        "the stop confirmation",
+        &format!("return document.querySelector(\"{confirm}\")?.offsetParent !== null;"),
+    )
+    .await;
     shoot(&c, "stop-confirm-phone.png").await;
     // Not without the tick.
     c.find(Locator::Css(&format!("{confirm} button[type=submit]")))
@@ -707,7 +753,11 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         .await
         .expect("click stop");
     let api = foldmold_tests::Api::new(&d.base, Some(&olga));
-    assert_eq!(api.job(blocker).await["state"], "cutting", "nothing stops without the tick");
+    assert_eq!(
+        api.job(blocker).await["state"],
+        "cutting",
+        "nothing stops without the tick"
+    );
     // And a post without the confirmation (an old page, a script) only asks again.
     let asked = js(
         &c,
@@ -750,15 +800,23 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     assert_eq!(stopped["stop"]["by"], "olga");
     assert_eq!(stopped["stop"]["reason"], "blade dull");
     assert_eq!(stopped["stop"]["scope"], "sheet");
-    c.goto(&format!("{}/jobs/{blocker}", d.base)).await.expect("job page");
+    c.goto(&format!("{}/jobs/{blocker}", d.base))
+        .await
+        .expect("job page");
     let said = js(
         &c,
         "return [document.querySelector('[data-interrupted]')?.textContent || '', document.querySelector('.stopped-by')?.textContent || ''];",
     )
     .await;
     let said = format!("{said}");
-    assert!(said.contains("is partly cut") && said.contains("What to do"), "{said}");
-    assert!(said.contains("Stopped by olga") && said.contains("blade dull"), "{said}");
+    assert!(
+        said.contains("is partly cut") && said.contains("What to do"),
+        "{said}"
+    );
+    assert!(
+        said.contains("Stopped by olga") && said.contains("blade dull"),
+        "{said}"
+    );
     no_overflow(&c, "an interrupted job").await;
     shoot(&c, "job-interrupted-phone.png").await;
     // Then cancel the whole job, with a reason.
@@ -825,8 +883,15 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     shoot(&c, "job-phone.png").await;
 
     // The daemon goes away: the live page says so instead of freezing.
-    c.goto(&format!("{}/devices", d.base)).await.expect("devices");
-    wait_js(&c, "the live stream", "return document.body.dataset.liveReady === '1';").await;
+    c.goto(&format!("{}/devices", d.base))
+        .await
+        .expect("devices");
+    wait_js(
+        &c,
+        "the live stream",
+        "return document.body.dataset.liveReady === '1';",
+    )
+    .await;
     let stopping = tokio::spawn(d.stop());
     let banner = wait_js(
         &c,
@@ -835,10 +900,7 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
          return document.body.dataset.connection === 'lost' && b && !b.hidden && b.offsetHeight > 0 ? b.textContent : null;",
     )
     .await;
-    assert!(
-        format!("{banner}").contains("reconnecting"),
-        "{banner}"
-    );
+    assert!(format!("{banner}").contains("reconnecting"), "{banner}");
     shoot(&c, "connection-lost-phone.png").await;
     let _ = stopping.await;
 

@@ -837,7 +837,12 @@ async fn stopping_a_sheet_keeps_the_job_interrupted_and_says_who_and_why() {
             ],
         )
         .await;
-    assert_eq!((r.status, r.location.as_str()), (303, "/devices"), "{}", r.body);
+    assert_eq!(
+        (r.status, r.location.as_str()),
+        (303, "/devices"),
+        "{}",
+        r.body
+    );
     d.client(&ana).wait_state(big, "interrupted").await;
     let job = d.client(&ana).job(big).await;
     assert_eq!(job["stop"]["by"], "olga", "{job}");
@@ -846,11 +851,15 @@ async fn stopping_a_sheet_keeps_the_job_interrupted_and_says_who_and_why() {
     assert_eq!(job["pages_cut"], 0);
     let error = job["error"].as_str().unwrap_or_default();
     assert!(
-        error.contains("sheet 1 of 2 was stopped by olga (the mat slipped)") && error.contains("partly cut"),
+        error.contains("sheet 1 of 2 was stopped by olga (the mat slipped)")
+            && error.contains("partly cut"),
         "{error}"
     );
     let page = op.get(&format!("/jobs/{big}")).await.body;
-    assert!(page.contains("Interrupted: sheet 1 of 2 is partly cut"), "{page}");
+    assert!(
+        page.contains("Interrupted: sheet 1 of 2 is partly cut"),
+        "{page}"
+    );
     assert!(page.contains("Stopped by <strong>olga</strong>"), "{page}");
     // The job goes on: sheet 1 again, then a cancel through the API with a reason.
     let r = op
@@ -862,7 +871,10 @@ async fn stopping_a_sheet_keeps_the_job_interrupted_and_says_who_and_why() {
     assert_eq!(r.status, 303, "{}", r.body);
     let job = d.client(&ana).job(big).await;
     assert_eq!(job["state"], "cutting");
-    assert!(job.get("stop").is_none(), "a new cut clears the stop: {job}");
+    assert!(
+        job.get("stop").is_none(),
+        "a new cut clears the stop: {job}"
+    );
     let r = d
         .client(&olga)
         .post(
@@ -878,8 +890,76 @@ async fn stopping_a_sheet_keeps_the_job_interrupted_and_says_who_and_why() {
     // Stopping a sheet of a job that is not cutting says there is none.
     let r = d
         .client(&olga)
-        .post(&format!("/api/v1/jobs/{big}/cancel"), json!({"only_sheet": true}))
+        .post(
+            &format!("/api/v1/jobs/{big}/cancel"),
+            json!({"only_sheet": true}),
+        )
         .await;
     assert_eq!(r.status, 409, "{:?}", r.json);
+    let _ = d.stop().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_finished_job_is_edited_and_resubmitted_with_its_upload_retried_and_deleted() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.token("ana", Role::Maker).await;
+    let me = Browserish::with_token(&d.base, &ana);
+    let first = d
+        .client(&ana)
+        .submit_mesh("cube.obj", box_obj(40.0, 40.0, 40.0), r#"{"sheet": "a4", "material": "cardstock"}"#)
+        .await;
+    assert_eq!(first.status, 202, "{:?}", first.json);
+    let id = first.json["id"].as_i64().unwrap();
+    let job = d.client(&ana).wait_state(id, "ready").await;
+    let r = me
+        .post(&format!("/jobs/{id}/cancel"), &[("confirm", "1"), ("reason", "wrong sheet")])
+        .await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    let page = me.get(&format!("/jobs/{id}")).await.body;
+    assert!(page.contains(&format!("href=\"/submit?from={id}\"")), "{page}");
+    // The form comes filled in, keeping the upload.
+    let form = me.get(&format!("/submit?from={id}")).await.body;
+    assert!(form.contains(&format!("name=\"from_job\" value=\"{id}\"")), "{form}");
+    assert!(form.contains("data-kept=\"cube.obj\""), "{form}");
+    assert!(form.contains("<option value=\"cardstock\" selected"), "{form}");
+    let multipart = reqwest::multipart::Form::new()
+        .part("mesh", reqwest::multipart::Part::bytes(Vec::new()).file_name(""))
+        .text("from_job", id.to_string())
+        .text("sheet", "a3")
+        .text("material", "cardstock")
+        .text("joint", "glue_tab")
+        .text("ribs_x", "0")
+        .text("ribs_y", "0")
+        .text("ribs_z", "0")
+        .text("fit_size", "");
+    let r = Browserish::send(
+        me.req(reqwest::Method::POST, "/submit")
+            .header("origin", &me.origin)
+            .multipart(multipart),
+    )
+    .await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    let again: i64 = r.location.strip_prefix("/jobs/").and_then(|n| n.parse().ok()).unwrap();
+    assert_ne!(again, id);
+    let resubmitted = d.client(&ana).job(again).await;
+    assert_eq!(resubmitted["mesh"]["sha256"], job["mesh"]["sha256"], "the same upload");
+    assert_eq!(resubmitted["settings"]["sheet"], "a3", "with the edited settings");
+    // Someone else's upload is not theirs to resubmit.
+    let bo = Browserish::with_token(&d.base, &d.token("bo", Role::Maker).await);
+    assert_eq!(bo.get(&format!("/submit?from={id}")).await.status, 403);
+    // Try again as it was: a new job of the same upload and settings.
+    let r = me.post(&format!("/jobs/{id}/retry"), &[]).await;
+    assert_eq!(r.status, 303, "{}", r.body);
+    let retried: i64 = r.location.strip_prefix("/jobs/").and_then(|n| n.parse().ok()).unwrap();
+    let retried = d.client(&ana).job(retried).await;
+    assert_eq!(retried["mesh"]["sha256"], job["mesh"]["sha256"]);
+    assert_eq!(retried["settings"]["sheet"], "a4");
+    // Delete: not without the tick, then gone.
+    let r = me.post(&format!("/jobs/{id}/delete"), &[]).await;
+    assert_eq!(r.status, 422, "{}", r.body);
+    assert_eq!(d.client(&ana).get(&format!("/api/v1/jobs/{id}")).await.status, 200);
+    let r = me.post(&format!("/jobs/{id}/delete"), &[("confirm", "1")]).await;
+    assert_eq!((r.status, r.location.as_str()), (303, "/"), "{}", r.body);
+    assert_eq!(d.client(&ana).get(&format!("/api/v1/jobs/{id}")).await.status, 404);
     let _ = d.stop().await;
 }

@@ -5,17 +5,17 @@
 
 use super::job::{job_id, sheet_material, stop_controls};
 use super::page::{html_response, Page, PageError, Section};
-use super::sheets;
 use super::session::{local_path, SameOrigin, Viewer};
+use super::sheets;
 use super::tools;
 use crate::api::State;
 use crate::app::{require, CancelRequest, CutRequest, Overrides};
-use axum::http::StatusCode;
-use maud::html;
 use crate::model::{JobState, Role};
 use axum::extract::Path;
+use axum::http::StatusCode;
 use axum::response::{IntoResponse, Redirect, Response};
 use axum::Form;
+use maud::html;
 use serde::Deserialize;
 
 /// What the start form sends.

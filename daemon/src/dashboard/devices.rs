@@ -3,12 +3,11 @@
 //! waiting to be cut, each a link to its start form.
 
 use super::job::{action_button, sheet_material, start_form, stop_controls};
-use super::sheets::{self, Summary};
-use std::sync::Arc;
 use super::page::{
     html_response, is_operator, job_name, job_progress, state_badge, Page, PageError, Section,
 };
 use super::session::Viewer;
+use super::sheets::{self, Summary};
 use crate::api::State;
 use crate::devices::DeviceView;
 use crate::model::{Job, JobState, Person};
@@ -17,6 +16,7 @@ use axum::http::StatusCode;
 use axum::response::Response;
 use maud::{html, Markup};
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// Every device as the API shows it, with its queue.
 pub async fn views(app: &State) -> Result<Vec<DeviceView>, PageError> {

@@ -5,8 +5,8 @@ use super::page::{
     self, html_response, is_operator, job_name, job_progress, state_badge, time_tag, Confirm, Page,
     PageError, Section,
 };
-use super::sheets::{self, Summary};
 use super::session::Viewer;
+use super::sheets::{self, Summary};
 use super::tools;
 use crate::api::State;
 use crate::devices::DeviceView;
@@ -21,6 +21,8 @@ use maud::{html, Markup};
 
 /// Resolution of the sheet previews.
 const PREVIEW_DPI: f64 = 60.0;
+/// Resolution of an enlarged sheet.
+const LARGE_DPI: f64 = 150.0;
 
 /// A job id from the path (a 404 when it is not a number).
 pub fn job_id(text: &str) -> Result<i64, Error> {
@@ -315,7 +317,12 @@ pub fn stop_controls(job: &Job, viewer: &Person, back: &str, open: Option<&str>)
     }
 }
 
-fn controls(job: &Job, viewer: &Person, devices: &[DeviceView], summary: Option<&Summary>) -> Markup {
+fn controls(
+    job: &Job,
+    viewer: &Person,
+    devices: &[DeviceView],
+    summary: Option<&Summary>,
+) -> Markup {
     let operator = is_operator(viewer);
     let back = format!("/jobs/{}", job.id);
     html! {
@@ -408,7 +415,7 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
                         ", then start sheet " (page + 1) " again below; or cancel the job." }
                 }
             }
-            JobState::Done => { div.alert.ok.status role="status" { strong { "All " (pages) " sheets are cut" } "Fold and glue the pieces; the 3D view and the sheet previews show where each goes." } }
+            JobState::Done => { div.alert.ok.status role="status" { strong { @if pages == 1 { "The sheet is cut" } @else { "All " (pages) " sheets are cut" } } "Fold and glue the pieces; the 3D view and the sheet previews show where each goes." } }
             JobState::Failed => {
                 div.alert.error.status role="alert" {
                     strong { "The pattern could not be made" }
@@ -454,7 +461,10 @@ pub fn form_words(message: &str) -> String {
         ("--fit-height", "\u{201c}Fit to size (mm)\u{201d}"),
         ("--scale", "\u{201c}Fit to size (mm)\u{201d}"),
         ("--units", "\u{201c}Fit to size (mm)\u{201d}"),
-        ("--faces", "a mesh with fewer faces (simplify it before uploading)"),
+        (
+            "--faces",
+            "a mesh with fewer faces (simplify it before uploading)",
+        ),
         ("--facet-size", "a mesh with fewer, larger faces"),
         ("--no-compensation", "a thinner material"),
         ("--seam-angle", "another joint choice"),
@@ -550,8 +560,11 @@ fn downloads(job: &Job) -> Markup {
 
 fn sheet_list(job: &Job, summary: Option<&Summary>) -> Markup {
     let pages = job.pages.unwrap_or(0);
-    let next = (matches!(job.state, JobState::Ready | JobState::Interrupted | JobState::Cutting))
-        .then(|| next_page(job) + 1);
+    let next = (matches!(
+        job.state,
+        JobState::Ready | JobState::Interrupted | JobState::Cutting
+    ))
+    .then(|| next_page(job) + 1);
     html! {
         div.sheets {
             @for p in 1..=pages {
@@ -668,7 +681,11 @@ pub async fn page(
     let on = format!("job:{}", job.id);
     let devices = super::devices::views(&app).await?;
     let summary = sheets::of_job(&app, &job).await;
-    let size = if job.state == JobState::Failed { model_size(&app, &job).await } else { None };
+    let size = if job.state == JobState::Failed {
+        model_size(&app, &job).await
+    } else {
+        None
+    };
     let content = html! {
         p { a href="/" { "← The queue" } }
         div #job data-live=(live) data-live-on=(on) { (body(&job, &events, &viewer.0, &devices, summary.as_deref(), size)) }
@@ -696,7 +713,11 @@ pub async fn fragment(
     let (job, events) = load(&app, &id).await?;
     let devices = super::devices::views(&app).await?;
     let summary = sheets::of_job(&app, &job).await;
-    let size = if job.state == JobState::Failed { model_size(&app, &job).await } else { None };
+    let size = if job.state == JobState::Failed {
+        model_size(&app, &job).await
+    } else {
+        None
+    };
     Ok(html_response(
         StatusCode::OK,
         body(&job, &events, &viewer.0, &devices, summary.as_deref(), size),
@@ -729,12 +750,18 @@ async fn render(text: String, format: Format) -> Result<crate::export::Exported,
     Ok(done)
 }
 
-/// A preview of one sheet (1-based), as PNG.
+/// A preview of one sheet (1-based), as PNG; `?large=1` for the enlarged one a preview links to.
 pub async fn sheet(
     _viewer: Viewer,
     axum::extract::State(app): axum::extract::State<State>,
     Path((id, sheet)): Path<(String, String)>,
+    axum::extract::Query(q): axum::extract::Query<std::collections::BTreeMap<String, String>>,
 ) -> Result<Response, PageError> {
+    let dpi = if q.contains_key("large") {
+        LARGE_DPI
+    } else {
+        PREVIEW_DPI
+    };
     let n = sheet
         .parse::<usize>()
         .ok()
@@ -753,7 +780,7 @@ pub async fn sheet(
     })?;
     // Drawn as the API's renders are: cached, bounded, in a process of its own.
     let png = app
-        .render_png(&sha, Some(n - 1), PREVIEW_DPI)
+        .render_png(&sha, Some(n - 1), dpi)
         .await
         .map_err(|e| match e {
             Error::Invalid { field, message } if field == "page" => Error::NotFound(message),
@@ -882,14 +909,20 @@ mod tests {
                    simplify the mesh (--faces) or add seams; or use --fit-size";
         let said = form_words(cow);
         assert!(!said.contains("--"), "{said}");
-        assert!(said.contains("(a mesh with fewer faces (simplify it before uploading))"), "{said}");
+        assert!(
+            said.contains("(a mesh with fewer faces (simplify it before uploading))"),
+            "{said}"
+        );
         assert!(said.contains("\u{201c}Fit to size (mm)\u{201d}"), "{said}");
         assert_eq!(form_words("nothing to change"), "nothing to change");
     }
 
     #[test]
     fn warning_codes_read_as_plain_words() {
-        assert_eq!(warning_heading("tab-shortened"), "Glue tabs made shorter to fit");
+        assert_eq!(
+            warning_heading("tab-shortened"),
+            "Glue tabs made shorter to fit"
+        );
         assert_eq!(warning_heading("some-new-code"), "Some new code");
     }
 }

@@ -27,8 +27,8 @@ mod login;
 mod page;
 mod queue;
 pub mod session;
-mod submit;
 mod sheets;
+mod submit;
 mod tools;
 
 use crate::api::State;

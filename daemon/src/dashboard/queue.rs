@@ -91,7 +91,7 @@ impl Filters {
     }
 }
 
-/// The newest jobs matching the filters, oldest first, and how many match in all.
+/// The newest jobs matching the filters, and how many match in all.
 async fn jobs(app: &State, filters: &Filters, viewer: &str) -> Result<(Vec<Job>, i64), PageError> {
     let mut filter = filters.store_filter(viewer);
     let (first, total) = app.store.jobs(&filter).await?;
@@ -124,9 +124,18 @@ async fn region(app: &State, filters: &Filters, viewer: &str) -> Result<Markup, 
     })
 }
 
+/// The jobs in the order the table shows them: the ones not finished first, then the finished ones (done,
+/// failed, cancelled), each newest first.
+fn in_order(jobs: &[Job]) -> Vec<&Job> {
+    let mut sorted: Vec<&Job> = jobs.iter().collect();
+    sorted.sort_by_key(|j| (!OPEN.contains(&j.state), std::cmp::Reverse(j.id)));
+    sorted
+}
+
 /// The table of jobs.
 fn table(jobs: &[Job], total: i64, filters: &Filters) -> Markup {
     let filtered = *filters != Filters::default();
+    let jobs = in_order(jobs);
     html! {
         @if jobs.is_empty() {
             p.empty { @if filtered { "No job matches these filters." } @else { "No jobs yet. " a href="/submit" { "Submit a mold" } "." } }
@@ -140,7 +149,7 @@ fn table(jobs: &[Job], total: i64, filters: &Filters) -> Markup {
                     th scope="col" { "Device" } th scope="col" { "Progress" } th scope="col" { "Submitted" }
                 } }
                 tbody {
-                    @for job in jobs {
+                    @for job in &jobs {
                         tr data-job=(job.id) data-state=(job.state.as_str()) {
                             td.num data-label="Job" { a href={ "/jobs/" (job.id) } { "#" (job.id) } }
                             td.mesh data-label="Mesh" {
@@ -190,7 +199,10 @@ fn sheet_words(job: &Job) -> String {
         None => super::job::material_of(job),
     };
     if let Some(p) = job.pages {
-        words.push_str(&format!(", {p} {}", if p == 1 { "sheet" } else { "sheets" }));
+        words.push_str(&format!(
+            ", {p} {}",
+            if p == 1 { "sheet" } else { "sheets" }
+        ));
     }
     words
 }

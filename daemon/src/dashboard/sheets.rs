@@ -117,7 +117,10 @@ pub async fn of_job(app: &State, job: &Job) -> Option<Arc<Summary>> {
     let text = match app.pattern_text(&sha).await {
         Ok(t) => t,
         Err(e) => {
-            tracing::warn!(job = job.id, "the dashboard could not read the pattern: {e}");
+            tracing::warn!(
+                job = job.id,
+                "the dashboard could not read the pattern: {e}"
+            );
             return None;
         }
     };
@@ -158,7 +161,9 @@ pub fn sheet_label(sheet: &str) -> String {
     let mut chars = s.chars();
     match (chars.next(), chars.as_str()) {
         (Some(c), rest)
-            if (c == 'a' || c == 'b') && !rest.is_empty() && rest.chars().all(|d| d.is_ascii_digit()) =>
+            if (c == 'a' || c == 'b')
+                && !rest.is_empty()
+                && rest.chars().all(|d| d.is_ascii_digit()) =>
         {
             format!("{}{rest}", c.to_ascii_uppercase())
         }
@@ -239,8 +244,17 @@ mod tests {
 
     #[test]
     fn load_words_read_as_english() {
-        assert_eq!(load_words("a4", "cardstock"), "Load an A4 sheet of cardstock");
-        assert_eq!(load_words("letter", "kraft-board"), "Load a letter sheet of kraft-board");
-        assert_eq!(load_words("cameo-12x12", "cardboard"), "Load a cameo-12x12 sheet of cardboard");
+        assert_eq!(
+            load_words("a4", "cardstock"),
+            "Load an A4 sheet of cardstock"
+        );
+        assert_eq!(
+            load_words("letter", "kraft-board"),
+            "Load a letter sheet of kraft-board"
+        );
+        assert_eq!(
+            load_words("cameo-12x12", "cardboard"),
+            "Load a cameo-12x12 sheet of cardboard"
+        );
     }
 }

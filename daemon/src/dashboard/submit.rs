@@ -162,14 +162,21 @@ pub async fn show(
         let job = kept_job(&app, &viewer.0, from).await?;
         fill_from(&mut choices, &job);
     }
-    Ok(html_response(StatusCode::OK, page(&viewer.0, &choices, None)))
+    Ok(html_response(
+        StatusCode::OK,
+        page(&viewer.0, &choices, None),
+    ))
 }
 
 /// The job whose upload a resubmission keeps: the viewer's own (or any, for an operator), with a mesh.
 async fn kept_job(app: &State, person: &Person, id: &str) -> Result<crate::model::Job, Error> {
     let job = app.job(super::job::job_id(id)?).await?;
     if job.owner != person.name {
-        crate::app::require(person, crate::model::Role::Operator, "resubmit someone else's mesh")?;
+        crate::app::require(
+            person,
+            crate::model::Role::Operator,
+            "resubmit someone else's mesh",
+        )?;
     }
     if job.mesh.is_none() {
         return Err(Error::Conflict(format!(
@@ -181,7 +188,12 @@ async fn kept_job(app: &State, person: &Person, id: &str) -> Result<crate::model
 }
 
 fn fill_from(choices: &mut Choices, job: &crate::model::Job) {
-    let text = |k: &str| job.settings.get(k).and_then(|v| v.as_str()).map(str::to_string);
+    let text = |k: &str| {
+        job.settings
+            .get(k)
+            .and_then(|v| v.as_str())
+            .map(str::to_string)
+    };
     if let Some(v) = text("sheet") {
         choices.sheet = v;
     }
@@ -200,7 +212,11 @@ fn fill_from(choices: &mut Choices, job: &crate::model::Job) {
         choices.fit_size = f.to_string();
     }
     choices.from_job = job.id.to_string();
-    choices.from_file = job.mesh.as_ref().map(|m| m.file.clone()).unwrap_or_default();
+    choices.from_file = job
+        .mesh
+        .as_ref()
+        .map(|m| m.file.clone())
+        .unwrap_or_default();
 }
 
 /// The most ribs along one axis, as the API's settings allow.
@@ -312,11 +328,17 @@ async fn take(
         _ if !choices.from_job.is_empty() => {
             // Edit and resubmit: the earlier job's upload, as it was stored.
             let job = kept_job(app, person, &choices.from_job).await?;
-            let m = job.mesh.clone().ok_or_else(|| Error::invalid("mesh", "choose a mesh file"))?;
+            let m = job
+                .mesh
+                .clone()
+                .ok_or_else(|| Error::invalid("mesh", "choose a mesh file"))?;
             let bytes = app.files.upload(&m.sha256).map_err(|_| {
                 Error::invalid(
                     "mesh",
-                    format!("the upload of job {} is no longer stored: choose the file again", job.id),
+                    format!(
+                        "the upload of job {} is no longer stored: choose the file again",
+                        job.id
+                    ),
                 )
             })?;
             choices.from_file = m.file.clone();

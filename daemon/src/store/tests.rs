@@ -111,7 +111,13 @@ async fn who_stopped_a_job_and_why_is_kept_and_cleared(t: TestStore) {
         .await
         .unwrap()
         .0;
-    assert_eq!(listed.iter().find(|j| j.id == id).and_then(|j| j.stop.clone()), Some(stop));
+    assert_eq!(
+        listed
+            .iter()
+            .find(|j| j.id == id)
+            .and_then(|j| j.stop.clone()),
+        Some(stop)
+    );
     // A new cut clears it.
     let (job, _) = s
         .transition(
