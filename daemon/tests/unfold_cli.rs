@@ -197,7 +197,7 @@ fn broken_inputs_fail_with_a_message_and_no_panic() {
         .args(["-o", "x.docx"])
         .output()
         .unwrap();
-    assert!(String::from_utf8_lossy(&run.stderr).contains(".json, .svg, .pdf or .png"));
+    assert!(String::from_utf8_lossy(&run.stderr).contains(".json, .svg, .dxf, .pdf or .png"));
 }
 
 #[test]

@@ -494,13 +494,13 @@ async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
 
     let bad = send("a0-huge", "0", "").await;
     assert_eq!(bad.status, 422);
-    assert!(bad.body.contains("Not submitted (sheet)"), "{}", bad.body);
+    assert!(bad.body.contains("Not submitted: Sheet"), "{}", bad.body);
     // A size that is no number is named, not dropped; the form allows the ribs the API does, no more.
     for fit in ["NaN", "inf"] {
         let bad = send("a4", "0", fit).await;
         assert_eq!(bad.status, 422, "{fit}");
         assert!(
-            bad.body.contains("Not submitted (fit_size)"),
+            bad.body.contains("Not submitted: Fit to size (mm)"),
             "{}",
             bad.body
         );
@@ -767,7 +767,7 @@ async fn a_maker_over_the_job_limit_sending_a_large_mesh_gets_the_429_page_and_n
     assert_eq!(resp.status(), 429);
     let body = resp.text().await.unwrap();
     assert!(
-        body.contains("Not submitted (form)")
+        body.contains("Not submitted: the form")
             && body.contains("ana has 1 jobs queued or ready, the limit is 1"),
         "{body}"
     );

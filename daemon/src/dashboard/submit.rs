@@ -60,7 +60,7 @@ fn field_label(field: &str) -> &str {
         "material" => "Material",
         "joint" => "Joints",
         "ribs" => "Support ribs",
-        "" => "the form",
+        "" | "form" => "the form",
         _ => "the settings",
     }
 }
