@@ -8,6 +8,9 @@ use foldmold_core::pattern::{PathKind, Pattern};
 use foldmold_core::settings::Settings;
 use std::collections::BTreeMap;
 
+/// A polyline as read back: closed or not, and its points.
+type Polyline = (bool, Vec<[f64; 2]>);
+
 fn pattern() -> Pattern {
     let obj = foldmold_core::primitives::uv_sphere(45.0, 24, 12).to_obj("sphere");
     let settings = Settings {
@@ -47,7 +50,7 @@ fn layers_colours_entity_counts_and_coordinates_match_the_pattern() {
     assert_eq!(layers.get("draw"), Some(&Some(5)), "{layers:?}");
 
     // One polyline per path of the pattern, on its kind's layer, in the same order within a kind.
-    let mut read_back: BTreeMap<String, Vec<(bool, Vec<[f64; 2]>)>> = BTreeMap::new();
+    let mut read_back: BTreeMap<String, Vec<Polyline>> = BTreeMap::new();
     for e in drawing.entities() {
         let EntityType::Polyline(pl) = &e.specific else {
             panic!("only polylines are written, found {:?}", e.specific);
@@ -64,7 +67,7 @@ fn layers_colours_entity_counts_and_coordinates_match_the_pattern() {
     let h = p.sheet.height;
     let step = h + SHEET_GAP_MM;
     for kind in [PathKind::Cut, PathKind::Score, PathKind::Draw] {
-        let mut expected: Vec<(bool, Vec<[f64; 2]>)> = Vec::new();
+        let mut expected: Vec<Polyline> = Vec::new();
         for page in 0..p.pages {
             let top = (p.pages - 1 - page) as f64 * step + h;
             for path in p

@@ -906,24 +906,43 @@ async fn a_finished_job_is_edited_and_resubmitted_with_its_upload_retried_and_de
     let me = Browserish::with_token(&d.base, &ana);
     let first = d
         .client(&ana)
-        .submit_mesh("cube.obj", box_obj(40.0, 40.0, 40.0), r#"{"sheet": "a4", "material": "cardstock"}"#)
+        .submit_mesh(
+            "cube.obj",
+            box_obj(40.0, 40.0, 40.0),
+            r#"{"sheet": "a4", "material": "cardstock"}"#,
+        )
         .await;
     assert_eq!(first.status, 202, "{:?}", first.json);
     let id = first.json["id"].as_i64().unwrap();
     let job = d.client(&ana).wait_state(id, "ready").await;
     let r = me
-        .post(&format!("/jobs/{id}/cancel"), &[("confirm", "1"), ("reason", "wrong sheet")])
+        .post(
+            &format!("/jobs/{id}/cancel"),
+            &[("confirm", "1"), ("reason", "wrong sheet")],
+        )
         .await;
     assert_eq!(r.status, 303, "{}", r.body);
     let page = me.get(&format!("/jobs/{id}")).await.body;
-    assert!(page.contains(&format!("href=\"/submit?from={id}\"")), "{page}");
+    assert!(
+        page.contains(&format!("href=\"/submit?from={id}\"")),
+        "{page}"
+    );
     // The form comes filled in, keeping the upload.
     let form = me.get(&format!("/submit?from={id}")).await.body;
-    assert!(form.contains(&format!("name=\"from_job\" value=\"{id}\"")), "{form}");
+    assert!(
+        form.contains(&format!("name=\"from_job\" value=\"{id}\"")),
+        "{form}"
+    );
     assert!(form.contains("data-kept=\"cube.obj\""), "{form}");
-    assert!(form.contains("<option value=\"cardstock\" selected"), "{form}");
+    assert!(
+        form.contains("<option value=\"cardstock\" selected"),
+        "{form}"
+    );
     let multipart = reqwest::multipart::Form::new()
-        .part("mesh", reqwest::multipart::Part::bytes(Vec::new()).file_name(""))
+        .part(
+            "mesh",
+            reqwest::multipart::Part::bytes(Vec::new()).file_name(""),
+        )
         .text("from_job", id.to_string())
         .text("sheet", "a3")
         .text("material", "cardstock")
@@ -939,27 +958,55 @@ async fn a_finished_job_is_edited_and_resubmitted_with_its_upload_retried_and_de
     )
     .await;
     assert_eq!(r.status, 303, "{}", r.body);
-    let again: i64 = r.location.strip_prefix("/jobs/").and_then(|n| n.parse().ok()).unwrap();
+    let again: i64 = r
+        .location
+        .strip_prefix("/jobs/")
+        .and_then(|n| n.parse().ok())
+        .unwrap();
     assert_ne!(again, id);
     let resubmitted = d.client(&ana).job(again).await;
-    assert_eq!(resubmitted["mesh"]["sha256"], job["mesh"]["sha256"], "the same upload");
-    assert_eq!(resubmitted["settings"]["sheet"], "a3", "with the edited settings");
+    assert_eq!(
+        resubmitted["mesh"]["sha256"], job["mesh"]["sha256"],
+        "the same upload"
+    );
+    assert_eq!(
+        resubmitted["settings"]["sheet"], "a3",
+        "with the edited settings"
+    );
     // Someone else's upload is not theirs to resubmit.
     let bo = Browserish::with_token(&d.base, &d.token("bo", Role::Maker).await);
     assert_eq!(bo.get(&format!("/submit?from={id}")).await.status, 403);
     // Try again as it was: a new job of the same upload and settings.
     let r = me.post(&format!("/jobs/{id}/retry"), &[]).await;
     assert_eq!(r.status, 303, "{}", r.body);
-    let retried: i64 = r.location.strip_prefix("/jobs/").and_then(|n| n.parse().ok()).unwrap();
+    let retried: i64 = r
+        .location
+        .strip_prefix("/jobs/")
+        .and_then(|n| n.parse().ok())
+        .unwrap();
     let retried = d.client(&ana).job(retried).await;
     assert_eq!(retried["mesh"]["sha256"], job["mesh"]["sha256"]);
     assert_eq!(retried["settings"]["sheet"], "a4");
     // Delete: not without the tick, then gone.
     let r = me.post(&format!("/jobs/{id}/delete"), &[]).await;
     assert_eq!(r.status, 422, "{}", r.body);
-    assert_eq!(d.client(&ana).get(&format!("/api/v1/jobs/{id}")).await.status, 200);
-    let r = me.post(&format!("/jobs/{id}/delete"), &[("confirm", "1")]).await;
+    assert_eq!(
+        d.client(&ana)
+            .get(&format!("/api/v1/jobs/{id}"))
+            .await
+            .status,
+        200
+    );
+    let r = me
+        .post(&format!("/jobs/{id}/delete"), &[("confirm", "1")])
+        .await;
     assert_eq!((r.status, r.location.as_str()), (303, "/"), "{}", r.body);
-    assert_eq!(d.client(&ana).get(&format!("/api/v1/jobs/{id}")).await.status, 404);
+    assert_eq!(
+        d.client(&ana)
+            .get(&format!("/api/v1/jobs/{id}"))
+            .await
+            .status,
+        404
+    );
     let _ = d.stop().await;
 }
