@@ -437,7 +437,8 @@ async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
             .text("ribs_x", ribs)
             .text("ribs_y", "0")
             .text("ribs_z", "0")
-            .text("fit_size", fit);
+            .text("fit_size", fit)
+            .text("detail", "coarse");
         let b = Browserish::with_token(&d.base, &ana);
         async move {
             Browserish::send(
@@ -467,6 +468,7 @@ async fn the_submit_form_queues_a_mesh_with_its_choices_and_names_a_bad_one() {
         (&json!("a4"), &json!("cardstock"), &json!("pin"))
     );
     assert_eq!(job["settings"]["ribs"], json!([1, 0, 0]));
+    assert_eq!(job["settings"]["detail"], "coarse");
     // The job's page shows the sheet previews, which are PNGs behind the cookie.
     let me = Browserish::with_token(&d.base, &ana);
     let page = me.get(&format!("/jobs/{id}")).await;

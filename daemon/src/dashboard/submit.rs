@@ -23,6 +23,20 @@ const JOINTS: [(&str, &str); 5] = [
     ("auto", "Automatic (by edge length)"),
 ];
 
+/// The detail choices: the settings' `detail` values and what they mean to a maker.
+const DETAILS: [(&str, &str); 4] = [
+    (
+        "standard",
+        "Standard: within 1 % of the model's size (fewer pieces)",
+    ),
+    ("fine", "Fine: within 0.5 % (more pieces)"),
+    ("coarse", "Coarse: within 2 % (fewest pieces)"),
+    (
+        "as_modelled",
+        "As modelled: every face of the file (many pieces on a scan)",
+    ),
+];
+
 /// What the form holds, kept to show it again after an error.
 #[derive(Debug, Clone)]
 struct Choices {
@@ -31,6 +45,7 @@ struct Choices {
     joint: String,
     ribs: [String; 3],
     fit_size: String,
+    detail: String,
     /// The job whose upload is kept when no new file is chosen ("edit and resubmit"), and its mesh's name.
     from_job: String,
     from_file: String,
@@ -45,6 +60,7 @@ impl Default for Choices {
             joint: d.joint,
             ribs: d.ribs.map(|n| n.to_string()),
             fit_size: String::new(),
+            detail: d.detail.as_str().to_string(),
             from_job: String::new(),
             from_file: String::new(),
         }
@@ -60,6 +76,7 @@ fn field_label(field: &str) -> &str {
         "material" => "Material",
         "joint" => "Joints",
         "ribs" => "Support ribs",
+        "detail" | "max_deviation" => "Detail",
         "" | "form" => "the form",
         _ => "the settings",
     }
@@ -121,6 +138,15 @@ fn form(choices: &Choices, error: Option<(&str, &str)>) -> Markup {
                     input #fit_size type="number" name="fit_size" min="1" max="10000" step="any" inputmode="decimal"
                         value=(choices.fit_size) aria-describedby="fit-hint" aria-invalid=[invalid("fit_size")];
                     span.hint #fit-hint { "Largest dimension; leave empty to keep the mesh's size." }
+                }
+                div.field {
+                    label for="detail" { "Detail" }
+                    select #detail name="detail" aria-describedby="detail-hint" aria-invalid=[invalid("detail")] {
+                        @for (value, label) in DETAILS {
+                            option value=(value) selected[choices.detail == value] { (label) }
+                        }
+                    }
+                    span.hint #detail-hint { "How closely the paper follows a fine scan or sculpt; coarse models are kept as they are." }
                 }
             }
             fieldset {
@@ -210,6 +236,9 @@ fn fill_from(choices: &mut Choices, job: &crate::model::Job) {
     }
     if let Some(f) = job.settings.get("fit_size").and_then(|v| v.as_f64()) {
         choices.fit_size = f.to_string();
+    }
+    if let Some(v) = text("detail") {
+        choices.detail = v;
     }
     choices.from_job = job.id.to_string();
     choices.from_file = job
@@ -305,6 +334,7 @@ async fn take(
         "material": choices.material,
         "joint": choices.joint,
         "ribs": ribs,
+        "detail": choices.detail,
     });
     if !choices.fit_size.is_empty() {
         // `NaN` and `inf` parse as numbers; they are not sizes (and NaN would be dropped on the way to JSON).
@@ -416,6 +446,7 @@ async fn read_form(
             "material" => choices.material = text,
             "joint" => choices.joint = text,
             "fit_size" => choices.fit_size = text,
+            "detail" => choices.detail = text,
             "ribs_x" => choices.ribs[0] = text,
             "ribs_y" => choices.ribs[1] = text,
             "ribs_z" => choices.ribs[2] = text,
