@@ -132,10 +132,44 @@ pub fn generate_from_mesh(
 pub fn generate_from_mesh_with(
     mesh: &Mesh,
     settings: &Settings,
-    mut warnings: Vec<Warning>,
+    warnings: Vec<Warning>,
     tiles: &TileSet,
 ) -> Result<Generated, Error> {
     settings.validate()?;
+    match generate_once(mesh, settings, warnings.clone(), tiles) {
+        // The offset grew a piece past the sheet: compensation must never make a pattern that cannot be
+        // laid out when it could without it (unless the user asked for the exact offset).
+        Err(e @ (Error::Unfold(_) | Error::Layout(_)))
+            if !settings.no_compensation && !settings.exact_offset =>
+        {
+            let bare = Settings {
+                no_compensation: true,
+                ..settings.clone()
+            };
+            let mut generated =
+                generate_once(mesh, &bare, warnings, tiles).map_err(|_| e.clone())?;
+            generated.pattern.warnings.push(Warning::new(
+                "compensation-dropped",
+                format!(
+                    "with the compensation offset a piece did not fit the sheet ({e}); the pattern is made \
+                     without it, so the cast comes out smaller by the paper and wax (about {:.2} mm a side): use a \
+                     larger sheet or a smaller fit size to keep it",
+                    settings.offset_for(&settings.material()?)
+                ),
+            ));
+            Ok(generated)
+        }
+        other => other,
+    }
+}
+
+/// One run of [`generate_from_mesh_with`], as the settings say.
+fn generate_once(
+    mesh: &Mesh,
+    settings: &Settings,
+    mut warnings: Vec<Warning>,
+    tiles: &TileSet,
+) -> Result<Generated, Error> {
     let imported = mesh;
     let sheet = settings.sheet_size()?;
     let usable = DVec2::new(sheet.width, sheet.height) - DVec2::splat(2.0 * settings.margin);
@@ -438,7 +472,7 @@ fn default_resolution(
         / (resolution::triangle_count(imported).max(1) as f64)
         / (3f64.sqrt() / 4.0))
         .sqrt();
-    if !(budget > 0.0) || facet >= COARSE_FACET_SHARE * size {
+    if budget.is_nan() || budget <= 0.0 || facet >= COARSE_FACET_SHARE * size {
         return Ok(None);
     }
     let locked = locked_vertices(imported, settings);

@@ -212,3 +212,78 @@ fn an_offset_larger_than_a_concave_detail_is_reduced_there_and_reported() {
         "{e}"
     );
 }
+
+/// A box `x × y × z` mm as OBJ text, faces outward.
+fn box_obj(x: f64, y: f64, z: f64) -> String {
+    let v = [
+        (0.0, 0.0, 0.0),
+        (x, 0.0, 0.0),
+        (x, y, 0.0),
+        (0.0, y, 0.0),
+        (0.0, 0.0, z),
+        (x, 0.0, z),
+        (x, y, z),
+        (0.0, y, z),
+    ];
+    let f = [
+        [1, 4, 3, 2],
+        [5, 6, 7, 8],
+        [1, 2, 6, 5],
+        [2, 3, 7, 6],
+        [3, 4, 8, 7],
+        [4, 1, 5, 8],
+    ];
+    let mut s = String::new();
+    for (a, b, c) in v {
+        s += &format!("v {a} {b} {c}\n");
+    }
+    for q in f {
+        s += &format!("f {} {} {} {}\n", q[0], q[1], q[2], q[3]);
+    }
+    s
+}
+
+#[test]
+fn compensation_never_makes_a_pattern_too_large_that_fits_without_it() {
+    // A4's usable sheet leaves 186 mm for a face: 185.5 mm fits, 186.5 mm (with 0.5 mm of offset each side)
+    // does not. The pattern is made without the offset and says so; the exact offset is refused.
+    let obj = box_obj(185.5, 185.5, 20.0);
+    let a4 = Settings {
+        sheet: "a4".into(),
+        ribs: [0, 0, 0],
+        ..Settings::default()
+    };
+    let g = generate("wide.obj", obj.as_bytes(), &a4).unwrap();
+    assert_eq!(g.report.offset_mm, 0.0);
+    let dropped: Vec<_> = g
+        .pattern
+        .warnings
+        .iter()
+        .filter(|w| w.code == "compensation-dropped")
+        .collect();
+    assert_eq!(dropped.len(), 1, "{:?}", g.pattern.warnings);
+    assert!(
+        dropped[0].message.contains("0.50 mm"),
+        "{}",
+        dropped[0].message
+    );
+    assert!(validate::check(&g.pattern).is_empty());
+    let exact = Settings {
+        exact_offset: true,
+        ..a4.clone()
+    };
+    let e = generate("wide.obj", obj.as_bytes(), &exact).unwrap_err();
+    assert!(
+        e.to_string().contains("larger than the usable sheet"),
+        "{e}"
+    );
+    // A box that fits with the offset keeps it.
+    let small = box_obj(150.0, 150.0, 20.0);
+    let g = generate("small.obj", small.as_bytes(), &a4).unwrap();
+    assert_eq!(g.report.offset_mm, 0.5);
+    assert!(g
+        .pattern
+        .warnings
+        .iter()
+        .all(|w| w.code != "compensation-dropped"));
+}

@@ -72,7 +72,7 @@ pub fn simplify_within(mesh: &Mesh, budget: f64, locked: &[u32]) -> Vec<Budgeted
             if within && coarser {
                 best = Some(b);
             }
-            if done || !(ratio > 0.0) {
+            if done || ratio.is_nan() || ratio <= 0.0 {
                 break;
             }
             // Aim at 97 % of the budget by the ratio measured; lower when over it.
