@@ -92,7 +92,11 @@ fn warning_heading(code: &str) -> String {
         "rib-degenerate" | "rib-open-section" => "Ribs left out",
         "rib-too-weak" => "Weak ribs",
         "rib-misses-mold" => "Ribs that miss the mold",
-        "faces-not-reached" => "Faces no rib supports",
+        "faces-not-reached" => "Fewer faces merged than asked",
+        "many-pieces" => "Many pieces to glue",
+        "detail-limited" => "Simplified further than asked, for the material",
+        "detail-too-fine" => "Faces smaller than the material folds",
+        "compensation-dropped" => "Made without cavity compensation",
         "unknown-group" => "Unknown material groups",
         _ => "",
     };
@@ -117,6 +121,14 @@ fn warning_list(job: &Job) -> Markup {
             None => groups.push((code.to_string(), vec![w])),
         }
     }
+    // What changes the whole mold comes first.
+    let first = |code: &str| {
+        !matches!(
+            code,
+            "many-pieces" | "compensation-dropped" | "detail-too-fine"
+        )
+    };
+    groups.sort_by_key(|(code, _)| first(code));
     html! {
         @if job.warnings.is_empty() {
             @if job.pages.is_some() { p { "No warnings." } }
@@ -129,7 +141,7 @@ fn warning_list(job: &Job) -> Markup {
                             @for w in items {
                                 li {
                                     @if let Some(piece) = w.get("piece").and_then(|p| p.as_str()) { strong { "Piece " (piece) ": " } }
-                                    (w.get("message").and_then(|m| m.as_str()).unwrap_or(""))
+                                    (form_words(w.get("message").and_then(|m| m.as_str()).unwrap_or("")))
                                 }
                             }
                         }
@@ -456,16 +468,18 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
 /// A pattern maker's error in the words of the submit form: the command line's flags, which the form does not
 /// have, become what to do on the form.
 pub fn form_words(message: &str) -> String {
-    const WORDS: [(&str, &str); 9] = [
+    const WORDS: [(&str, &str); 11] = [
+        (
+            "detail coarse, or a larger max_deviation",
+            "\u{201c}Detail\u{201d}: coarse",
+        ),
+        ("fit_size", "\u{201c}Fit to size (mm)\u{201d}"),
         ("--fit-size", "\u{201c}Fit to size (mm)\u{201d}"),
         ("--fit-height", "\u{201c}Fit to size (mm)\u{201d}"),
         ("--scale", "\u{201c}Fit to size (mm)\u{201d}"),
         ("--units", "\u{201c}Fit to size (mm)\u{201d}"),
-        (
-            "--faces",
-            "a mesh with fewer faces (simplify it before uploading)",
-        ),
-        ("--facet-size", "a mesh with fewer, larger faces"),
+        ("--faces", "a coarser \u{201c}Detail\u{201d}"),
+        ("--facet-size", "a coarser \u{201c}Detail\u{201d}"),
         ("--no-compensation", "a thinner material"),
         ("--seam-angle", "another joint choice"),
         ("--open-faces", "a closed mesh"),
@@ -910,8 +924,14 @@ mod tests {
         let said = form_words(cow);
         assert!(!said.contains("--"), "{said}");
         assert!(
-            said.contains("(a mesh with fewer faces (simplify it before uploading))"),
+            said.contains("(a coarser \u{201c}Detail\u{201d})"),
             "{said}"
+        );
+        let many = "90 pieces to fold and glue: choose less detail (detail coarse, or a larger max_deviation) for \
+                    fewer, larger pieces";
+        assert_eq!(
+            form_words(many),
+            "90 pieces to fold and glue: choose less detail (\u{201c}Detail\u{201d}: coarse) for fewer, larger pieces"
         );
         assert!(said.contains("\u{201c}Fit to size (mm)\u{201d}"), "{said}");
         assert_eq!(form_words("nothing to change"), "nothing to change");
@@ -924,5 +944,6 @@ mod tests {
             "Glue tabs made shorter to fit"
         );
         assert_eq!(warning_heading("some-new-code"), "Some new code");
+        assert_eq!(warning_heading("many-pieces"), "Many pieces to glue");
     }
 }
