@@ -523,9 +523,14 @@ async fn a_generation_past_its_time_limit_fails_with_a_message() {
     wait_healthy(&base).await;
     let daemon = Daemon { child, base };
     let ana = Api::new(&daemon.base, Some(&maker));
-    // Far more faces than can be unfolded in a second.
+    // Far more faces than can be unfolded in a second, every one of them kept (the default would simplify
+    // the sphere to a few hundred faces, done in about a second).
     let id = ana
-        .submit_mesh("sphere.obj", sphere_obj(100, 200), "{}")
+        .submit_mesh(
+            "sphere.obj",
+            sphere_obj(100, 200),
+            r#"{"detail": "as_modelled"}"#,
+        )
         .await
         .json["id"]
         .as_i64()
