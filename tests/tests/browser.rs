@@ -198,6 +198,28 @@ async fn log_out(c: &Client) {
 }
 
 /// Marks the page, so a later check can tell it was not reloaded.
+/// Fills in a confirmation form (`confirm` selects it): the reason, the tick, then its submit button.
+async fn confirm_with_reason(c: &Client, confirm: &str, reason: &str) {
+    c.find(Locator::Css(&format!("{confirm} input[name=reason]")))
+        .await
+        .expect("reason field")
+        .send_keys(reason)
+        .await
+        .expect("type the reason");
+    c.find(Locator::Css(&format!("{confirm} input[name=confirm]")))
+        .await
+        .expect("tick")
+        .click()
+        .await
+        .expect("tick");
+    c.find(Locator::Css(&format!("{confirm} button[type=submit]")))
+        .await
+        .expect("submit button")
+        .click()
+        .await
+        .expect("submit");
+}
+
 fn step(started: Instant, what: &str) {
     eprintln!("{:>6.1} s  {what}", started.elapsed().as_secs_f64());
 }
@@ -767,24 +789,7 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     .await;
     assert_eq!(asked, true);
     assert_eq!(api.job(blocker).await["state"], "cutting");
-    c.find(Locator::Css(&format!("{confirm} input[name=reason]")))
-        .await
-        .expect("reason")
-        .send_keys("blade dull")
-        .await
-        .expect("type the reason");
-    c.find(Locator::Css(&format!("{confirm} input[name=confirm]")))
-        .await
-        .expect("tick")
-        .click()
-        .await
-        .expect("tick");
-    c.find(Locator::Css(&format!("{confirm} button[type=submit]")))
-        .await
-        .expect("stop button")
-        .click()
-        .await
-        .expect("stop");
+    confirm_with_reason(&c, confirm, "blade dull").await;
     let waited = Instant::now();
     let stopped = loop {
         let j = api.job(blocker).await;
@@ -827,24 +832,7 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
         .await
         .expect("open");
     let confirm = "details[data-confirm='cancel'] form";
-    c.find(Locator::Css(&format!("{confirm} input[name=reason]")))
-        .await
-        .expect("reason")
-        .send_keys("not needed any more")
-        .await
-        .expect("type");
-    c.find(Locator::Css(&format!("{confirm} input[name=confirm]")))
-        .await
-        .expect("tick")
-        .click()
-        .await
-        .expect("tick");
-    c.find(Locator::Css(&format!("{confirm} button[type=submit]")))
-        .await
-        .expect("cancel button")
-        .click()
-        .await
-        .expect("cancel");
+    confirm_with_reason(&c, confirm, "not needed any more").await;
     let cancelled = wait_js(
         &c,
         "the job page to say who cancelled and why",
