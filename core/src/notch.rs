@@ -21,6 +21,11 @@ pub const MIN_GAP_MM: f64 = 0.3;
 /// A corner where the boundary turns back within this angle (degrees) of straight back can start a zip.
 const NOTCH_DEG: f64 = 25.0;
 
+/// Sides nearer each other than this (mm) are one line: the unfolder lets faces touch, so the two sides of a
+/// notch that has closed up completely can lie on either side of each other by rounding error. Such a notch is
+/// zipped whichever way its bottom turns and whatever the sign of its (hair-thin) area.
+pub const HAIRLINE_MM: f64 = 1e-3;
+
 /// The zips of one boundary loop.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Zips {
@@ -120,16 +125,20 @@ fn notch_at(ring: &[DVec2], k: usize, used: &[bool]) -> Option<(usize, usize, us
         let (l1, l2) = (d1.length(), d2.length());
         l1 > 0.0 && l2 > 0.0 && -d1.dot(d2) >= cos_notch * l1 * l2
     };
+    // Whether the boundary turns right (into the piece) from d1 to d2, or so nearly straight back that the
+    // shorter arm's end lies within a hairline of the longer arm's line.
+    let turns_in =
+        |d1: DVec2, d2: DVec2| d1.perp_dot(d2) <= HAIRLINE_MM * d1.length().max(d2.length());
     // A sharp corner at k that turns back to the right (into the piece), or a short bottom edge k between two
     // right turns whose sides run back antiparallel.
     let bottom = if antiparallel(p(k) - p(k - 1), p(k + 1) - p(k))
-        && (p(k) - p(k - 1)).perp_dot(p(k + 1) - p(k)) <= 0.0
+        && turns_in(p(k) - p(k - 1), p(k + 1) - p(k))
     {
         0
     } else if p(k).distance(p(k + 1)) <= MIN_GAP_MM
         && antiparallel(p(k) - p(k - 1), p(k + 2) - p(k + 1))
-        && (p(k) - p(k - 1)).perp_dot(p(k + 1) - p(k)) <= 0.0
-        && (p(k + 1) - p(k)).perp_dot(p(k + 2) - p(k + 1)) <= 0.0
+        && turns_in(p(k) - p(k - 1), p(k + 1) - p(k))
+        && turns_in(p(k + 1) - p(k), p(k + 2) - p(k + 1))
     {
         1
     } else {
@@ -213,11 +222,16 @@ fn widen(
             .map(|s| dist_to_segment(q, side(s), side(s + 1)))
             .fold(q.distance(side(0)), f64::min)
     };
-    // Twice the signed area of the pocket zipped so far: it must wind clockwise (outside the piece).
-    let pocket_area = |i: usize, j: usize| {
+    // Whether the pocket zipped so far lies outside the piece: it winds clockwise, or it is no more than a
+    // hairline wide on average (sides that closed up and cross by rounding error).
+    let pocket_outside = |i: usize, j: usize| {
         let mut pocket: Vec<DVec2> = (0..=i).rev().map(left).collect();
         pocket.extend((0..=j).map(right).skip(usize::from(bottom == 0)));
-        signed_area2(&pocket)
+        let perimeter: f64 = (0..pocket.len())
+            .map(|a| pocket[a].distance(pocket[(a + 1) % pocket.len()]))
+            .sum();
+        // Twice the area against twice (half the perimeter times the hairline).
+        signed_area2(&pocket) <= HAIRLINE_MM * perimeter
     };
     if bottom == 1 && used(k) {
         return None;
@@ -254,7 +268,7 @@ fn widen(
             j -= 1
         }
     }
-    (i + j > 0 && pocket_area(i, j) <= 0.0).then_some((i, j))
+    (i + j > 0 && pocket_outside(i, j)).then_some((i, j))
 }
 
 /// The slit along the middle of a zipped notch, from its mouth to its bottom.
@@ -282,7 +296,8 @@ fn slit(p: &impl Fn(isize) -> DVec2, k: isize, bottom: usize, i: usize, j: usize
     mids
 }
 
-fn dist_to_segment(q: DVec2, a: DVec2, b: DVec2) -> f64 {
+/// The distance from `q` to the segment from `a` to `b`.
+pub(crate) fn dist_to_segment(q: DVec2, a: DVec2, b: DVec2) -> f64 {
     let ab = b - a;
     let t = ((q - a).dot(ab) / ab.length_squared().max(1e-300)).clamp(0.0, 1.0);
     (a + ab * t).distance(q)
@@ -315,6 +330,40 @@ mod tests {
         let s = &z.slits[0];
         assert!((s[0] - v(5.0, 0.0)).length() < 1e-9, "{s:?}");
         assert!((s[s.len() - 1] - v(5.0, 5.0)).length() < 1e-9, "{s:?}");
+    }
+
+    #[test]
+    fn a_notch_whose_sides_cross_by_rounding_error_is_zipped_too() {
+        // The notch has closed up near its bottom: there its sides cross by a micrometre, so the bottom turns
+        // (barely) left and the deep part of the pocket winds the wrong way.
+        let ring = [
+            v(0.0, 0.0),
+            v(4.99, 0.0),
+            v(5.000_000_5, 4.0),
+            v(5.0, 5.0),
+            v(4.999_999_5, 4.0),
+            v(5.01, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        let z = zip(&ring);
+        assert_eq!(
+            z.zipped,
+            [false, true, true, true, true, false, false, false, false]
+        );
+        assert_eq!(z.slits.len(), 1);
+        // A needle of paper a whole 0.2 mm wide is paper, not a closed-up notch: left alone.
+        let needle = [
+            v(0.0, 0.0),
+            v(4.9, 0.0),
+            v(5.0, -5.0),
+            v(5.1, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        assert!(!zip(&needle).any());
     }
 
     #[test]

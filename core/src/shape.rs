@@ -137,6 +137,220 @@ fn open_slits(ring: &mut [DVec2]) {
     }
 }
 
+/// Edges of an outline shorter than this (mm) are dropped before it is cleaned up: the unfolded copies of one
+/// vertex that a fan of faces brings round can land a micrometre apart, and such an edge, pointing anywhere,
+/// makes its neighbours cross.
+const MICRO_EDGE_MM: f64 = 2e-3;
+
+/// Drops every point within `tolerance` of the point kept before it (and the last if it is that near the
+/// first), keeping at least three.
+fn drop_short_edges(ring: &mut Vec<DVec2>, tolerance: f64) {
+    if ring.len() <= 3 {
+        return;
+    }
+    let mut out: Vec<DVec2> = Vec::with_capacity(ring.len());
+    for &p in ring.iter() {
+        if out.last().is_none_or(|q| q.distance(p) > tolerance) {
+            out.push(p);
+        }
+    }
+    while out.len() > 3 && out[0].distance(out[out.len() - 1]) <= tolerance {
+        out.pop();
+    }
+    if out.len() >= 3 {
+        *ring = out;
+    }
+}
+
+/// How far back from a point where an outline touches itself the cut trims each side of a corner (mm, at most;
+/// never more than 40 % of either side): fifteen times the pattern's rounding, so the parted outline stays parted
+/// as written, and less than the 2 µm by which a face may stand outside its outline ([`crate::validate`]), so
+/// every face stays whole.
+pub const TOUCH_TRIM_MM: f64 = 1.5e-3;
+
+/// Points of one outline nearer each other (or a point nearer an edge) than this (mm) touch.
+const TOUCH_MM: f64 = 1e-3;
+
+/// How far a point that touches an edge of its own outline is pushed off it (mm, at most; never more than 40 %
+/// of either of its sides): as far as [`TOUCH_TRIM_MM`], for the same reasons.
+const TOUCH_PUSH_MM: f64 = TOUCH_TRIM_MM;
+
+/// Parts an outline that touches itself, so the cutter never passes one point twice and no piece hangs by a
+/// point. The paper is on the left of the ring.
+/// - Where it passes the same point (within [`TOUCH_MM`]) more than once, as where two fans of faces round one
+///   vertex meet only there, every visit but the one with the widest paper corner has its corner trimmed back
+///   by [`TOUCH_TRIM_MM`]: a trimmed corner is narrower than a half turn, so the trim only takes paper away, a
+///   sliver at a corner that no fold notices.
+/// - Where a point touches one of its outline's other edges, it is pushed off it by [`TOUCH_PUSH_MM`].
+fn part_touches(ring: &mut Vec<DVec2>) {
+    let n = ring.len();
+    if n < 4 {
+        return;
+    }
+    let same = |a: DVec2, b: DVec2| a.distance(b) <= TOUCH_MM;
+    // Points in cells of a micrometre; a point's visit group is the first earlier point within TOUCH_MM.
+    let cell = |p: DVec2| ((p.x * 1e3).floor() as i64, (p.y * 1e3).floor() as i64);
+    let mut cells: FastMap<(i64, i64), Vec<usize>> = FastMap::default();
+    let mut visits: FastMap<usize, Vec<usize>> = FastMap::default();
+    for (i, p) in ring.iter().enumerate() {
+        // A repeated point right after itself is one visit.
+        if same(*p, ring[(i + n - 1) % n]) {
+            continue;
+        }
+        let (cx, cy) = cell(*p);
+        let first = (cx - 1..=cx + 1)
+            .flat_map(|x| (cy - 1..=cy + 1).map(move |y| (x, y)))
+            .filter_map(|c| cells.get(&c))
+            .flatten()
+            .copied()
+            .filter(|&j| same(ring[j], *p))
+            .min();
+        cells.entry((cx, cy)).or_default().push(i);
+        visits.entry(first.unwrap_or(i)).or_default().push(i);
+    }
+    // The paper corner at point i: the turn from the outgoing to the incoming side, counter-clockwise, (0, 2π].
+    let corner = |i: usize| {
+        let b = ring[i];
+        let prev = (1..n)
+            .map(|s| ring[(i + n - s) % n])
+            .find(|q| !same(*q, b))
+            .unwrap_or(b);
+        let next = (1..n)
+            .map(|s| ring[(i + s) % n])
+            .find(|q| !same(*q, b))
+            .unwrap_or(b);
+        let (u_in, u_out) = (prev - b, next - b);
+        let a = u_out.perp_dot(u_in).atan2(u_out.dot(u_in));
+        let a = if a <= 0.0 {
+            a + std::f64::consts::TAU
+        } else {
+            a
+        };
+        (a, prev, next)
+    };
+    let mut trims: Vec<(usize, DVec2, DVec2)> = Vec::new();
+    for at in visits.values().filter(|v| v.len() > 1) {
+        let widest = at
+            .iter()
+            .copied()
+            .max_by(|&a, &b| corner(a).0.total_cmp(&corner(b).0).then(b.cmp(&a)));
+        for &i in at {
+            let (angle, prev, next) = corner(i);
+            if Some(i) == widest || angle >= std::f64::consts::PI {
+                continue;
+            }
+            let b = ring[i];
+            let d = TOUCH_TRIM_MM
+                .min(0.4 * b.distance(prev))
+                .min(0.4 * b.distance(next));
+            if d <= 0.0 {
+                continue;
+            }
+            let along = |q: DVec2| b + (q - b).normalize_or_zero() * d;
+            trims.push((i, along(prev), along(next)));
+        }
+    }
+    // A point that touches an edge of the ring elsewhere (not its own two) is pushed off it.
+    let length = |i: usize| ring[i].distance(ring[(i + 1) % n]);
+    let mut lengths: Vec<f64> = (0..n).map(length).collect();
+    lengths.sort_unstable_by(f64::total_cmp);
+    let size = lengths[n / 2].max(0.05);
+    let grid_cell = |p: DVec2| ((p.x / size).floor() as i64, (p.y / size).floor() as i64);
+    let mut segments: FastMap<(i64, i64), Vec<usize>> = FastMap::default();
+    for i in 0..n {
+        let (a, b) = (grid_cell(ring[i]), grid_cell(ring[(i + 1) % n]));
+        for x in a.0.min(b.0)..=a.0.max(b.0) {
+            for y in a.1.min(b.1)..=a.1.max(b.1) {
+                segments.entry((x, y)).or_default().push(i);
+            }
+        }
+    }
+    let trimmed: std::collections::BTreeSet<usize> = trims.iter().map(|t| t.0).collect();
+    for i in 0..n {
+        if trimmed.contains(&i) {
+            continue;
+        }
+        let p = ring[i];
+        let touches = segments.get(&grid_cell(p)).is_some_and(|near| {
+            near.iter().any(|&e| {
+                let (a, b) = (ring[e], ring[(e + 1) % n]);
+                e != i
+                    && (e + 1) % n != i
+                    && !same(a, p)
+                    && !same(b, p)
+                    && crate::notch::dist_to_segment(p, a, b) <= TOUCH_MM
+            })
+        });
+        if !touches {
+            continue;
+        }
+        // Pushed into its own paper along the middle of its corner: that only takes paper away, and the edge
+        // it touched has its paper on the other side.
+        let (angle, prev, next) = corner(i);
+        // A corner wider than a half turn touches the edge from the edge's own paper side (a neck of paper):
+        // it is pushed out of its paper instead, which widens the neck.
+        let out_dir = (next - p).normalize_or_zero();
+        let mut half = DVec2::from_angle(angle * 0.5).rotate(out_dir);
+        if angle > std::f64::consts::PI {
+            half = -half;
+        }
+        let d = TOUCH_PUSH_MM
+            .min(0.4 * p.distance(prev))
+            .min(0.4 * p.distance(next));
+        if d > 0.0 && half != DVec2::ZERO {
+            let q = p + half * d;
+            trims.push((i, q, q));
+        }
+    }
+    if trims.is_empty() {
+        return;
+    }
+    trims.sort_unstable_by_key(|t| t.0);
+    let mut out = Vec::with_capacity(n + trims.len());
+    let mut t = trims.iter().peekable();
+    for (i, p) in ring.iter().enumerate() {
+        match t.peek() {
+            Some(&&(k, a, b)) if k == i => {
+                out.push(a);
+                if b != a {
+                    out.push(b);
+                }
+                t.next();
+            }
+            _ => out.push(*p),
+        }
+    }
+    *ring = out;
+}
+
+/// A hole that encloses no paper (at most a hairline wide on average: an edge cut inside a piece whose two
+/// sides lie together, walked out and back) is not a hole but slits: its edges, each cut once, as open paths.
+fn hole_as_slits(ring: &[DVec2]) -> Option<Vec<Vec<DVec2>>> {
+    let n = ring.len();
+    let perimeter: f64 = (0..n).map(|i| ring[i].distance(ring[(i + 1) % n])).sum();
+    if n >= 3 && signed_area2(ring).abs() > crate::notch::HAIRLINE_MM * perimeter {
+        return None;
+    }
+    let key = |p: DVec2| ((p.x * 1e4).round() as i64, (p.y * 1e4).round() as i64);
+    let mut cut: std::collections::HashSet<((i64, i64), (i64, i64))> = Default::default();
+    let mut slits: Vec<Vec<DVec2>> = Vec::new();
+    let mut open = false;
+    for i in 0..n {
+        let (a, b) = (ring[i], ring[(i + 1) % n]);
+        let (ka, kb) = (key(a), key(b));
+        if ka == kb || !cut.insert((ka.min(kb), ka.max(kb))) {
+            open = false;
+            continue;
+        }
+        match slits.last_mut() {
+            Some(s) if open => s.push(b),
+            _ => slits.push(vec![a, b]),
+        }
+        open = true;
+    }
+    Some(slits)
+}
+
 /// Piece names: A, B, ..., Z, AA, AB, ...
 pub fn piece_name(mut i: usize) -> String {
     let mut s = Vec::new();
@@ -868,7 +1082,10 @@ fn island_shape(
             }
             k += count;
         }
+        drop_short_edges(&mut ring, MICRO_EDGE_MM);
         open_slits(&mut ring);
+        drop_short_edges(&mut ring, TOUCH_MM);
+        part_touches(&mut ring);
         rings.push(ring);
     }
     if shortened > 0 {
@@ -887,7 +1104,14 @@ fn island_shape(
     }
     let mut rings = rings.into_iter();
     let outline = rings.next().unwrap_or_default();
-    let mut holes: Vec<Vec<DVec2>> = rings.collect();
+    let mut slits = bd.slits[ii].clone();
+    let mut holes: Vec<Vec<DVec2>> = Vec::new();
+    for ring in rings {
+        match hole_as_slits(&ring) {
+            Some(cuts) => slits.extend(cuts),
+            None => holes.push(ring),
+        }
+    }
     holes.extend(holes_from_joints);
 
     // Faces and edges.
@@ -1055,7 +1279,7 @@ fn island_shape(
         id,
         outline,
         holes,
-        slits: bd.slits[ii].clone(),
+        slits,
         scores,
         draws: Vec::new(),
         faces,
@@ -1202,6 +1426,126 @@ fn round(v: f64, digits: i32) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn simple(ring: &[DVec2]) -> bool {
+        crate::rings::degenerate(ring).is_none() && crate::rings::faults(&[ring], 10).is_empty()
+    }
+
+    #[test]
+    fn an_outline_that_touches_itself_at_a_point_is_parted_by_trimming_the_narrower_corner() {
+        let v = DVec2::new;
+        // Two 10 mm squares meeting at their corners (10, 10), joined by a strip round the right: the ring
+        // passes (10, 10) twice, both times at a right-angled corner of paper.
+        let mut ring = vec![
+            v(0.0, 0.0),
+            v(22.0, 0.0),
+            v(22.0, 20.0),
+            v(10.0, 20.0),
+            v(10.0, 10.0),
+            v(20.0, 10.0),
+            v(20.0, 2.0),
+            v(10.0, 2.0),
+            v(10.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        assert!(!simple(&ring));
+        let before = signed_area2(&ring);
+        part_touches(&mut ring);
+        assert!(simple(&ring), "{ring:?}");
+        assert_eq!(ring.len(), 11, "one corner became two points: {ring:?}");
+        // One of the two (the second visit, the lower square's) was trimmed, 1.5 µm back along both sides.
+        let t = TOUCH_TRIM_MM;
+        assert!(
+            ring.contains(&v(10.0, 10.0 - t)) && ring.contains(&v(10.0 - t, 10.0)),
+            "{ring:?}"
+        );
+        let lost = (before - signed_area2(&ring)) * 0.5;
+        assert!((lost - t * t * 0.5).abs() < 1e-12, "{lost}");
+    }
+
+    #[test]
+    fn a_point_that_touches_an_edge_of_its_own_outline_is_pushed_off_it() {
+        let v = DVec2::new;
+        // A C open to the right, with a tooth hanging from its top arm whose tip (5, 1.0004) touches the
+        // bottom arm's edge from outside: paper meets paper at a point. The tip is pushed into its own paper.
+        let mut tooth = vec![
+            v(0.0, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 1.0),
+            v(1.0, 1.0),
+            v(1.0, 9.0),
+            v(4.0, 9.0),
+            v(5.0, 1.0004),
+            v(6.0, 9.0),
+            v(10.0, 9.0),
+            v(10.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        part_touches(&mut tooth);
+        assert_eq!(tooth.len(), 11);
+        let t = TOUCH_PUSH_MM;
+        assert!(
+            (tooth[6].y - (1.0004 + t)).abs() < 1e-9 && (tooth[6].x - 5.0).abs() < 1e-9,
+            "{:?}",
+            tooth[6]
+        );
+        // A notch whose bottom (5, 0.0004) almost cuts through the piece's bottom edge: a neck of paper a
+        // fraction of a micrometre wide. The bottom is pushed back out of the paper, widening the neck.
+        let mut notch = vec![
+            v(0.0, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 10.0),
+            v(6.0, 10.0),
+            v(5.0, 0.0004),
+            v(4.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        part_touches(&mut notch);
+        assert!(
+            (notch[4].y - (0.0004 + t)).abs() < 1e-9 && (notch[4].x - 5.0).abs() < 1e-9,
+            "{:?}",
+            notch[4]
+        );
+        // A ring that touches nothing is left alone.
+        let mut square = vec![v(0.0, 0.0), v(1.0, 0.0), v(1.0, 1.0), v(0.0, 1.0)];
+        part_touches(&mut square);
+        assert_eq!(square, [v(0.0, 0.0), v(1.0, 0.0), v(1.0, 1.0), v(0.0, 1.0)]);
+    }
+
+    #[test]
+    fn a_hole_that_encloses_no_paper_is_cut_as_slits() {
+        let v = DVec2::new;
+        assert_eq!(
+            hole_as_slits(&[v(1.0, 1.0), v(3.0, 1.0)]),
+            Some(vec![vec![v(1.0, 1.0), v(3.0, 1.0)]])
+        );
+        // Out along a bent cut and back: one open path, each edge cut once.
+        let out_and_back = [v(0.0, 0.0), v(2.0, 0.0), v(3.0, 1.0), v(2.0, 0.0)];
+        assert_eq!(
+            hole_as_slits(&out_and_back),
+            Some(vec![vec![v(0.0, 0.0), v(2.0, 0.0), v(3.0, 1.0)]])
+        );
+        // A real hole stays a hole.
+        assert_eq!(
+            hole_as_slits(&[v(0.0, 0.0), v(0.0, 1.0), v(1.0, 1.0), v(1.0, 0.0)]),
+            None
+        );
+    }
+
+    #[test]
+    fn edges_shorter_than_the_tolerance_are_dropped() {
+        let v = DVec2::new;
+        let mut ring = vec![
+            v(0.0, 0.0),
+            v(1.0, 0.0),
+            v(1.0005, 0.0005),
+            v(1.0, 1.0),
+            v(0.0, 1.0),
+            v(0.0, 0.0004),
+        ];
+        drop_short_edges(&mut ring, MICRO_EDGE_MM);
+        assert_eq!(ring, [v(0.0, 0.0), v(1.0, 0.0), v(1.0, 1.0), v(0.0, 1.0)]);
+    }
 
     #[test]
     fn a_slit_is_opened_by_the_gap_towards_where_the_outline_goes_on() {

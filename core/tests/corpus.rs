@@ -13,9 +13,10 @@ use foldmold_core::settings::{Detail, Settings};
 use foldmold_core::{generate, validate};
 use std::path::PathBuf;
 
-/// Models whose full-resolution patterns still have outlines that touch or cross themselves once rounded: sub-mm
-/// faces of a high-resolution scan (ogre, 124k faces) and needle-thin CAD triangles (fandisk, rocker-arm) make
-/// pieces narrower than the rounding. The default face resolution removes them.
+/// Models whose full-resolution patterns are not valid yet: needles of paper a few micrometres wide (ogre's
+/// sub-mm faces) whose sides cross once rounded, face corners that stand a few micrometres outside an outline
+/// cleaned of micrometre edges (ogre, rocker-arm), and outlines of the CAD part's long needle triangles that run
+/// along themselves (fandisk). The default face resolution removes them.
 const NOT_YET_VALID_AS_MODELLED: [&str; 3] = ["ogre.obj", "fandisk.obj", "rocker-arm.obj"];
 
 fn shared() -> PathBuf {
