@@ -8,18 +8,21 @@
 # missing). Needs `target/release/foldmold` (cargo build --release -p foldmold), python3, and for the add-on
 # Debian's `blender` (which ships io_export_paper_model). Prints a Markdown table on stdout; progress on stderr.
 #
-# FoldMold: the whole run of `foldmold unfold MESH -o OUT.json --ribs 0 --no-compensation` (process start to JSON
-# written; without ribs and surface offset, which the add-on does not make either), best of N runs
-# (default 3), wall clock and CPU (user + sys). Export Paper Model: one run of its export operator (unfold, tabs,
+# FoldMold: the whole run of `foldmold unfold MESH -o OUT.json --faces all --ribs 0 --no-compensation` (process
+# start to JSON written; every face as modelled, without ribs and surface offset, as the add-on unfolds it), best
+# of N runs (default 3), wall clock and CPU (user + sys); then one run at the default detail (the mesh simplified
+# within the deviation budget, still without ribs and offset) for its island and sheet counts. Export Paper Model: one run of its export operator (unfold, tabs,
 # page layout, PDF) timed inside Blender by bench/epm_unfold.py, so Blender's start-up and the import are not in
 # it; a run that takes longer than the timeout (default 300 s, Blender's start-up included) shows as "> N s".
-# The last column is how many times FoldMold's whole run fits in the add-on's unfold call. Without `blender` on
-# PATH the add-on's side is skipped (said on stdout and stderr) and FoldMold's times are still measured.
+# The last two columns are how many times FoldMold's whole run fits in the add-on's unfold call (wall clock, and
+# CPU: the fairer one on a loaded machine). Without `blender` on PATH the add-on's side is skipped (said on stdout
+# and stderr) and FoldMold's times are still measured. FOLDMOLD=path runs another binary than
+# target/release/foldmold.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 root="$(cd "$here/.." && pwd)"
-foldmold="$root/target/release/foldmold"
+foldmold="${FOLDMOLD:-$root/target/release/foldmold}"
 epm_timeout=300
 runs=3
 use_epm=1
@@ -29,7 +32,7 @@ while (($#)); do
         --epm-timeout) epm_timeout="$2"; shift 2 ;;
         --runs) runs="$2"; shift 2 ;;
         --no-epm) use_epm=0; shift ;;
-        -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
         -*) echo "unknown option $1 (see --help)" >&2; exit 2 ;;
         *) meshes+=("$1"); shift ;;
     esac
@@ -70,12 +73,12 @@ trap 'rm -rf "$work"' EXIT
 # FoldMold, $runs times: prints "best_wall_ms best_cpu_ms" (CPU = user + sys of the process) and leaves the
 # pattern in $work/fm.json and the report in $work/fm.log; fails with the report on stderr when foldmold does.
 foldmold_runs() {
-    python3 - "$runs" "$work" "$foldmold" "$1" <<'EOF'
+    python3 - "$runs" "$work" "$foldmold" "$1" "${2:-all}" <<'EOF'
 import resource, subprocess, sys, time
-runs, work, foldmold, mesh = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4]
-# Like the add-on: no support ribs and no offset for the paper's thickness (it has neither).
+runs, work, foldmold, mesh, faces = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5]
+# Like the add-on: every face, no support ribs and no offset for the paper's thickness (it has neither).
 cmd = [foldmold, "unfold", mesh, "-o", f"{work}/fm.json", "--sheet", "a4", "--margin", "5", "--fit-size", "150",
-       "--ribs", "0", "--no-compensation"]
+       "--ribs", "0", "--no-compensation"] + (["--faces", "all"] if faces == "all" else [])
 walls, cpus = [], []
 for _ in range(runs):
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -122,13 +125,13 @@ if ((use_epm)); then
         2>/dev/null | grep -m1 '^VERSIONS ' | cut -d' ' -f2-)"
     echo "$versions; A4 portrait, 5 mm margin, fitted to 150 mm; FoldMold best of $runs runs; $(nproc) cores; $(date -u '+%Y-%m-%d %H:%M UTC')"
     echo
-    echo "| mesh | faces | FoldMold islands | sheets | ms (wall) | ms (CPU) | EPM islands | sheets | s (wall) | s (CPU) | EPM wall / FoldMold wall |"
-    echo "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"
+    echo "| mesh | faces | FoldMold islands | sheets | ms (wall) | ms (CPU) | default detail: faces, islands, sheets | EPM islands | sheets | s (wall) | s (CPU) | EPM / FoldMold wall | CPU |"
+    echo "| --- | ---: | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |"
 else
     echo "FoldMold, A4 portrait, 5 mm margin, fitted to 150 mm; best of $runs runs; $(nproc) cores; $(date -u '+%Y-%m-%d %H:%M UTC')"
     echo
-    echo "| mesh | faces | islands | sheets | ms (wall) | ms (CPU) |"
-    echo "| --- | ---: | ---: | ---: | ---: | ---: |"
+    echo "| mesh | faces | islands | sheets | ms (wall) | ms (CPU) | default detail: faces, islands, sheets |"
+    echo "| --- | ---: | ---: | ---: | ---: | ---: | --- |"
 fi
 
 for mesh in "${meshes[@]}"; do
@@ -140,6 +143,13 @@ for mesh in "${meshes[@]}"; do
     fi
     read -r faces islands sheets < <(pattern_counts)
     fm="$islands | $sheets | $wall_ms | $cpu_ms"
+    # The default detail: the mesh simplified within the deviation budget (one run, counts only).
+    if runs=1 foldmold_runs "$mesh" default >/dev/null; then
+        read -r dfaces dislands dsheets < <(pattern_counts)
+        fm="$fm | $dfaces, $dislands, $dsheets"
+    else
+        fm="$fm | failed"
+    fi
     if ((!use_epm)); then
         echo "| $name | $faces | $fm |"
         continue
@@ -147,17 +157,18 @@ for mesh in "${meshes[@]}"; do
     echo "$name: Export Paper Model" >&2
     result="$(epm_once "$mesh")"
     if [[ -z "$result" ]]; then
-        epm="– | – | > $epm_timeout s | – | > $(python3 -c "print(f'{$epm_timeout * 1000 / max($wall_ms, 1):.0f}')")×"
+        epm="– | – | > $epm_timeout s | – | > $(python3 -c "print(f'{$epm_timeout * 1000 / max($wall_ms, 1):.0f}')")× | –"
     else
-        epm="$(python3 - "$result" "$faces" "$wall_ms" <<'EOF'
+        epm="$(python3 - "$result" "$faces" "$wall_ms" "$cpu_ms" <<'EOF'
 import json, sys
 r = json.loads(sys.argv[1])
 ratio = f'{r["unfold_s"] * 1000 / max(float(sys.argv[3]), 1):.0f}×'
+cpu_ratio = f'{r["unfold_cpu_s"] * 1000 / max(float(sys.argv[4]), 1):.0f}×'
 if r["error"]:
     islands = r["islands"] if r["islands"] is not None else "–"
-    print(f'{islands} | failed: {r["error"]} | {r["unfold_s"]:.2f} | {r["unfold_cpu_s"]:.2f} | –')
+    print(f'{islands} | failed: {r["error"]} | {r["unfold_s"]:.2f} | {r["unfold_cpu_s"]:.2f} | – | –')
 else:
-    print(f'{r["islands"]} | {r["pages"]} | {r["unfold_s"]:.2f} | {r["unfold_cpu_s"]:.2f} | {ratio}')
+    print(f'{r["islands"]} | {r["pages"]} | {r["unfold_s"]:.2f} | {r["unfold_cpu_s"]:.2f} | {ratio} | {cpu_ratio}')
 if str(r["faces"]) != sys.argv[2]:
     print(f'note: Blender imported {r["faces"]} faces, FoldMold {sys.argv[2]}', file=sys.stderr)
 EOF
