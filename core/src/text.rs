@@ -418,6 +418,133 @@ fn cross(o: Point2, a: Point2, b: Point2) -> f64 {
     (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 }
 
+/// A grid over a polygon that knows, for the cells no edge comes near, which are outside it: a quick "no" for
+/// [`box_inside_polygon`] when a box corner falls in such a cell, so that searching many places for a label
+/// (as the ribs do) tests the polygon's edges only for places near or inside it. Only a sure answer is given:
+/// where an edge passes within a margin of a cell, or the point is inside, the full test decides.
+pub struct OutsideMask {
+    min: Point2,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    /// Per cell (row by row): no edge within the margin and the cell's centre outside the polygon.
+    outside: Vec<bool>,
+}
+
+impl OutsideMask {
+    /// The mask of `polygon` in cells of about `cell` mm (at most 512 a side).
+    pub fn new(polygon: &[Point2], cell: f64) -> OutsideMask {
+        let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+        for p in polygon {
+            for k in 0..2 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        if polygon.len() < 3
+            || cell.is_nan()
+            || cell <= 0.0
+            || !lo.iter().chain(&hi).all(|v| v.is_finite())
+        {
+            return OutsideMask {
+                min: [0.0; 2],
+                cell: 1.0,
+                nx: 0,
+                ny: 0,
+                outside: Vec::new(),
+            };
+        }
+        let cell = cell.max((hi[0] - lo[0]).max(hi[1] - lo[1]) / 510.0);
+        // One cell of room on every side.
+        let min = [lo[0] - cell, lo[1] - cell];
+        let nx = ((hi[0] - min[0]) / cell) as usize + 2;
+        let ny = ((hi[1] - min[1]) / cell) as usize + 2;
+        // Far more than the rounding of `point_in_polygon`'s and `on_segment`'s arithmetic.
+        let scale = lo.iter().chain(&hi).fold(1.0f64, |m, v| m.max(v.abs()));
+        let margin = 1e-6 * scale;
+        let col = |x: f64| ((x - min[0]) / cell).floor().clamp(0.0, (nx - 1) as f64) as usize;
+        let row = |y: f64| ((y - min[1]) / cell).floor().clamp(0.0, (ny - 1) as f64) as usize;
+        let mut near = vec![false; nx * ny];
+        let n = polygon.len();
+        for i in 0..n {
+            let (a, b) = (polygon[i], polygon[(i + 1) % n]);
+            let (x0, x1) = (a[0].min(b[0]) - margin, a[0].max(b[0]) + margin);
+            for c in col(x0)..=col(x1) {
+                // The edge's stretch of y over this column (widened by the margin).
+                let (cx0, cx1) = (
+                    (min[0] + c as f64 * cell).max(x0),
+                    (min[0] + (c + 1) as f64 * cell).min(x1),
+                );
+                let y_at = |x: f64| {
+                    if (b[0] - a[0]).abs() < 1e-300 {
+                        None
+                    } else {
+                        let t = ((x - a[0]) / (b[0] - a[0])).clamp(0.0, 1.0);
+                        Some(a[1] + t * (b[1] - a[1]))
+                    }
+                };
+                let (y0, y1) = match (y_at(cx0), y_at(cx1)) {
+                    (Some(p), Some(q)) => (p.min(q), p.max(q)),
+                    _ => (a[1].min(b[1]), a[1].max(b[1])),
+                };
+                for r in row(y0 - margin)..=row(y1 + margin) {
+                    near[r * nx + c] = true;
+                }
+            }
+        }
+        let mut outside = vec![false; nx * ny];
+        let mut xs = Vec::new();
+        for r in 0..ny {
+            // Where the row's middle line crosses the edges, by `point_in_polygon`'s own rule and arithmetic.
+            let y = min[1] + (r as f64 + 0.5) * cell;
+            xs.clear();
+            for i in 0..n {
+                let (a, b) = (polygon[i], polygon[(i + 1) % n]);
+                if (a[1] > y) != (b[1] > y) {
+                    xs.push(a[0] + (y - a[1]) / (b[1] - a[1]) * (b[0] - a[0]));
+                }
+            }
+            xs.sort_by(f64::total_cmp);
+            for c in 0..nx {
+                if near[r * nx + c] {
+                    continue;
+                }
+                let x = min[0] + (c as f64 + 0.5) * cell;
+                let beyond = xs.len() - xs.partition_point(|&v| v <= x);
+                outside[r * nx + c] = beyond % 2 == 0;
+            }
+        }
+        OutsideMask {
+            min,
+            cell,
+            nx,
+            ny,
+            outside,
+        }
+    }
+
+    /// Whether `p` is surely outside the polygon (then `point_in_polygon` says so too); `false` when unsure.
+    pub fn surely_outside(&self, p: Point2) -> bool {
+        if self.nx == 0 || !p[0].is_finite() || !p[1].is_finite() {
+            return false;
+        }
+        let (fx, fy) = (
+            ((p[0] - self.min[0]) / self.cell).floor(),
+            ((p[1] - self.min[1]) / self.cell).floor(),
+        );
+        if fx < 0.0 || fy < 0.0 || fx >= self.nx as f64 || fy >= self.ny as f64 {
+            // Beyond the grid: a cell or more from the polygon's bounding box.
+            return true;
+        }
+        self.outside[fy as usize * self.nx + fx as usize]
+    }
+
+    /// Whether some corner of a box is surely outside the polygon: then [`box_inside_polygon`] is false.
+    pub fn box_surely_not_inside(&self, corners: &[Point2; 4]) -> bool {
+        corners.iter().any(|c| self.surely_outside(*c))
+    }
+}
+
 /// Even-odd point in polygon; points on the border count as inside.
 fn point_in_polygon(p: Point2, polygon: &[Point2]) -> bool {
     let n = polygon.len();
@@ -469,6 +596,57 @@ fn segments_cross(a: Point2, b: Point2, c: Point2, d: Point2) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_outside_mask_is_only_sure_where_a_point_is_outside() {
+        // A spiky star with a notch; points on a fine grid over and around it, some on its edges and corners.
+        let star: Vec<Point2> = (0..60)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::TAU / 60.0;
+                let r = if k % 2 == 0 { 40.0 } else { 17.3 };
+                [r * a.cos() + 5.0, r * a.sin() - 2.0]
+            })
+            .collect();
+        for cell in [0.5, 1.0, 3.7] {
+            let mask = OutsideMask::new(&star, cell);
+            let (mut sure, mut outside) = (0, 0);
+            for i in -130..130 {
+                for j in -130..130 {
+                    let p = [i as f64 * 0.37, j as f64 * 0.37];
+                    let inside = point_in_polygon(p, &star);
+                    outside += usize::from(!inside);
+                    if mask.surely_outside(p) {
+                        assert!(
+                            !inside,
+                            "{p:?} is inside, the mask (cell {cell}) says outside"
+                        );
+                        sure += 1;
+                    }
+                }
+            }
+            for p in &star {
+                assert!(!mask.surely_outside(*p), "corner {p:?}");
+            }
+            // It is of use: most of the outside is known without the edges (less with cells as coarse as the
+            // star's spikes are wide).
+            let tenths = if cell < 2.0 { 7 } else { 5 };
+            assert!(
+                sure * 10 > outside * tenths,
+                "cell {cell}: {sure} of {outside}"
+            );
+        }
+        // Boxes: a corner surely outside means the box does not fit.
+        let mask = OutsideMask::new(&star, 1.0);
+        for i in -40..40 {
+            for j in -40..40 {
+                let b = text_box("X1a", [i as f64, j as f64], 6.0, 0.0, Align::Middle);
+                if mask.box_surely_not_inside(&b) {
+                    assert!(!box_inside_polygon(&b, &star));
+                }
+            }
+        }
+        assert!(!OutsideMask::new(&[[0.0, 0.0], [1.0, 0.0]], 1.0).surely_outside([5.0, 5.0]));
+    }
 
     #[test]
     fn every_glyph_parses_completely_within_its_grid() {

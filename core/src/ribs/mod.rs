@@ -852,14 +852,13 @@ fn label_strokes(text: &str, outline: &[DVec2], holes: &[Vec<DVec2>]) -> Vec<Vec
         p.distance_squared(centre)
             .total_cmp(&q.distance_squared(centre))
     });
+    // Places whose box reaches surely outside the outline are passed over without testing every edge.
+    let mask = crate::text::OutsideMask::new(&poly, 1.0);
     let mut h = LABEL_MAX_MM;
     while h >= LABEL_MIN_MM {
         for s in &spots {
-            if box_fits_piece(
-                &text_box(text, arr(s), h * 1.2, 0.0, Align::Middle),
-                &poly,
-                &hs,
-            ) {
+            let corners = text_box(text, arr(s), h * 1.2, 0.0, Align::Middle);
+            if !mask.box_surely_not_inside(&corners) && box_fits_piece(&corners, &poly, &hs) {
                 return stroke_text(text, arr(s), h, 0.0, Align::Middle)
                     .into_iter()
                     .map(|st| st.into_iter().map(|p| DVec2::new(p[0], p[1])).collect())

@@ -282,13 +282,9 @@ fn crossing(a: P2, b: P2, origin: P2, dir: P2) -> Option<f64> {
 
 /// The crossings sorted and paired into intervals.
 fn intervals(mut ts: Vec<f64>) -> Vec<(f64, f64)> {
-    ts.sort_by(f64::total_cmp);
-    ts.chunks(2)
-        .filter_map(|w| match w {
-            [a, b] if b - a > 1e-9 => Some((*a, *b)),
-            _ => None,
-        })
-        .collect()
+    let mut out = Vec::new();
+    intervals_into(&mut ts, &mut out);
+    out
 }
 
 /// [`line_intervals`] for many lines parallel to `dir`, the line at `c` running through `c · perp(dir)`
@@ -296,6 +292,19 @@ fn intervals(mut ts: Vec<f64>) -> Vec<(f64, f64)> {
 /// found by a sweep across the lines that only looks at the edges reaching each one (n log n rather than
 /// lines × edges).
 pub fn parallel_line_intervals(r: &Region, dir: P2, cs: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    let mut out = vec![Vec::new(); cs.len()];
+    parallel_line_intervals_with(r, dir, cs, |q, iv| out[q] = iv.to_vec());
+    out
+}
+
+/// [`parallel_line_intervals`] without keeping them: `f(q, intervals)` for each line `cs[q]`, in the order of
+/// `c` (not of `q`), the intervals in a buffer that is reused.
+pub fn parallel_line_intervals_with(
+    r: &Region,
+    dir: P2,
+    cs: &[f64],
+    mut f: impl FnMut(usize, &[(f64, f64)]),
+) {
     let w = [-dir[1], dir[0]];
     // Each edge with the span of `p · w` it covers; a line can only be crossed by an edge whose span, widened
     // by far more than the rounding of `side` in `crossing`, holds it.
@@ -317,9 +326,9 @@ pub fn parallel_line_intervals(r: &Region, dir: P2, cs: &[f64]) -> Vec<Vec<(f64,
     edges.sort_by(|x, y| x.0.total_cmp(&y.0));
     let mut order: Vec<usize> = (0..cs.len()).collect();
     order.sort_by(|&i, &j| cs[i].total_cmp(&cs[j]));
-    let mut out = vec![Vec::new(); cs.len()];
     let mut active: Vec<usize> = Vec::new();
     let mut next = 0;
+    let (mut ts, mut iv) = (Vec::new(), Vec::new());
     for &q in &order {
         let c = cs[q];
         while next < edges.len() && edges[next].0 - eps <= c {
@@ -328,13 +337,25 @@ pub fn parallel_line_intervals(r: &Region, dir: P2, cs: &[f64]) -> Vec<Vec<(f64,
         }
         active.retain(|&e| edges[e].1 + eps >= c);
         let origin = [c * w[0], c * w[1]];
-        let ts: Vec<f64> = active
-            .iter()
-            .filter_map(|&e| crossing(edges[e].2, edges[e].3, origin, dir))
-            .collect();
-        out[q] = intervals(ts);
+        ts.clear();
+        ts.extend(
+            active
+                .iter()
+                .filter_map(|&e| crossing(edges[e].2, edges[e].3, origin, dir)),
+        );
+        intervals_into(&mut ts, &mut iv);
+        f(q, &iv);
     }
-    out
+}
+
+/// [`intervals`] into a buffer (`ts` is sorted in place).
+fn intervals_into(ts: &mut [f64], out: &mut Vec<(f64, f64)>) {
+    ts.sort_by(f64::total_cmp);
+    out.clear();
+    out.extend(ts.chunks(2).filter_map(|w| match w {
+        [a, b] if b - a > 1e-9 => Some((*a, *b)),
+        _ => None,
+    }));
 }
 
 #[cfg(test)]

@@ -67,20 +67,27 @@ fn evaluate(holes: &Region, dir: P2) -> (f64, f64, bool) {
         }
     }
     let (mut max_lo, mut min_hi, mut gap) = (f64::NEG_INFINITY, f64::INFINITY, 0.0f64);
-    let (mut first_mid, mut last_mid) = (None, 0.0);
-    for iv in region::parallel_line_intervals(holes, dir, &columns) {
-        let (Some(first), Some(last)) = (iv.first(), iv.last()) else {
-            continue;
+    // The middles of the first and the last column (in the columns' order) the obstacles reach.
+    let mut first: Option<(usize, f64)> = None;
+    let mut last: Option<(usize, f64)> = None;
+    region::parallel_line_intervals_with(holes, dir, &columns, |q, iv| {
+        let (Some(lo), Some(hi)) = (iv.first(), iv.last()) else {
+            return;
         };
         for pair in iv.windows(2) {
             gap = gap.max(pair[1].0 - pair[0].1);
         }
-        max_lo = max_lo.max(first.0);
-        min_hi = min_hi.min(last.1);
-        let mid = (first.0 + last.1) / 2.0;
-        first_mid.get_or_insert(mid);
-        last_mid = mid;
-    }
+        max_lo = max_lo.max(lo.0);
+        min_hi = min_hi.min(hi.1);
+        let mid = (lo.0 + hi.1) / 2.0;
+        if first.is_none_or(|(k, _)| q < k) {
+            first = Some((q, mid));
+        }
+        if last.is_none_or(|(k, _)| q > k) {
+            last = Some((q, mid));
+        }
+    });
+    let (first_mid, last_mid) = (first.map(|(_, m)| m), last.map_or(0.0, |(_, m)| m));
     if !max_lo.is_finite() {
         return (0.0, 0.0, true);
     }
