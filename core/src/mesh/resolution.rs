@@ -285,30 +285,44 @@ pub fn deviation(a: &Mesh, b: &Mesh) -> f64 {
 }
 
 /// [`deviation`] with `b`'s grid built already (to measure several meshes against one).
-fn deviation_from(a: &Mesh, b: &Mesh, grid_b: &TriangleGrid) -> f64 {
+///
+/// The same figure as measuring every sample's distance, found faster: the largest distance is all that is
+/// wanted, so a sample's search stops at the first triangle nearer than the largest distance found so far (that
+/// sample cannot raise it); only samples farther than every one before them are measured to the end. The
+/// nearest triangle of the sample before is tried first (samples come face by face, side by side).
+pub(crate) fn deviation_from(a: &Mesh, b: &Mesh, grid_b: &TriangleGrid) -> f64 {
     use rayon::prelude::*;
     let (lo, hi) = a.bounds();
     let step = ((hi - lo).length() / 200.0).max(1e-6);
     // The largest of many distances: the same whatever the order, so the faces are measured side by side.
     let from_a = (0..a.faces.len())
         .into_par_iter()
-        .map(|f| {
-            let pts: Vec<DVec3> = a.corners(f).collect();
-            let mut worst = 0.0f64;
-            for i in 1..pts.len() - 1 {
-                let (p0, p1, p2) = (pts[0], pts[i], pts[i + 1]);
-                let longest = p0.distance(p1).max(p1.distance(p2)).max(p2.distance(p0));
-                let k = ((longest / step).ceil() as usize).clamp(1, 16);
-                for s in 0..=k {
-                    for t in 0..=k - s {
-                        let (u, v) = (s as f64 / k as f64, t as f64 / k as f64);
-                        let q = p0 + (p1 - p0) * u + (p2 - p0) * v;
-                        worst = worst.max(grid_b.distance(q));
+        .fold(
+            || (0.0f64, u32::MAX),
+            |(mut worst2, mut hint), f| {
+                let verts = &a.faces[f].verts;
+                let p0 = a.positions[verts[0] as usize];
+                for i in 1..verts.len() - 1 {
+                    let (p1, p2) = (
+                        a.positions[verts[i] as usize],
+                        a.positions[verts[i + 1] as usize],
+                    );
+                    let longest = p0.distance(p1).max(p1.distance(p2)).max(p2.distance(p0));
+                    let k = ((longest / step).ceil() as usize).clamp(1, 16);
+                    for s in 0..=k {
+                        for t in 0..=k - s {
+                            let (u, v) = (s as f64 / k as f64, t as f64 / k as f64);
+                            let q = p0 + (p1 - p0) * u + (p2 - p0) * v;
+                            let (d2, tri) = grid_b.search(q, worst2, hint);
+                            worst2 = worst2.max(d2);
+                            hint = tri;
+                        }
                     }
                 }
-            }
-            worst
-        })
+                (worst2, hint)
+            },
+        )
+        .map(|(w, _)| w)
         .reduce(|| 0.0, f64::max);
     let grid_a = TriangleGrid::new(a);
     let mut used = vec![false; b.positions.len()];
@@ -322,9 +336,16 @@ fn deviation_from(a: &Mesh, b: &Mesh, grid_b: &TriangleGrid) -> f64 {
         .par_iter()
         .zip(&used)
         .filter(|(_, u)| **u)
-        .map(|(p, _)| grid_a.distance(*p))
+        .fold(
+            || (0.0f64, u32::MAX),
+            |(worst2, hint), (p, _)| {
+                let (d2, tri) = grid_a.search(*p, worst2, hint);
+                (worst2.max(d2), tri)
+            },
+        )
+        .map(|(w, _)| w)
         .reduce(|| 0.0, f64::max);
-    from_a.max(from_b)
+    from_a.max(from_b).sqrt()
 }
 
 /// Triangles of a mesh in a uniform grid, for nearest-point queries.
@@ -335,18 +356,25 @@ pub struct TriangleGrid {
     lo: DVec3,
     cell: f64,
     dims: [i64; 3],
-    /// Triangle indices per cell, `x + dims.x · (y + dims.y · z)`.
-    cells: Vec<Vec<u32>>,
+    /// Where each cell's triangles start in `items` (cell `x + dims.x · (y + dims.y · z)`), and one past the last.
+    start: Vec<u32>,
+    /// Triangle indices, cell after cell.
+    items: Vec<u32>,
 }
 
 impl TriangleGrid {
     /// Builds the grid of a mesh's (fan-triangulated) faces.
     pub fn new(mesh: &Mesh) -> TriangleGrid {
-        let mut tris = Vec::new();
-        for f in 0..mesh.faces.len() {
-            let pts: Vec<DVec3> = mesh.corners(f).collect();
-            for i in 1..pts.len().saturating_sub(1) {
-                tris.push([pts[0], pts[i], pts[i + 1]]);
+        let mut tris = Vec::with_capacity(triangle_count(mesh));
+        for f in &mesh.faces {
+            let v = &f.verts;
+            let p0 = mesh.positions[v[0] as usize];
+            for i in 1..v.len().saturating_sub(1) {
+                tris.push([
+                    p0,
+                    mesh.positions[v[i] as usize],
+                    mesh.positions[v[i + 1] as usize],
+                ]);
             }
         }
         let (lo, hi) = mesh.bounds();
@@ -361,42 +389,91 @@ impl TriangleGrid {
             (size.y / cell).floor() as i64 + 1,
             (size.z / cell).floor() as i64 + 1,
         ];
-        let mut cells: Vec<Vec<u32>> = vec![Vec::new(); (dims[0] * dims[1] * dims[2]) as usize];
-        for (i, t) in tris.iter().enumerate() {
-            let tlo = t[0].min(t[1]).min(t[2]);
-            let thi = t[0].max(t[1]).max(t[2]);
-            let a = ((tlo - lo) / cell)
+        let boxes: Vec<[DVec3; 2]> = tris
+            .iter()
+            .map(|t| [t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])])
+            .collect();
+        let top = glam::I64Vec3::new(dims[0] - 1, dims[1] - 1, dims[2] - 1);
+        let span = |b: &[DVec3; 2]| {
+            let a = ((b[0] - lo) / cell)
                 .floor()
                 .as_i64vec3()
-                .max(glam::I64Vec3::ZERO);
-            let b = ((thi - lo) / cell)
+                .clamp(glam::I64Vec3::ZERO, top);
+            let z = ((b[1] - lo) / cell)
                 .floor()
                 .as_i64vec3()
-                .min(glam::I64Vec3::new(dims[0] - 1, dims[1] - 1, dims[2] - 1));
-            for x in a.x..=b.x {
-                for y in a.y..=b.y {
-                    for z in a.z..=b.z {
-                        cells[(x + dims[0] * (y + dims[1] * z)) as usize].push(i as u32);
+                .clamp(glam::I64Vec3::ZERO, top);
+            (a, z)
+        };
+        let n = (dims[0] * dims[1] * dims[2]) as usize;
+        // Two passes: count each cell's triangles, then place them (one array, no list per cell).
+        let mut start = vec![0u32; n + 1];
+        for b in &boxes {
+            let (a, z) = span(b);
+            for x in a.x..=z.x {
+                for y in a.y..=z.y {
+                    for zz in a.z..=z.z {
+                        start[(x + dims[0] * (y + dims[1] * zz)) as usize + 1] += 1;
                     }
                 }
             }
         }
-        let boxes = tris
-            .iter()
-            .map(|t| [t[0].min(t[1]).min(t[2]), t[0].max(t[1]).max(t[2])])
-            .collect();
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; start[n] as usize];
+        for (i, b) in boxes.iter().enumerate() {
+            let (a, z) = span(b);
+            for x in a.x..=z.x {
+                for y in a.y..=z.y {
+                    for zz in a.z..=z.z {
+                        let c = (x + dims[0] * (y + dims[1] * zz)) as usize;
+                        items[fill[c] as usize] = i as u32;
+                        fill[c] += 1;
+                    }
+                }
+            }
+        }
         TriangleGrid {
             tris,
             boxes,
             lo,
             cell,
             dims,
-            cells,
+            start,
+            items,
         }
     }
 
     /// The distance from a point to the nearest triangle, mm (infinite for an empty mesh).
     pub fn distance(&self, p: DVec3) -> f64 {
+        self.search(p, -1.0, u32::MAX).0.sqrt()
+    }
+
+    /// The squared distance from `p` to the nearest triangle and that triangle, except that the search stops at
+    /// the first triangle no farther than `enough` (squared): then that triangle's squared distance, at most
+    /// `enough`. `hint`, a triangle likely to be near, is tried first (`u32::MAX`: none).
+    pub(crate) fn search(&self, p: DVec3, enough: f64, hint: u32) -> (f64, u32) {
+        let mut best = f64::INFINITY;
+        let mut best_tri = u32::MAX;
+        // True when the search can stop.
+        let visit = |t: u32, best: &mut f64, best_tri: &mut u32| -> bool {
+            let [lo, hi] = self.boxes[t as usize];
+            let gap = (lo - p).max(p - hi).max(DVec3::ZERO);
+            if gap.length_squared() < *best {
+                let tri = &self.tris[t as usize];
+                let d = closest_on_triangle(p, tri[0], tri[1], tri[2]).distance_squared(p);
+                if d < *best {
+                    *best = d;
+                    *best_tri = t;
+                }
+            }
+            *best <= enough
+        };
+        if (hint as usize) < self.tris.len() && visit(hint, &mut best, &mut best_tri) {
+            return (best, best_tri);
+        }
         let rel = (p - self.lo) / self.cell;
         let c = rel.floor().as_i64vec3();
         // How far p is inside its own cell from the nearest cell wall, in cells.
@@ -404,28 +481,23 @@ impl TriangleGrid {
         let inner = frac.min(DVec3::ONE - frac).min_element().max(0.0);
         let c = [c.x, c.y, c.z];
         let d = self.dims;
-        // Squared distances: the nearest so far, and what a triangle must beat.
-        let mut best = f64::INFINITY;
-        let visit = |t: u32, best: &mut f64| {
-            let [lo, hi] = self.boxes[t as usize];
-            let gap = (lo - p).max(p - hi).max(DVec3::ZERO);
-            if gap.length_squared() < *best {
-                let t = &self.tris[t as usize];
-                *best = best.min(closest_on_triangle(p, t[0], t[1], t[2]).distance_squared(p));
-            }
-        };
-        let cell = |x: i64, y: i64, z: i64, best: &mut f64| {
+        let cell = |x: i64, y: i64, z: i64, best: &mut f64, best_tri: &mut u32| -> bool {
             if (0..d[2]).contains(&z) {
-                if let Some(list) = self.cells.get((x + d[0] * (y + d[1] * z)) as usize) {
-                    for &t in list {
-                        visit(t, best);
+                let i = (x + d[0] * (y + d[1] * z)) as usize;
+                if i + 1 < self.start.len() {
+                    let (s, e) = (self.start[i] as usize, self.start[i + 1] as usize);
+                    for &t in &self.items[s..e] {
+                        if visit(t, best, best_tri) {
+                            return true;
+                        }
                     }
                 }
             }
+            false
         };
         let max_ring = d.iter().copied().max().unwrap_or(1) + 2;
         let mut settled = false;
-        for ring in 0..=max_ring {
+        'rings: for ring in 0..=max_ring {
             // Every triangle not yet seen lies outside the cube of rings searched so far, this far at least.
             let reach = ((ring - 1) as f64 + inner) * self.cell;
             if ring > 0 && best <= reach * reach {
@@ -438,22 +510,30 @@ impl TriangleGrid {
                 for y in (c[1] - ring).max(0)..=(c[1] + ring).min(d[1] - 1) {
                     if ring == 0 || (x - c[0]).abs() == ring || (y - c[1]).abs() == ring {
                         for z in (c[2] - ring).max(0)..=(c[2] + ring).min(d[2] - 1) {
-                            cell(x, y, z, &mut best);
+                            if cell(x, y, z, &mut best, &mut best_tri) {
+                                return (best, best_tri);
+                            }
                         }
-                    } else {
-                        cell(x, y, c[2] - ring, &mut best);
-                        cell(x, y, c[2] + ring, &mut best);
+                    } else if cell(x, y, c[2] - ring, &mut best, &mut best_tri)
+                        || cell(x, y, c[2] + ring, &mut best, &mut best_tri)
+                    {
+                        return (best, best_tri);
                     }
                 }
+            }
+            if ring == max_ring {
+                break 'rings;
             }
         }
         if !settled {
             // Far outside the grid: look at everything.
             for t in 0..self.tris.len() as u32 {
-                visit(t, &mut best);
+                if visit(t, &mut best, &mut best_tri) {
+                    break;
+                }
             }
         }
-        best.sqrt()
+        (best, best_tri)
     }
 }
 
