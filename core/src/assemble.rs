@@ -641,6 +641,18 @@ fn prepare_mesh<'a>(
                 .iter()
                 .map(|f| by_group.get(f.group as usize).copied().unwrap_or(0))
                 .collect();
+            // The pieces of the surface that is unfolded: offset for the material, as below.
+            let compensated;
+            let m = if settings.no_compensation {
+                m
+            } else {
+                let physical: Vec<f64> = face_material
+                    .iter()
+                    .map(|&k| materials[k].offset(materials[k].wax_coat))
+                    .collect();
+                compensated = compensate::compensate(m, &physical).0;
+                &compensated
+            };
             let options = unfold_options(m, settings, &face_material, max_size).ok()?;
             let (u, _) = unfold(m, &options).ok()?;
             let seams = u

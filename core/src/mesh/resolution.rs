@@ -46,22 +46,49 @@ pub struct Budgeted {
 /// quadric simplifier finds, by itself and with meshopt's light regularisation (rounder triangles, which often
 /// unfold into fewer pieces), coarsest first. Empty when none stays within the budget.
 ///
+/// Dense meshes are also brought to a base at a fifth of the budget (one run over every face; the simplifier's
+/// cost is in that first run), and candidates are simplified from the base too: much cheaper, and the base's
+/// flatter quadrics often merge more (fewer faces and pieces at the same measured deviation). Very dense meshes
+/// (over 60,000 triangles) are simplified from the base only. Every candidate's deviation is measured against
+/// the input itself, never against the base.
+///
 /// The simplifier stops at the first collapse whose quadric error would pass its error limit. That error
 /// tracks the real distance between the surfaces closely but not one to one (the distance is about twice the
 /// error on scans), so each run is measured: the first at half the budget gives the ratio, the next aims just
-/// under the budget by it, and while a result is over the budget the limit is lowered and it runs again.
+/// under the budget by it, and while a result is over the budget the limit is lowered and it runs again (at
+/// most three runs a setting).
 pub fn simplify_within(mesh: &Mesh, budget: f64, locked: &[u32]) -> Vec<Budgeted> {
     use rayon::prelude::*;
     let grid = TriangleGrid::new(mesh);
-    let coarsest = |options: meshopt::SimplifyOptions| {
+    let triangles = triangle_count(mesh);
+    // The meshes the candidates are simplified from, with their locked vertices.
+    let mut sources: Vec<(std::borrow::Cow<Mesh>, Vec<u32>)> = Vec::new();
+    if triangles <= BASE_ONLY_TRIANGLES {
+        sources.push((std::borrow::Cow::Borrowed(mesh), locked.to_vec()));
+    }
+    if triangles > BASE_MIN_TRIANGLES {
+        let (b, remap) = simplify_mapped(
+            mesh,
+            4,
+            Some((BASE_SHARE * budget, meshopt::SimplifyOptions::None)),
+            locked,
+        );
+        let l: Vec<u32> = locked
+            .iter()
+            .filter_map(|&v| remap.get(v as usize).copied().filter(|&r| r != u32::MAX))
+            .collect();
+        sources.push((std::borrow::Cow::Owned(b), l));
+    }
+    let coarsest = |(source, options): (usize, meshopt::SimplifyOptions)| {
+        let (base, base_locked) = &sources[source];
         let run = |limit: f64| {
-            let m = simplify_with(mesh, 4, Some((limit, options)), locked);
+            let m = simplify_with(base, 4, Some((limit, options)), base_locked);
             let deviation = deviation_from(&m, mesh, &grid);
             Budgeted { mesh: m, deviation }
         };
         let mut limit = 0.5 * budget;
         let mut best: Option<Budgeted> = None;
-        for _ in 0..4 {
+        for _ in 0..3 {
             let b = run(limit);
             let ratio = b.deviation / limit;
             let within = b.deviation <= budget;
@@ -80,17 +107,26 @@ pub fn simplify_within(mesh: &Mesh, budget: f64, locked: &[u32]) -> Vec<Budgeted
         }
         best
     };
-    // Both settings side by side; the results do not depend on the order they finish in.
-    let mut out: Vec<Budgeted> = [
-        meshopt::SimplifyOptions::None,
-        meshopt::SimplifyOptions::RegularizeLight,
-    ]
-    .par_iter()
-    .filter_map(|&options| coarsest(options))
-    .collect();
+    // Every source with both settings, side by side; the results do not depend on the order they finish in.
+    let runs: Vec<(usize, meshopt::SimplifyOptions)> = (0..sources.len())
+        .flat_map(|s| {
+            [
+                (s, meshopt::SimplifyOptions::None),
+                (s, meshopt::SimplifyOptions::RegularizeLight),
+            ]
+        })
+        .collect();
+    let mut out: Vec<Budgeted> = runs.into_par_iter().filter_map(coarsest).collect();
     out.sort_by_key(|b| b.mesh.faces.len());
     out
 }
+
+/// Meshes of more triangles than this are also simplified from a base (see [`simplify_within`]).
+const BASE_MIN_TRIANGLES: usize = 2_000;
+/// Meshes of more triangles than this are simplified from the base only (the input's own runs cost too much).
+const BASE_ONLY_TRIANGLES: usize = 60_000;
+/// The base's error limit, as a share of the budget.
+const BASE_SHARE: f64 = 0.2;
 
 /// [`simplify`] with an optional error limit in mm (meshopt's quadric error, absolute) and extra options.
 fn simplify_with(
@@ -99,6 +135,16 @@ fn simplify_with(
     error_limit: Option<(f64, meshopt::SimplifyOptions)>,
     locked: &[u32],
 ) -> Mesh {
+    simplify_mapped(mesh, target, error_limit, locked).0
+}
+
+/// [`simplify_with`], and each old vertex's index in the new mesh (`u32::MAX`: gone).
+fn simplify_mapped(
+    mesh: &Mesh,
+    target: usize,
+    error_limit: Option<(f64, meshopt::SimplifyOptions)>,
+    locked: &[u32],
+) -> (Mesh, Vec<u32>) {
     let total = triangle_count(mesh).max(1);
     let positions: Vec<[f32; 3]> = mesh
         .positions
@@ -182,7 +228,7 @@ fn simplify_with(
         })
         .collect();
     let map = |v: u32| remap.get(v as usize).copied().unwrap_or(u32::MAX);
-    Mesh {
+    let m = Mesh {
         positions: new_positions,
         faces,
         input_vertex: mesh.input_vertex.iter().map(|&v| map(v)).collect(),
@@ -192,8 +238,14 @@ fn simplify_with(
             .map(|e| [map(e[0]), map(e[1])])
             .filter(|e| e[0] != u32::MAX && e[1] != u32::MAX)
             .collect(),
-        ..mesh.clone()
-    }
+        // (Not `..mesh.clone()`: that would copy every face and position to throw them away.)
+        file: mesh.file.clone(),
+        groups: mesh.groups.clone(),
+        materials: mesh.materials.clone(),
+        input_faces: mesh.input_faces,
+        scale: mesh.scale,
+    };
+    (m, remap)
 }
 
 /// Splits every face `rounds` times without moving the surface (see the module's documentation).
