@@ -272,7 +272,10 @@ fn generate_once(
     // with the paper (and any compensation offset) in between.
     let clearance = prepared.offset + prepared.materials[0].thickness;
     let t3 = Instant::now();
-    crate::ribs::attach(&mut pattern, imported, settings, clearance, &layout)?;
+    // Around the surface the paper takes (the simplified one when the resolution was lowered: the paper does not
+    // follow the finer original, and the ribs must not cut into the paper where it stands out of it).
+    let around = prepared.simplified.as_ref().unwrap_or(imported);
+    crate::ribs::attach(&mut pattern, around, settings, clearance, &layout)?;
     let ribs_s = t3.elapsed().as_secs_f64();
     let report = Report {
         faces: mesh.faces.len(),
@@ -433,6 +436,8 @@ fn shape_options(settings: &Settings, mesh: &Mesh, tiles: &TileSet) -> Result<Sh
 struct Prepared<'a> {
     /// The mesh to unfold: the imported one itself when nothing changed it.
     mesh: std::borrow::Cow<'a, Mesh>,
+    /// The simplified surface before the compensation offset, when the resolution was lowered.
+    simplified: Option<Mesh>,
     /// Materials used, the main one first, then by name.
     materials: Vec<Material>,
     /// Per face of `mesh`, its index into `materials`.
@@ -684,6 +689,9 @@ fn prepare_mesh<'a>(
     let t1 = Instant::now();
     let model_volume = compensate::volume(&mesh);
     let (mut offset_reduced_share, mut offset_shortfall_mm) = (0.0, 0.0);
+    // A simplified surface is kept for the ribs (subdivision does not move the surface: they use the input's).
+    let simplified =
+        (simplified_from.is_some() && settings.subdivide == 0).then(|| mesh.clone().into_owned());
     let (mesh, offset, pattern_volume) = if settings.no_compensation {
         (mesh, 0.0, model_volume)
     } else {
@@ -743,6 +751,7 @@ fn prepare_mesh<'a>(
         .collect();
     Ok(Prepared {
         mesh,
+        simplified,
         materials,
         face_material,
         offset,

@@ -91,7 +91,9 @@ pub(super) fn clean(
     let min_area = diag * diag * 1e-12;
     let plane_tol = diag * 1e-5;
     let mut faces = Vec::with_capacity(raw.faces.len());
+    // Faces seen, by their sorted corners (triangles apart: no list to allocate for most faces).
     let mut seen: FastSet<Vec<u32>> = FastSet::default();
+    let mut seen3: FastSet<[u32; 3]> = FastSet::default();
     let (mut degenerate, mut duplicate, mut split) = (Vec::new(), 0usize, 0usize);
     for (source, f) in raw.faces.iter().enumerate() {
         let mut verts: Vec<u32> = f.verts.iter().map(|&v| input_vertex[v]).collect();
@@ -109,7 +111,11 @@ pub(super) fn clean(
             degenerate.push(source);
             continue;
         }
-        if !seen.insert(key) {
+        let fresh = match key[..] {
+            [a, b, c] => seen3.insert([a, b, c]),
+            _ => seen.insert(key),
+        };
+        if !fresh {
             duplicate += 1;
             continue;
         }
@@ -198,7 +204,9 @@ fn weld(points: &[DVec3], used: &[bool], tol: f64) -> (Vec<DVec3>, Vec<u32>) {
         let c = ((p - lo) / tol).floor();
         (c.x as i64, c.y as i64, c.z as i64)
     };
-    let mut grid: crate::fast_hash::FastMap<(i64, i64, i64), Vec<u32>> = Default::default();
+    // Per cell its first and last welded point; `next` chains a cell's points in the order they came.
+    let mut grid: crate::fast_hash::FastMap<(i64, i64, i64), (u32, u32)> = Default::default();
+    let mut next: Vec<u32> = Vec::new();
     let mut out: Vec<DVec3> = Vec::new();
     let mut map = vec![0u32; points.len()];
     for (i, p) in points.iter().enumerate() {
@@ -210,12 +218,14 @@ fn weld(points: &[DVec3], used: &[bool], tol: f64) -> (Vec<DVec3>, Vec<u32>) {
         'search: for dx in -1..=1 {
             for dy in -1..=1 {
                 for dz in -1..=1 {
-                    if let Some(list) = grid.get(&(c.0 + dx, c.1 + dy, c.2 + dz)) {
-                        for &j in list {
+                    if let Some(&(first, _)) = grid.get(&(c.0 + dx, c.1 + dy, c.2 + dz)) {
+                        let mut j = first;
+                        while j != u32::MAX {
                             if out[j as usize].distance(*p) <= tol {
                                 found = Some(j);
                                 break 'search;
                             }
+                            j = next[j as usize];
                         }
                     }
                 }
@@ -225,8 +235,18 @@ fn weld(points: &[DVec3], used: &[bool], tol: f64) -> (Vec<DVec3>, Vec<u32>) {
             Some(j) => j,
             None => {
                 out.push(*p);
+                next.push(u32::MAX);
                 let j = (out.len() - 1) as u32;
-                grid.entry(c).or_default().push(j);
+                match grid.entry(c) {
+                    std::collections::hash_map::Entry::Occupied(mut e) => {
+                        let last = e.get().1;
+                        next[last as usize] = j;
+                        e.get_mut().1 = j;
+                    }
+                    std::collections::hash_map::Entry::Vacant(e) => {
+                        e.insert((j, j));
+                    }
+                }
                 j
             }
         };
@@ -376,17 +396,32 @@ fn orient(mesh: &mut Mesh, warnings: &mut Vec<Warning>) {
     let nf = mesh.faces.len();
     // Per face, its neighbours across manifold edges: (neighbour, edge, whether this face runs the edge from
     // the lower vertex, whether the neighbour does).
+    // One array, face after face, each face's neighbours in the order of the edges' keys.
     type Neighbour = (u32, (u32, u32), bool, bool);
-    let mut adj: Vec<Vec<Neighbour>> = vec![Vec::new(); nf];
+    let mut start = vec![0u32; nf + 1];
     let mut non_manifold = 0usize;
-    for (k, uses) in edges.edges() {
-        if let [(_, f, f_up), (_, g, g_up)] = *uses {
-            adj[f as usize].push((g, k, f_up, g_up));
-            adj[g as usize].push((f, k, g_up, f_up));
+    for (_, uses) in edges.edges() {
+        if let [(_, f, _), (_, g, _)] = *uses {
+            start[f as usize + 1] += 1;
+            start[g as usize + 1] += 1;
         } else if uses.len() > 2 {
             non_manifold += 1;
         }
     }
+    for i in 0..nf {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut flat: Vec<Neighbour> = vec![(0, (0, 0), false, false); start[nf] as usize];
+    for (k, uses) in edges.edges() {
+        if let [(_, f, f_up), (_, g, g_up)] = *uses {
+            flat[fill[f as usize] as usize] = (g, k, f_up, g_up);
+            fill[f as usize] += 1;
+            flat[fill[g as usize] as usize] = (f, k, g_up, f_up);
+            fill[g as usize] += 1;
+        }
+    }
+    let adj = |f: usize| &flat[start[f] as usize..start[f + 1] as usize];
     let mut flipped = vec![false; nf];
     let mut component = vec![u32::MAX; nf];
     let mut components = 0u32;
@@ -399,7 +434,7 @@ fn orient(mesh: &mut Mesh, warnings: &mut Vec<Warning>) {
         component[start] = components;
         let mut stack = vec![start];
         while let Some(f) = stack.pop() {
-            for &(g, key, f_up, g_up) in &adj[f] {
+            for &(g, key, f_up, g_up) in adj(f) {
                 // Whether the face, as it will be wound, runs the shared edge from its lower vertex.
                 let df = f_up != flipped[f];
                 let g = g as usize;
@@ -428,13 +463,10 @@ fn orient(mesh: &mut Mesh, warnings: &mut Vec<Warning>) {
     let (lo, hi) = mesh.bounds();
     let centre = (lo + hi) * 0.5;
     for (f, face) in mesh.faces.iter().enumerate() {
-        let p: Vec<DVec3> = face
-            .verts
-            .iter()
-            .map(|&v| mesh.positions[v as usize] - centre)
-            .collect();
-        for i in 1..p.len() - 1 {
-            volume[component[f] as usize] += p[0].dot(p[i].cross(p[i + 1])) / 6.0;
+        let p = |i: usize| mesh.positions[face.verts[i] as usize] - centre;
+        let p0 = p(0);
+        for i in 1..face.verts.len() - 1 {
+            volume[component[f] as usize] += p0.dot(p(i).cross(p(i + 1))) / 6.0;
         }
     }
     let mut inverted = 0;
