@@ -49,8 +49,9 @@ pub struct Budgeted {
 /// Dense meshes are also brought to a base at a fifth of the budget (one run over every face; the simplifier's
 /// cost is in that first run), and candidates are simplified from the base too: much cheaper, and the base's
 /// flatter quadrics often merge more (fewer faces and pieces at the same measured deviation). Very dense meshes
-/// (over 60,000 triangles) are simplified from the base only. Every candidate's deviation is measured against
-/// the input itself, never against the base.
+/// (over 60,000 triangles) are simplified from the base only, unless that finds nothing within the budget or
+/// only a candidate far inside it (under 70 % of it): then from the input too. Every candidate's deviation is
+/// measured against the input itself, never against the base.
 ///
 /// The simplifier stops at the first collapse whose quadric error would pass its error limit. That error
 /// tracks the real distance between the surfaces closely but not one to one (the distance is about twice the
@@ -58,15 +59,42 @@ pub struct Budgeted {
 /// under the budget by it, and while a result is over the budget the limit is lowered and it runs again (at
 /// most three runs a setting).
 pub fn simplify_within(mesh: &Mesh, budget: f64, locked: &[u32]) -> Vec<Budgeted> {
-    use rayon::prelude::*;
     let grid = TriangleGrid::new(mesh);
     let triangles = triangle_count(mesh);
+    let dense = triangles > BASE_ONLY_TRIANGLES;
+    let mut out = candidates(
+        mesh,
+        &grid,
+        budget,
+        locked,
+        !dense,
+        triangles > BASE_MIN_TRIANGLES,
+    );
+    // The base took too much of the budget (nothing within it, or only a candidate far inside it, which the
+    // search found by lowering the limit): simplify from the input itself as well, whatever it costs.
+    if dense && out.first().is_none_or(|b| b.deviation < 0.7 * budget) {
+        out.extend(candidates(mesh, &grid, budget, locked, true, false));
+        out.sort_by_key(|b| b.mesh.faces.len());
+    }
+    out
+}
+
+/// The candidates of [`simplify_within`] simplified from the input (`from_input`) and from a base (`from_base`).
+fn candidates(
+    mesh: &Mesh,
+    grid: &TriangleGrid,
+    budget: f64,
+    locked: &[u32],
+    from_input: bool,
+    from_base: bool,
+) -> Vec<Budgeted> {
+    use rayon::prelude::*;
     // The meshes the candidates are simplified from, with their locked vertices.
     let mut sources: Vec<(std::borrow::Cow<Mesh>, Vec<u32>)> = Vec::new();
-    if triangles <= BASE_ONLY_TRIANGLES {
+    if from_input {
         sources.push((std::borrow::Cow::Borrowed(mesh), locked.to_vec()));
     }
-    if triangles > BASE_MIN_TRIANGLES {
+    if from_base {
         let (b, remap) = simplify_mapped(
             mesh,
             4,
@@ -83,7 +111,7 @@ pub fn simplify_within(mesh: &Mesh, budget: f64, locked: &[u32]) -> Vec<Budgeted
         let (base, base_locked) = &sources[source];
         let run = |limit: f64| {
             let m = simplify_with(base, 4, Some((limit, options)), base_locked);
-            let deviation = deviation_from(&m, mesh, &grid);
+            let deviation = deviation_from(&m, mesh, grid);
             Budgeted { mesh: m, deviation }
         };
         let mut limit = 0.5 * budget;
