@@ -136,3 +136,27 @@ fn contradicting_resolution_settings_are_refused() {
     assert_eq!(s.detail, Detail::AsModelled);
     assert!(serde_json::from_str::<Settings>(r#"{"detail": "rough"}"#).is_err());
 }
+
+#[test]
+fn the_scans_at_default_settings_meet_the_piece_targets_within_the_budget() {
+    // Issue 18's targets at 150 mm on A4, with compensation as by default (ribs do not change the pieces).
+    for (model, most) in [
+        ("spot.obj", 15),
+        ("fandisk.obj", 15),
+        ("rocker-arm.obj", 20),
+        ("cheburashka.obj", 15),
+        ("homer.obj", 15),
+    ] {
+        let (name, bytes) = real(model);
+        let settings = Settings {
+            fit_size: Some(150.0),
+            sheet: "a4".into(),
+            ribs: [0, 0, 0],
+            ..Settings::default()
+        };
+        let r = generate(&name, &bytes, &settings).unwrap().report;
+        let deviation = r.deviation_mm.unwrap();
+        assert!(deviation <= 1.5, "{model}: {deviation} mm");
+        assert!(r.islands <= most, "{model}: {} islands", r.islands);
+    }
+}
