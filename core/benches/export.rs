@@ -58,6 +58,7 @@ fn pattern(pages: usize) -> Pattern {
                 edges: vec![],
                 axis: None,
                 offset: None,
+                to_model: None,
                 label: None,
                 material: None,
             });

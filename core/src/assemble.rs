@@ -970,6 +970,7 @@ fn assemble(
             edges: s.edges,
             axis: None,
             offset: None,
+            to_model: None,
             label: Some(s.id),
             material: None,
         });

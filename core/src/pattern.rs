@@ -118,6 +118,12 @@ pub struct Piece {
     /// Rib plane offset in model space, mm (ribs only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub offset: Option<f64>,
+    /// Where a rib lies in model space (ribs only): `[a, b, c, d, e, f]` takes a point `(x, y)` of the page to
+    /// the rib's plane, `u = a·x + b·y + c`, `v = d·x + e·y + f`, where `(u, v)` are the model coordinates along
+    /// the plane's other two axes in order (`y, z` for an `x` rib, `x, z` for `y`, `x, y` for `z`) and the third
+    /// is `offset`. So the outline and holes can be shown in 3D where the rib goes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub to_model: Option<[f64; 6]>,
     /// The name printed on the piece.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub label: Option<String>,

@@ -32,6 +32,7 @@ fn piece(
         edges: vec![],
         axis: None,
         offset: None,
+        to_model: None,
         label: None,
         material: None,
     }

@@ -443,3 +443,110 @@ fn the_exact_check_finds_a_crossing_a_touch_and_a_fold_back() {
         .iter()
         .any(|f| f.contains("meets")));
 }
+
+#[test]
+fn each_rib_on_the_page_maps_back_onto_its_place_in_the_model() {
+    // The cup fitted to 150 mm, its default ribs packed onto A4: every corner of a rib's outline and holes, taken
+    // back through `to_model`, is the corner of the part as built in its plane (within the 0.1 µm the page is
+    // written to), and lies in the plane `axis = offset` inside the mesh's box grown by the rib's border.
+    let mesh = load("../examples/cup.obj", Some(150.0));
+    let settings = Settings::default();
+    let clearance = 0.6;
+    let (ribs, _) = ribs::build(
+        &mesh,
+        &RibOptions {
+            clearance,
+            ..RibOptions::from_settings(&settings)
+        },
+    );
+    let base = foldmold_core::generate(
+        "cube.obj",
+        foldmold_core::primitives::cube(20.0).to_obj("").as_bytes(),
+        &Settings {
+            ribs: [0, 0, 0],
+            ..Settings::default()
+        },
+    )
+    .expect("a cube unfolds")
+    .pattern;
+    let mut pattern = base.clone();
+    pattern.pieces.clear();
+    pattern.paths.clear();
+    pattern.pages = 0;
+    let size = settings.sheet_size().expect("a preset sheet");
+    let layout = LayoutOptions {
+        sheet: DVec2::new(size.width, size.height),
+        margin: settings.margin,
+        spacing: settings.spacing,
+    };
+    ribs::attach(&mut pattern, &mesh, &settings, clearance, &layout).expect("the ribs fit A4");
+    let (lo, hi) = mesh.bounds();
+    let mut checked = 0;
+    for piece in &pattern.pieces {
+        assert_eq!(piece.kind, PieceKind::Rib);
+        let m = piece.to_model.expect("every rib says where it goes");
+        let part = ribs
+            .iter()
+            .flat_map(|r| r.parts.iter().map(move |p| (r, p)))
+            .find(|(_, p)| p.label == piece.id);
+        let (rib, part) = part.unwrap_or_else(|| panic!("no built part {}", piece.id));
+        assert_eq!(Some(rib.axis), piece.axis);
+        // Its triangles in 3D cover the outline less the holes, on the rib's plane.
+        let tris = ribs::piece_in_model(piece).expect("a rib with to_model has triangles");
+        let ia = ribs::slice::index(rib.axis);
+        let mut area3 = 0.0;
+        for t in &tris {
+            let [a, b, c] = t.map(glam::DVec3::from_array);
+            area3 += (b - a).cross(c - a).length() / 2.0;
+            for p in t {
+                assert!(
+                    (p[ia] - rib.offset).abs() < 1e-5,
+                    "{}: {p:?} off the plane",
+                    piece.id
+                );
+            }
+        }
+        let ring_area = |r: &Vec<Point2>| {
+            (0..r.len())
+                .map(|k| {
+                    let (a, b) = (r[k], r[(k + 1) % r.len()]);
+                    a[0] * b[1] - b[0] * a[1]
+                })
+                .sum::<f64>()
+                .abs()
+                / 2.0
+        };
+        let flat = ring_area(&piece.outline) - piece.holes.iter().map(ring_area).sum::<f64>();
+        assert!(
+            (area3 - flat).abs() < 1e-3 * flat.max(1.0),
+            "{}: the triangles cover {area3} mm², the piece {flat} mm²",
+            piece.id
+        );
+        let rings = std::iter::once(&piece.outline).chain(piece.holes.iter());
+        assert_eq!(rings.clone().count(), part.contours.len(), "{}", piece.id);
+        for (ring, built) in rings.zip(&part.contours) {
+            assert_eq!(ring.len(), built.len(), "{}", piece.id);
+            for (p, q) in ring.iter().zip(built) {
+                let u = m[0] * p[0] + m[1] * p[1] + m[2];
+                let v = m[3] * p[0] + m[4] * p[1] + m[5];
+                assert!(
+                    (u - q[0]).abs() < 1e-3 && (v - q[1]).abs() < 1e-3,
+                    "{}: page {p:?} maps to ({u}, {v}), built at {q:?}",
+                    piece.id
+                );
+                let (iu, iv) = ribs::slice::frame(rib.axis);
+                let border = 60.0;
+                assert!(
+                    u > lo[iu] - border
+                        && u < hi[iu] + border
+                        && v > lo[iv] - border
+                        && v < hi[iv] + border,
+                    "{}: ({u}, {v}) is far outside the model",
+                    piece.id
+                );
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 100, "only {checked} corners");
+}

@@ -15,19 +15,33 @@
     filters.addEventListener("change", function () { filters.submit(); });
   }
 
-  // Times in the reader's own time zone (the server writes UTC; the title keeps it).
+  // Times as the reader thinks of them: "just now", "5 min ago", "3 h ago" within a day, else the date and time
+  // in the reader's own time zone; the exact time (local and as the server wrote it, UTC) in the title. Kept
+  // fresh every 30 s.
+  function ago(d, now) {
+    var s = Math.round((now - d.getTime()) / 1000);
+    if (s < -60) return null;
+    if (s < 45) return "just now";
+    if (s < 3600) return Math.max(1, Math.round(s / 60)) + " min ago";
+    if (s < 86400) return Math.round(s / 3600) + " h ago";
+    return null;
+  }
   function localTimes(root) {
     var times = (root || document).querySelectorAll("time[datetime]");
+    var now = Date.now();
     for (var i = 0; i < times.length; i++) {
       var t = times[i];
-      if (t.getAttribute("data-local")) continue;
       var d = new Date(t.getAttribute("datetime"));
       if (isNaN(d.getTime())) continue;
-      t.setAttribute("title", t.textContent);
-      t.textContent = d.toLocaleString([], { dateStyle: "medium", timeStyle: "short" });
-      t.setAttribute("data-local", "1");
+      if (!t.getAttribute("data-local")) {
+        var exact = d.toLocaleString([], { dateStyle: "medium", timeStyle: "short" });
+        t.setAttribute("title", exact + " (" + t.textContent + ")");
+        t.setAttribute("data-local", exact);
+      }
+      t.textContent = ago(d, now) || t.getAttribute("data-local");
     }
   }
+  setInterval(function () { localTimes(document); }, 30000);
   localTimes(document);
   document.addEventListener("foldmold:region", function (e) { localTimes(e.detail); });
 

@@ -31,13 +31,33 @@
     return;
   }
 
-  fetch("/jobs/" + job + "/model.json", { credentials: "same-origin" })
-    .then(function (r) { return r.ok ? r.json() : r.text().then(function (t) { throw new Error(t); }); })
-    .then(start)
+  fetch("/jobs/" + job + "/model.bin", { credentials: "same-origin" })
+    .then(function (r) { return r.ok ? r.arrayBuffer() : r.text().then(function (t) { throw new Error(t); }); })
+    .then(function (buf) { start(decode(buf)); })
     .catch(function () {
       box.setAttribute("data-no-model", "1");
       say("The 3D view is not available for this pattern; the sheet previews below show every piece.");
     });
+
+  // The binary model (see daemon/src/dashboard/model3d.rs): "FM3D", version, a JSON header, then per piece its
+  // triangles as 16-bit steps of the model's box.
+  function decode(buf) {
+    var dv = new DataView(buf);
+    var magic = String.fromCharCode(dv.getUint8(0), dv.getUint8(1), dv.getUint8(2), dv.getUint8(3));
+    if (magic !== "FM3D" || dv.getUint32(4, true) !== 1) throw new Error("not a model");
+    var len = dv.getUint32(8, true);
+    var head = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 12, len)));
+    var q = new Uint16Array(buf, 12 + len);
+    var lo = head.lo, span = [head.hi[0] - head.lo[0], head.hi[1] - head.lo[1], head.hi[2] - head.lo[2]];
+    var at = 0;
+    var pieces = head.pieces.map(function (p) {
+      var n = p.tris * 9, tri = new Float32Array(n);
+      for (var k = 0; k < n; k++) { var d = k % 3; tri[k] = lo[d] + q[at + k] / 65535 * span[d]; }
+      at += n;
+      return { id: p.id, sheet: p.sheet, rib: p.kind === "rib", tri: tri };
+    });
+    return { pieces: pieces, faces: head.faces, triangles: head.triangles, thinned: head.thinned };
+  }
 
   function shader(type, src) {
     var s = gl.createShader(type);
@@ -56,8 +76,12 @@
 
   function start(model) {
     var pieces = model.pieces || [];
-    var tris = 0;
-    pieces.forEach(function (p) { tris += p.tri.length / 9; });
+    var tris = 0, islandTris = 0, ribs = 0;
+    pieces.forEach(function (p) {
+      tris += p.tri.length / 9;
+      if (p.rib) ribs++; else islandTris += p.tri.length / 9;
+    });
+    var showRibs = ribs > 0;
     if (tris === 0) { box.setAttribute("data-no-model", "1"); return; }
     var pos = new Float32Array(tris * 9), nor = new Float32Array(tris * 9), col = new Float32Array(tris * 9);
     var pick = new Float32Array(tris * 3);
@@ -121,8 +145,37 @@
 
     box.hidden = false;
     box.appendChild(canvas);
+    // Over the view: the ribs on or off (they stand round the model and can hide it), and a note when a large
+    // model is shown thinned.
+    var tools = document.createElement("div");
+    tools.className = "model3d-tools";
+    var toggle = null;
+    if (ribs > 0) {
+      var label = document.createElement("label");
+      label.className = "check";
+      toggle = document.createElement("input");
+      toggle.type = "checkbox";
+      toggle.checked = true;
+      toggle.id = "model3d-ribs";
+      label.appendChild(toggle);
+      label.appendChild(document.createTextNode(" Show the ribs (" + ribs + ")"));
+      tools.appendChild(label);
+      toggle.addEventListener("change", function () {
+        showRibs = toggle.checked;
+        if (!showRibs && selected && pieces[selected - 1].rib) select("", false); else redraw();
+      });
+    }
+    if (model.thinned) {
+      var note = document.createElement("p");
+      note.className = "model3d-note";
+      note.textContent = "Shown with " + model.triangles.toLocaleString("en") + " of its " +
+        model.faces.toLocaleString("en") + " triangles, thinned for viewing; the sheets are exact.";
+      tools.appendChild(note);
+    }
+    if (tools.firstChild) box.appendChild(tools);
     canvas.setAttribute("role", "img");
-    canvas.setAttribute("aria-label", "The model in 3D, coloured by piece (" + pieces.length + " pieces): drag to turn it, tap a face to find its sheet");
+    canvas.setAttribute("aria-label", "The model in 3D, coloured by piece (" + (pieces.length - ribs) + " pieces" +
+      (ribs ? ", " + ribs + " ribs" : "") + "): drag to turn it, tap a face to find its sheet");
     var yaw = 0.6, pitch = -0.5, zoom = 1, selected = 0;
 
     function matrices() {
@@ -162,7 +215,8 @@
       gl.uniform1f(un.sel, selected);
       gl.uniform1f(un.picking, picking ? 1 : 0);
       bind(bPos, at.p, 3); bind(bNor, at.n, 3); bind(bCol, at.c, 3); bind(bPick, at.k, 1);
-      gl.drawArrays(gl.TRIANGLES, 0, tris * 3);
+      // Islands come first in the buffers, then the ribs: hiding the ribs draws the islands only.
+      gl.drawArrays(gl.TRIANGLES, 0, (showRibs ? tris : islandTris) * 3);
     }
 
     var queued = false;
@@ -187,6 +241,7 @@
       var index = 0;
       for (var i = 0; i < pieces.length; i++) if (pieces[i].id === id) index = i + 1;
       selected = index;
+      if (index && pieces[index - 1].rib && !showRibs) { showRibs = true; if (toggle) toggle.checked = true; }
       box.setAttribute("data-selected", index ? id : "");
       var buttons = document.querySelectorAll("button.piece");
       for (var b = 0; b < buttons.length; b++) {
@@ -264,6 +319,11 @@
 
     window.__foldmold3d = {
       pieces: pieces.map(function (p) { return p.id; }),
+      ribs: pieces.filter(function (p) { return p.rib; }).map(function (p) { return p.id; }),
+      triangles: tris,
+      faces: model.faces,
+      thinned: !!model.thinned,
+      showRibs: function (on) { if (toggle) toggle.checked = !!on; showRibs = !!on && ribs > 0; redraw(); return showRibs; },
       pieceAt: function (x, y) { var p = pieceAt(x, y); return p ? p.id : null; },
       select: select,
       selected: function () { return selected ? pieces[selected - 1].id : null; }

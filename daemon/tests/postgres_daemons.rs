@@ -443,3 +443,116 @@ fn a_bad_or_unreachable_database_is_a_clear_error_without_the_password() {
     );
     assert!(!away.contains("hunter2"), "{away}");
 }
+
+/// A dashboard post from `base`'s own origin with the maker's cookie; returns the status and `Location`.
+async fn dashboard_post(
+    base: &str,
+    token: &str,
+    path: &str,
+    form: reqwest::multipart::Form,
+) -> (u16, String, String) {
+    let http = reqwest::Client::builder()
+        .redirect(reqwest::redirect::Policy::none())
+        .build()
+        .unwrap();
+    let r = http
+        .post(format!("{base}{path}"))
+        .header("cookie", format!("foldmold_token={token}"))
+        .header("origin", base)
+        .multipart(form)
+        .send()
+        .await
+        .unwrap();
+    let status = r.status().as_u16();
+    let location = r
+        .headers()
+        .get("location")
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_string();
+    (status, location, r.text().await.unwrap_or_default())
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_failed_job_is_edited_and_resubmitted_and_retried_through_another_daemon() {
+    let test = "a_failed_job_is_edited_and_resubmitted_and_retried_through_another_daemon";
+    let Some(db) = TestDatabase::create(test).await else {
+        return;
+    };
+    let tokens = tempfile::tempdir().unwrap();
+    let maker = token(&db.url, tokens.path(), "ana", "maker");
+    let a = Daemon::start(&db.url, "bench-a", "a-sim", 50.0).await;
+    let b = Daemon::start(&db.url, "bench-b", "b-sim", 50.0).await;
+    let (ana_a, ana_b) = (
+        Api::new(&a.base, Some(&maker)),
+        Api::new(&b.base, Some(&maker)),
+    );
+    // Submitted to daemon a, too large for its sheet: it fails. Daemon b has never seen the upload.
+    let failed = id_of(
+        &ana_a
+            .submit_mesh(
+                "cube.obj",
+                box_obj(40.0, 40.0, 40.0),
+                r#"{"fit_size": 2000, "sheet": "a4", "ribs": [0, 0, 0]}"#,
+            )
+            .await,
+    );
+    ana_a.wait_state(failed, "failed").await;
+    // Daemon b's job page gives the model's size, read from the store's copy of the upload.
+    let http = reqwest::Client::new();
+    let page = http
+        .get(format!("{}/jobs/{failed}", b.base))
+        .header("cookie", format!("foldmold_token={maker}"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
+    assert!(
+        page.contains("The model as uploaded is 40.0 × 40.0 × 40.0"),
+        "{page}"
+    );
+    // Edit and resubmit through daemon b, with no file chosen: the upload is the store's.
+    let form = reqwest::multipart::Form::new()
+        .part(
+            "mesh",
+            reqwest::multipart::Part::bytes(Vec::new()).file_name(""),
+        )
+        .text("from_job", failed.to_string())
+        .text("sheet", "a4")
+        .text("material", "cardstock")
+        .text("joint", "glue_tab")
+        .text("ribs_x", "0")
+        .text("ribs_y", "0")
+        .text("ribs_z", "0")
+        .text("fit_size", "80");
+    let (status, location, body) = dashboard_post(&b.base, &maker, "/submit", form).await;
+    assert_eq!(status, 303, "{body}");
+    let again: i64 = location
+        .strip_prefix("/jobs/")
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("a job page: {location:?}"));
+    let job = ana_b.wait_state(again, "ready").await;
+    assert_eq!(job["mesh"]["file"], "cube.obj");
+    assert_eq!(job["settings"]["fit_size"], 80.0);
+    // "Try again as it was" through daemon b too: the same upload and settings, so it fails the same way.
+    let (status, location, body) = dashboard_post(
+        &b.base,
+        &maker,
+        &format!("/jobs/{failed}/retry"),
+        reqwest::multipart::Form::new(),
+    )
+    .await;
+    assert_eq!(status, 303, "{body}");
+    let retried: i64 = location
+        .strip_prefix("/jobs/")
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("a job page: {location:?}"));
+    assert_ne!(retried, failed);
+    let job = ana_b.wait_state(retried, "failed").await;
+    assert_eq!(
+        job["mesh"]["sha256"],
+        ana_a.job(failed).await["mesh"]["sha256"]
+    );
+}

@@ -896,3 +896,240 @@ async fn a_maker_submits_and_an_operator_cuts_in_a_real_browser() {
     drop(driver);
     eprintln!("browser test took {:.1} s", started.elapsed().as_secs_f64());
 }
+
+/// The touch-target check: every visible interactive element (links, buttons, summaries, selects, inputs; a
+/// checkbox or radio together with its labels) has a hit area of at least 44 × 44 CSS px: each point of a 44 px
+/// square centred on it (on its label, for a tick box) hits the element itself, as `elementFromPoint` finds. The
+/// page's `<details>` are opened first, so what they hold is checked too. Returns the elements that fall short.
+const SMALL_TARGETS: &str = r#"
+for (const d of document.querySelectorAll('details')) d.open = true;
+const S = 44, bad = [];
+const name = e => (e.tagName.toLowerCase() + (e.id ? '#' + e.id : '') + (e.className && typeof e.className === 'string' ? '.' + e.className.trim().split(/\s+/).join('.') : '')
+  + ' "' + (e.textContent || e.value || e.name || '').trim().replace(/\s+/g, ' ').slice(0, 40) + '"');
+const hits = (t, owner) => {
+  t.scrollIntoView({ block: 'center', inline: 'center' });
+  const r = t.getBoundingClientRect();
+  if (r.width < S - 0.5 || r.height < S - 0.5) return `${Math.round(r.width)}×${Math.round(r.height)} px`;
+  const cx = r.left + r.width / 2, cy = r.top + r.height / 2;
+  // The centre, the middles of the square's sides (1 px in) and its corners (3 px in, for rounded corners).
+  for (const dx of [-1, 0, 1]) for (const dy of [-1, 0, 1]) {
+    const inset = dx && dy ? 3 : 1, x = cx + dx * (S / 2 - inset), y = cy + dy * (S / 2 - inset);
+    if (x < 0 || y < 0 || x >= innerWidth || y >= innerHeight) return `off the screen at ${Math.round(x)},${Math.round(y)}`;
+    const at = document.elementFromPoint(x, y);
+    if (!at || !(t.contains(at) || owner.contains(at))) return `covered at ${Math.round(x - r.left)},${Math.round(y - r.top)} by ${at ? name(at) : 'nothing'}`;
+  }
+  return null;
+};
+const all = document.querySelectorAll('a[href], button, summary, select, textarea, input:not([type=hidden])');
+for (const e of all) {
+  if (e.getClientRects().length === 0 || getComputedStyle(e).visibility === 'hidden') continue;
+  // A link kept off the screen until it has the focus (the skip link) is measured with the focus.
+  const focusFirst = e.getBoundingClientRect().right < 0;
+  if (focusFirst) e.focus();
+  const targets = [e];
+  if ((e.type === 'checkbox' || e.type === 'radio') && e.labels) targets.push(...e.labels);
+  const why = targets.map(t => hits(t, e));
+  if (focusFirst) e.blur();
+  if (why.every(w => w !== null)) bad.push(name(e) + ': ' + why[0]);
+}
+scrollTo(0, 0);
+return bad;
+"#;
+
+/// Asserts that every interactive element of the page has a 44 × 44 px hit area ([`SMALL_TARGETS`]).
+async fn touch_targets(c: &Client, what: &str) -> Vec<String> {
+    let bad = js(c, SMALL_TARGETS).await;
+    bad.as_array()
+        .map(|a| {
+            a.iter()
+                .map(|s| format!("{what}: {}", s.as_str().unwrap_or("?")))
+                .collect()
+        })
+        .unwrap_or_else(|| vec![format!("{what}: the check gave {bad}")])
+}
+
+/// Chromium and chromedriver, or `None` when the test is to be skipped (it says so; with `CI` set it fails).
+fn programs(test: &str) -> Option<(PathBuf, PathBuf)> {
+    let chromium = find_program(
+        "CHROMIUM",
+        &["/usr/bin/chromium", "/usr/bin/chromium-browser"],
+    );
+    let chromedriver = find_program("CHROMEDRIVER", &["/usr/bin/chromedriver"]);
+    match (chromium, chromedriver) {
+        (Some(a), Some(b)) => Some((a, b)),
+        _ => {
+            let msg = "the browser test needs chromium and chromedriver (apt-get install chromium chromium-driver, \
+                       or set CHROMIUM and CHROMEDRIVER)";
+            if std::env::var_os("CI").is_some() {
+                panic!("{msg}; CI is set, so a missing browser is a failure");
+            }
+            eprintln!("SKIPPED {test}: {msg}");
+            None
+        }
+    }
+}
+
+/// Waits until job `id` is in one of `states` (through the API); returns the job.
+async fn wait_state(api: &foldmold_tests::Api, id: i64, states: &[&str]) -> Value {
+    let start = Instant::now();
+    loop {
+        let j = api.job(id).await;
+        if states.iter().any(|s| j["state"] == *s) {
+            return j;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(180),
+            "job {id} should reach {states:?}: {j}"
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// Opens a page and waits for it.
+async fn open(c: &Client, base: &str, path: &str) {
+    c.goto(&format!("{base}{path}")).await.expect("open a page");
+    wait_js(
+        c,
+        "the page (and its 3D view, if it has one)",
+        "const b = document.querySelector('#model3d');
+         return document.readyState === 'complete'
+             && (!b || b.dataset.noWebgl || b.dataset.noModel || b.querySelector('canvas[data-drawn]'));",
+    )
+    .await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_page_has_touch_targets_of_44_px_on_a_phone() {
+    let Some((chromium, chromedriver)) =
+        programs("every_page_has_touch_targets_of_44_px_on_a_phone")
+    else {
+        return;
+    };
+    // A slow cutter, so a cut is still running while its pages are looked at, and a quick one to finish one.
+    let d = TestDaemon::start(Options {
+        sims: vec![("sim".into(), 2.0), ("quick".into(), 500.0)],
+        ..Options::default()
+    })
+    .await;
+    let maker = d.token("ana", Role::Maker).await;
+    let operator = d.token("olga", Role::Operator).await;
+    let ana = d.client(&maker);
+    let olga = d.client(&operator);
+    let cube = || box_obj(40.0, 40.0, 40.0);
+    let submit = |settings: &'static str| {
+        let ana = &ana;
+        async move {
+            let r = ana.submit_mesh("cube.obj", cube(), settings).await;
+            assert_eq!(r.status, 202, "{:?}", r.json);
+            r.json["id"].as_i64().expect("job id")
+        }
+    };
+    // With ribs (their own sheets), too large for its sheet (fails), one to cancel, one to cut to its end.
+    let ribbed = submit(r#"{"fit_size": 120, "sheet": "a4", "ribs": [1, 1, 0]}"#).await;
+    let failed = submit(r#"{"fit_size": 2000, "sheet": "a4"}"#).await;
+    let cancelled = submit(r#"{"sheet": "a4", "ribs": [0, 0, 0]}"#).await;
+    let done = submit(r#"{"sheet": "a4", "ribs": [0, 0, 0]}"#).await;
+    for id in [ribbed, cancelled, done] {
+        wait_state(&olga, id, &["ready"]).await;
+    }
+    wait_state(&olga, failed, &["failed"]).await;
+    let r = olga
+        .post(
+            &format!("/api/v1/jobs/{cancelled}/cancel"),
+            json!({"reason": "not needed"}),
+        )
+        .await;
+    assert!(r.status == 200 || r.status == 202, "{:?}", r.json);
+    let r = olga
+        .post(
+            &format!("/api/v1/jobs/{done}/cut"),
+            json!({"device": "quick", "material_loaded": true}),
+        )
+        .await;
+    assert!(r.status == 200 || r.status == 202, "{:?}", r.json);
+    wait_state(&olga, done, &["done"]).await;
+
+    let profile = tempfile::tempdir().expect("profile dir");
+    let driver = Driver::start(&chromedriver);
+    let c = browser(&driver, &chromium, profile.path()).await;
+    c.set_window_size(390, 844).await.expect("phone size");
+    let mut small = Vec::new();
+    open(&c, &d.base, "/login").await;
+    small.extend(touch_targets(&c, "/login").await);
+    log_in(&c, &d.base, &maker).await;
+    for path in [
+        "/".to_string(),
+        "/?mine=1".into(),
+        "/?state=failed".into(),
+        "/submit".into(),
+        format!("/submit?from={failed}"),
+        format!("/jobs/{ribbed}"),
+        format!("/jobs/{failed}"),
+        "/devices".into(),
+    ] {
+        open(&c, &d.base, &path).await;
+        small.extend(touch_targets(&c, &format!("{path} (maker)")).await);
+    }
+    // A form sent back with an error (past the browser's own checks): it names the field by its label.
+    open(&c, &d.base, "/submit").await;
+    js(
+        &c,
+        "const f = document.querySelector(\"form[action='/submit']\"); f.noValidate = true;
+         document.querySelector('#fit_size').value = '-5'; f.requestSubmit(); return true;",
+    )
+    .await;
+    let said = wait_js(
+        &c,
+        "the form's error",
+        "return document.readyState === 'complete' && document.querySelector('.alert.error')?.textContent;",
+    )
+    .await;
+    let said = said.as_str().unwrap_or_default();
+    assert!(
+        said.contains("Fit to size (mm)") && !said.contains("fit_size"),
+        "the error names the field by its label: {said}"
+    );
+    small.extend(touch_targets(&c, "/submit with an error").await);
+    log_out(&c).await;
+
+    log_in(&c, &d.base, &operator).await;
+    let r = olga
+        .post(
+            &format!("/api/v1/jobs/{ribbed}/cut"),
+            json!({"device": "sim", "material_loaded": true}),
+        )
+        .await;
+    assert!(r.status == 200 || r.status == 202, "{:?}", r.json);
+    wait_state(&olga, ribbed, &["cutting"]).await;
+    for path in [
+        "/".to_string(),
+        "/devices".into(),
+        format!("/jobs/{ribbed}"),
+        format!("/jobs/{failed}"),
+        format!("/jobs/{cancelled}"),
+        format!("/jobs/{done}"),
+    ] {
+        open(&c, &d.base, &path).await;
+        small.extend(touch_targets(&c, &format!("{path} (operator, cutting)")).await);
+    }
+    let r = olga
+        .post(
+            &format!("/api/v1/jobs/{ribbed}/cancel"),
+            json!({"reason": "blade dull", "only_sheet": true}),
+        )
+        .await;
+    assert!(r.status == 200 || r.status == 202, "{:?}", r.json);
+    wait_state(&olga, ribbed, &["interrupted"]).await;
+    for path in ["/devices".to_string(), format!("/jobs/{ribbed}")] {
+        open(&c, &d.base, &path).await;
+        small.extend(touch_targets(&c, &format!("{path} (operator, interrupted)")).await);
+    }
+    c.close().await.expect("close the browser");
+    drop(driver);
+    assert!(
+        small.is_empty(),
+        "{} interactive elements have less than a 44 × 44 px hit area at 390 × 844:\n{}",
+        small.len(),
+        small.join("\n")
+    );
+}

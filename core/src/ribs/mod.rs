@@ -879,6 +879,87 @@ fn pt(p: &DVec2) -> pattern::Point2 {
     [round4(p.x), round4(p.y)]
 }
 
+/// The map from the page back to a rib's plane (`Piece::to_model`): the part was put on the page as `(u, -v)`
+/// moved by `motion`, so `(u, -v) = R⁻¹ (p - shift)`.
+fn page_to_plane(motion: &crate::geom::Rigid) -> [f64; 6] {
+    let (c, s) = (motion.rot.x, motion.rot.y);
+    let t = motion.shift;
+    [c, s, -(c * t.x + s * t.y), s, -c, c * t.y - s * t.x]
+}
+
+/// A rib piece of a pattern as triangles where it goes in model space (for a 3D view): its outline less its
+/// holes, triangulated on the page (constrained Delaunay) and taken through `to_model`. `None` for an island, or
+/// a rib without `to_model` (a pattern written before it was recorded).
+pub fn piece_in_model(piece: &Piece) -> Option<Vec<[pattern::Point3; 3]>> {
+    use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
+    if piece.kind != PieceKind::Rib {
+        return None;
+    }
+    let m = piece.to_model?;
+    let axis = piece.axis?;
+    let offset = piece.offset?;
+    let (iu, iv) = slice::frame(axis);
+    let ia = slice::index(axis);
+    let rings: Vec<&Vec<pattern::Point2>> = std::iter::once(&piece.outline)
+        .chain(piece.holes.iter())
+        .filter(|r| r.len() >= 3)
+        .collect();
+    let mut cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::new();
+    for ring in &rings {
+        let mut handles = Vec::with_capacity(ring.len());
+        for p in ring.iter() {
+            if !(p[0].is_finite() && p[1].is_finite()) {
+                return None;
+            }
+            handles.push(cdt.insert(Point2::new(p[0], p[1])).ok()?);
+        }
+        for k in 0..handles.len() {
+            let (a, b) = (handles[k], handles[(k + 1) % handles.len()]);
+            if a != b && cdt.can_add_constraint(a, b) {
+                cdt.add_constraint(a, b);
+            }
+        }
+    }
+    let inside = |x: f64, y: f64| {
+        rings
+            .iter()
+            .filter(|ring| {
+                let mut odd = false;
+                for k in 0..ring.len() {
+                    let (a, b) = (ring[k], ring[(k + 1) % ring.len()]);
+                    if (a[1] > y) != (b[1] > y)
+                        && x < a[0] + (y - a[1]) / (b[1] - a[1]) * (b[0] - a[0])
+                    {
+                        odd = !odd;
+                    }
+                }
+                odd
+            })
+            .count()
+            % 2
+            == 1
+    };
+    let to_model = |x: f64, y: f64| {
+        let mut q = [0.0; 3];
+        q[iu] = m[0] * x + m[1] * y + m[2];
+        q[iv] = m[3] * x + m[4] * y + m[5];
+        q[ia] = offset;
+        q
+    };
+    let mut out = Vec::new();
+    for f in cdt.inner_faces() {
+        let v = f.vertices().map(|v| v.position());
+        let (cx, cy) = (
+            (v[0].x + v[1].x + v[2].x) / 3.0,
+            (v[0].y + v[1].y + v[2].y) / 3.0,
+        );
+        if inside(cx, cy) {
+            out.push(v.map(|p| to_model(p.x, p.y)));
+        }
+    }
+    Some(out)
+}
+
 /// Builds the ribs of the mesh the job asks for and adds them to the pattern: their parts packed onto pages
 /// of their own after the pattern's, with cut paths for outlines and holes and the labels as draw paths.
 /// `clearance` is the gap from the mesh's surface to a rib (the paper and any compensation offset), mm.
@@ -975,6 +1056,7 @@ pub fn attach(
             edges: Vec::new(),
             axis: Some(meta[i].0),
             offset: Some((meta[i].1 * 1e6).round() / 1e6),
+            to_model: Some(page_to_plane(&placements[i].motion)),
             label: Some(s.id.clone()),
             material: Some(settings.rib_material.clone()),
         });

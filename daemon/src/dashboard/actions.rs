@@ -231,7 +231,7 @@ pub async fn retry(
             job.id
         ))
     })?;
-    let bytes = app.files.upload(&mesh.sha256).map_err(|_| {
+    let bytes = app.upload_bytes(&mesh.sha256).await.map_err(|_| {
         crate::error::Error::Conflict(format!(
             "the upload of job {} is no longer stored: submit the file again",
             job.id

@@ -500,7 +500,7 @@ async fn model_size(app: &State, job: &Job) -> Option<[f64; 3]> {
     if mesh.bytes > 64 << 20 {
         return None;
     }
-    let bytes = app.files.upload(&mesh.sha256).ok()?;
+    let bytes = app.upload_bytes(&mesh.sha256).await.ok()?;
     tokio::task::spawn_blocking(move || {
         let raw = foldmold_core::mesh::parse(&mesh.file, &bytes).ok()?;
         let mut lo = [f64::INFINITY; 3];
@@ -587,7 +587,9 @@ fn sheet_list(job: &Job, summary: Option<&Summary>) -> Markup {
                 @let cut = p <= job.pages_cut;
                 figure.sheet data-sheet=(p) data-material=(material) data-cut[cut] data-next[next == Some(p)] {
                     a.enlarge href={ "/jobs/" (job.id) "/sheets/" (p) "?large=1" } target="_blank" aria-label={ "Sheet " (p) " large" } {
-                        img src={ "/jobs/" (job.id) "/sheets/" (p) } alt={ "Preview of sheet " (p) " of " (pages) } loading="lazy";
+                        @let [w, h] = summary.map_or([210.0, 297.0], |s| s.sheet_mm);
+                        img src={ "/jobs/" (job.id) "/sheets/" (p) } alt={ "Preview of sheet " (p) " of " (pages) } loading="lazy"
+                            width=(w.round().max(1.0)) height=(h.round().max(1.0));
                     }
                     figcaption {
                         span.sheet-title { "Sheet " (p) " of " (pages) }
@@ -746,7 +748,8 @@ async fn pattern_of(app: &State, id: &str) -> Result<(Job, String), PageError> {
             job.id, job.state
         ))
     })?;
-    let text = app.files.pattern(&sha).map_err(Error::from)?;
+    // From this daemon's files, else (a shared store) the store's.
+    let text = app.pattern_text(&sha).await?;
     Ok((job, text))
 }
 
@@ -811,51 +814,26 @@ pub async fn sheet(
         .into_response())
 }
 
-/// The most mesh faces the 3D view is sent (a bigger pattern shows its flat previews only).
-const MODEL_FACES: usize = 60_000;
-
-/// The model for the 3D view: each island piece's faces as triangles in model space (mm, 0.01 mm precision),
-/// with the sheet the piece is on, from the pattern's `pieces[].faces[].xyz`.
+/// The model for the 3D view, in the compact binary form of [`super::model3d`]: every island and rib as
+/// triangles in model space with its sheet; thinned for viewing above [`super::model3d::DISPLAY_TRIANGLES`].
 pub async fn model(
     _viewer: Viewer,
     axum::extract::State(app): axum::extract::State<State>,
     Path(id): Path<String>,
 ) -> Result<Response, PageError> {
     let (_job, text) = pattern_of(&app, &id).await?;
-    let body = tokio::task::spawn_blocking(move || -> Result<String, Error> {
+    let body = tokio::task::spawn_blocking(move || -> Result<Vec<u8>, Error> {
         let pattern = Pattern::from_json(&text)
             .map_err(|e| Error::Internal(format!("the stored pattern is unreadable: {e}")))?;
         drop(text);
-        let faces: usize = pattern.pieces.iter().map(|p| p.faces.len()).sum();
-        if faces > MODEL_FACES {
-            return Err(Error::Conflict(format!(
-                "the model has {faces} faces, more than the {MODEL_FACES} the 3D view shows; use the sheet previews"
-            )));
-        }
-        let r = |v: f64| (v * 100.0).round() / 100.0;
-        let pieces: Vec<serde_json::Value> = pattern
-            .pieces
-            .iter()
-            .filter(|p| !p.faces.is_empty())
-            .map(|p| {
-                let mut tri: Vec<f64> = Vec::new();
-                for f in &p.faces {
-                    for k in 1..f.xyz.len().saturating_sub(1) {
-                        for c in [f.xyz[0], f.xyz[k], f.xyz[k + 1]] {
-                            tri.extend(c.iter().map(|v| r(*v)));
-                        }
-                    }
-                }
-                serde_json::json!({ "id": p.id, "sheet": p.page + 1, "tri": tri })
-            })
-            .collect();
-        Ok(serde_json::json!({ "pieces": pieces }).to_string())
+        let shown = super::model3d::display(&pattern, super::model3d::DISPLAY_TRIANGLES);
+        Ok(super::model3d::encode(&shown))
     })
     .await
     .map_err(|e| Error::Internal(e.to_string()))??;
     Ok((
         [
-            (header::CONTENT_TYPE, "application/json"),
+            (header::CONTENT_TYPE, "application/octet-stream"),
             (header::CACHE_CONTROL, "private, max-age=86400"),
         ],
         body,

@@ -13,7 +13,7 @@
 //! | `GET /jobs/{id}` | a job: sheets, counts, warnings, history, downloads, controls |
 //! | `GET /jobs/{id}/sheets/{n}` | sheet `n` (from 1) as PNG |
 //! | `GET /jobs/{id}/files/pattern.{pdf,svg,dxf,json}` | downloads |
-//! | `GET /jobs/{id}/model.json` | the island pieces' faces in 3D, for the job page's 3D view |
+//! | `GET /jobs/{id}/model.bin` | every piece (islands and ribs) in 3D, compact binary, for the job page's 3D view ([`model3d`]) |
 //! | `POST /jobs/{id}/{cut,pause,resume,cancel,unqueue,retry,delete}`, `POST /devices/{id}/reset` | actions |
 //! | `GET /devices` | the device panel |
 //! | `GET /dashboard/events` | the live stream |
@@ -24,6 +24,7 @@ mod actions;
 mod devices;
 mod job;
 mod login;
+pub mod model3d;
 mod page;
 mod queue;
 pub mod session;
@@ -124,7 +125,7 @@ pub fn router(app: &State) -> Router<State> {
         .route("/jobs/{id}", get(job::page))
         .route("/jobs/{id}/sheets/{sheet}", get(job::sheet))
         .route("/jobs/{id}/files/{file}", get(job::download))
-        .route("/jobs/{id}/model.json", get(job::model))
+        .route("/jobs/{id}/model.bin", get(job::model))
         .route("/jobs/{id}/cut", post(actions::cut))
         .route("/jobs/{id}/pause", post(actions::pause))
         .route("/jobs/{id}/resume", post(actions::resume))

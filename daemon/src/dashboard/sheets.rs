@@ -37,6 +37,8 @@ pub struct Summary {
     pub score_mm: f64,
     /// The pattern's main material.
     pub material: String,
+    /// The sheet's width and height, mm (so a preview keeps its place before it loads).
+    pub sheet_mm: [f64; 2],
 }
 
 impl Summary {
@@ -85,6 +87,7 @@ impl Summary {
             cut_mm: pattern.length_of(PathKind::Cut),
             score_mm: pattern.length_of(PathKind::Score),
             material: main,
+            sheet_mm: [pattern.sheet.width, pattern.sheet.height],
         }
     }
 
@@ -187,6 +190,7 @@ mod tests {
             edges: Vec::new(),
             axis: None,
             offset: None,
+            to_model: None,
             label: None,
             material: material.map(str::to_string),
         }

@@ -362,7 +362,8 @@ async fn take(
                 .mesh
                 .clone()
                 .ok_or_else(|| Error::invalid("mesh", "choose a mesh file"))?;
-            let bytes = app.files.upload(&m.sha256).map_err(|_| {
+            // From this daemon's files, else (a shared store) the store's: any daemon of the workshop can.
+            let bytes = app.upload_bytes(&m.sha256).await.map_err(|_| {
                 Error::invalid(
                     "mesh",
                     format!(
