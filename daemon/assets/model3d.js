@@ -81,7 +81,8 @@
       tris += p.tri.length / 9;
       if (p.rib) ribs++; else islandTris += p.tri.length / 9;
     });
-    var showRibs = ribs > 0;
+    // The ribs stand round the model and hide it: shown on asking (the tick box, or picking a rib on its sheet).
+    var showRibs = false;
     if (tris === 0) { box.setAttribute("data-no-model", "1"); return; }
     var pos = new Float32Array(tris * 9), nor = new Float32Array(tris * 9), col = new Float32Array(tris * 9);
     var pick = new Float32Array(tris * 3);
@@ -155,7 +156,7 @@
       label.className = "check";
       toggle = document.createElement("input");
       toggle.type = "checkbox";
-      toggle.checked = true;
+      toggle.checked = false;
       toggle.id = "model3d-ribs";
       label.appendChild(toggle);
       label.appendChild(document.createTextNode(" Show the ribs (" + ribs + ")"));
@@ -262,7 +263,7 @@
     canvas.addEventListener("pointerdown", function (e) {
       pointers[e.pointerId] = [e.clientX, e.clientY];
       moved = 0; last = [e.clientX, e.clientY];
-      canvas.setPointerCapture(e.pointerId);
+      try { canvas.setPointerCapture(e.pointerId); } catch (_) { /* a pointer the browser does not track */ }
     });
     canvas.addEventListener("pointermove", function (e) {
       if (!pointers[e.pointerId]) return;

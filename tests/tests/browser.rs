@@ -1133,3 +1133,580 @@ async fn every_page_has_touch_targets_of_44_px_on_a_phone() {
         small.join("\n")
     );
 }
+
+/// A file of the repository or of the shared meshes.
+fn model_path(rel: &str) -> PathBuf {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(rel);
+    path.canonicalize()
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Submits `mesh` through the form (the form's defaults, then `setup`, a script run before sending); returns the
+/// new job's id from the page it lands on.
+async fn submit_form(c: &Client, base: &str, mesh: &Path, setup: &str) -> i64 {
+    open(c, base, "/submit").await;
+    c.find(Locator::Css("#mesh"))
+        .await
+        .expect("mesh field")
+        .send_keys(&mesh.display().to_string())
+        .await
+        .expect("choose the mesh");
+    js(c, &format!("{setup}; return true;")).await;
+    c.find(Locator::Css("form[action='/submit'] button[type=submit]"))
+        .await
+        .expect("submit button")
+        .click()
+        .await
+        .expect("submit");
+    wait_js(
+        c,
+        "the new job's page",
+        "const m = location.pathname.match(/^\\/jobs\\/(\\d+)$/); return m ? Number(m[1]) : null;",
+    )
+    .await
+    .as_i64()
+    .expect("job id")
+}
+
+/// A job's page at the laptop's and the phone's size: the 3D view drawn, no sideways scrolling and 44 px targets
+/// on the phone, a screenshot of each (`walk-NAME-laptop.png`, `walk-NAME-phone.png`).
+async fn both_sizes(c: &Client, base: &str, path: &str, name: &str, small: &mut Vec<String>) {
+    c.set_window_size(1280, 800).await.expect("laptop size");
+    open(c, base, path).await;
+    shoot(c, &format!("walk-{name}-laptop.png")).await;
+    let view = js(
+        c,
+        "const b = document.querySelector('#model3d canvas'); if (b) b.scrollIntoView({ block: 'center' }); return !!b;",
+    )
+    .await;
+    if view == json!(true) {
+        shoot(c, &format!("walk-{name}-3d-laptop.png")).await;
+    }
+    c.set_window_size(390, 844).await.expect("phone size");
+    open(c, base, path).await;
+    no_overflow(c, &format!("{path} ({name}) on a phone")).await;
+    shoot(c, &format!("walk-{name}-phone.png")).await;
+    small.extend(touch_targets(c, &format!("{path} ({name})")).await);
+    c.set_window_size(1280, 800).await.expect("laptop size");
+}
+
+/// Dispatches a tap (pointer down and up) at `(x, y)` CSS px from the 3D view's top-left.
+async fn tap_3d(c: &Client, x: f64, y: f64) {
+    js(
+        c,
+        &format!(
+            "const cv = document.querySelector('#model3d canvas'); const r = cv.getBoundingClientRect();
+             const o = {{ clientX: r.left + {x}, clientY: r.top + {y}, pointerId: 7, bubbles: true, isPrimary: true }};
+             cv.dispatchEvent(new PointerEvent('pointerdown', o)); cv.dispatchEvent(new PointerEvent('pointerup', o));
+             return true;"
+        ),
+    )
+    .await;
+}
+
+/// Starts job `job`'s next sheet on `device` from the device panel: with `first`, through the panel's "Ready to
+/// cut" link and the job page's start form; otherwise in one step, with the start form the panel shows for the
+/// device's next sheet. Checks the sheet's words and takes a screenshot (`shot`) of the form.
+async fn start_from_panel(c: &Client, base: &str, device: &str, job: i64, first: bool, shot: &str) {
+    open(c, base, "/devices").await;
+    let form = if first {
+        c.find(Locator::Css(&format!(
+            "section[data-device='{device}'] a[data-start-job='{job}']"
+        )))
+        .await
+        .expect("the job in the panel's ready list")
+        .click()
+        .await
+        .expect("open its start form");
+        wait_js(
+            c,
+            "the job's start form",
+            &format!(
+                "return location.pathname === '/jobs/{job}' && document.readyState === 'complete';"
+            ),
+        )
+        .await;
+        format!("#start-{device} form[data-start-form='{job}']")
+    } else {
+        format!("section[data-device='{device}'] form[data-start-form='{job}']")
+    };
+    let words = wait_js(
+        c,
+        "the next sheet's words",
+        &format!(
+            "const f = document.querySelector(\"{form}\");
+             return f ? [f.querySelector('.next-sheet').textContent, f.querySelector('.load').textContent] : null;"
+        ),
+    )
+    .await;
+    let load = words[1].as_str().unwrap_or_default();
+    assert!(
+        words[0].as_str().is_some_and(|t| t.contains(" is next.")),
+        "{words}"
+    );
+    assert!(load.starts_with("Load a"), "{words}");
+    assert!(!load.contains(" a a") && !load.contains(" a4 "), "{words}");
+    no_overflow(c, &format!("the start form of job {job} on {device}")).await;
+    shoot(c, shot).await;
+    c.find(Locator::Css(&format!("{form} input[name=material_loaded]")))
+        .await
+        .expect("material loaded")
+        .click()
+        .await
+        .expect("tick");
+    c.find(Locator::Css(&format!("{form} button[type=submit]")))
+        .await
+        .expect("start")
+        .click()
+        .await
+        .expect("start");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_workshop_day_with_the_examples_and_real_models_on_a_laptop_and_a_phone() {
+    let test = "a_workshop_day_with_the_examples_and_real_models_on_a_laptop_and_a_phone";
+    let Some((chromium, chromedriver)) = programs(test) else {
+        return;
+    };
+    let started = Instant::now();
+    // A quick cutter for sheet after sheet, and a slow one whose cut is still running when it is stopped.
+    let d = TestDaemon::start(Options {
+        sims: vec![("cutter".into(), 400.0), ("slow".into(), 3.0)],
+        // The ogre with every face has 117,918 paths, over the default limit of 100,000.
+        toml: "[limits]\nmax_pattern_paths = 200000\n".into(),
+        ..Options::default()
+    })
+    .await;
+    let maker = d.token("ana", Role::Maker).await;
+    let operator = d.token("olga", Role::Operator).await;
+    let ana = d.client(&maker);
+    let olga = d.client(&operator);
+    // A large model first (124,008 faces, every face kept): its 3D view is over the old 60,000-face limit.
+    let ogre = std::fs::read(model_path("../shared/meshes/real/ogre.obj")).expect("ogre.obj");
+    let r = ana
+        .submit_mesh(
+            "ogre.obj",
+            ogre,
+            r#"{"fit_size": 150, "detail": "as_modelled", "ribs": [0, 0, 0], "sheet": "a3"}"#,
+        )
+        .await;
+    assert_eq!(r.status, 202, "{:?}", r.json);
+    let ogre = r.json["id"].as_i64();
+    let profile = tempfile::tempdir().expect("profile dir");
+    let driver = Driver::start(&chromedriver);
+    let c = browser(&driver, &chromium, profile.path()).await;
+    c.set_window_size(1280, 800).await.expect("laptop size");
+    let mut small = Vec::new();
+
+    // The maker, on a laptop: the examples and two real models through the form.
+    log_in(&c, &d.base, &maker).await;
+    if let Some(id) = ogre {
+        // While the large model is being made, its bar moves (it is not an empty bar).
+        open(&c, &d.base, &format!("/jobs/{id}")).await;
+        let bar = wait_js(
+            &c,
+            "the generating bar",
+            "const p = document.querySelector('.progress.generating progress');
+             if (!p) return null; const s = getComputedStyle(p);
+             return [p.hasAttribute('value'), s.animationName, s.backgroundImage.includes('gradient'), p.getBoundingClientRect().width];",
+        )
+        .await;
+        assert_eq!(bar[0], false, "making a pattern has no measure: {bar}");
+        assert_eq!(bar[1], "making", "the bar moves: {bar}");
+        assert_eq!(bar[2], true, "the bar is striped, not empty: {bar}");
+        assert!(bar[3].as_f64().unwrap_or(0.0) > 40.0, "{bar}");
+        shoot(&c, "walk-generating-laptop.png").await;
+    }
+    let cup = submit_form(&c, &d.base, &model_path("examples/cup.obj"), "").await;
+    let grip = submit_form(&c, &d.base, &model_path("examples/grip.obj"), "").await;
+    let spot = submit_form(
+        &c,
+        &d.base,
+        &model_path("../shared/meshes/real/spot.obj"),
+        "document.querySelector('#fit_size').value = '150'",
+    )
+    .await;
+    let beetle = submit_form(
+        &c,
+        &d.base,
+        &model_path("../shared/meshes/real/beetle.obj"),
+        "document.querySelector('#fit_size').value = '150'",
+    )
+    .await;
+    // Too large for its sheet: it fails, in the form's words, with the model's size.
+    let big = submit_form(
+        &c,
+        &d.base,
+        &model_path("examples/cup.obj"),
+        "document.querySelector('#fit_size').value = '2000'",
+    )
+    .await;
+    step(started, "submitted");
+    for id in [cup, grip, spot, beetle] {
+        let j = wait_state(&ana, id, &["ready", "failed"]).await;
+        assert_eq!(j["state"], "ready", "{j}");
+    }
+    wait_state(&ana, big, &["failed"]).await;
+    step(started, "made");
+    for (id, name) in [
+        (cup, "cup"),
+        (grip, "grip"),
+        (spot, "spot"),
+        (beetle, "beetle"),
+    ] {
+        both_sizes(&c, &d.base, &format!("/jobs/{id}"), name, &mut small).await;
+        let view = js(
+            &c,
+            "const b = document.querySelector('#model3d'); return b.dataset.noWebgl ? 'no-webgl' : (window.__foldmold3d ? 'drawn' : 'none');",
+        )
+        .await;
+        assert_eq!(view, "drawn", "{name}");
+    }
+
+    // The cup's ribs in 3D: a rib picked on its sheet is shown on the model, a rib tapped on the model marks its
+    // sheet.
+    open(&c, &d.base, &format!("/jobs/{cup}")).await;
+    let ribs = js(
+        &c,
+        &format!(
+            "return fetch('/jobs/{cup}/files/pattern.json').then(r => r.json())
+                 .then(p => p.pieces.filter(x => x.kind === 'rib').map(x => [x.id, x.page + 1]));"
+        ),
+    )
+    .await;
+    let ribs: Vec<(String, i64)> = ribs
+        .as_array()
+        .expect("ribs")
+        .iter()
+        .map(|r| {
+            (
+                r[0].as_str().unwrap_or("").to_string(),
+                r[1].as_i64().unwrap_or(0),
+            )
+        })
+        .collect();
+    assert!(ribs.len() >= 4, "the cup has ribs by default: {ribs:?}");
+    let shown = js(&c, "return window.__foldmold3d.ribs;").await;
+    let mut names: Vec<&str> = ribs.iter().map(|(n, _)| n.as_str()).collect();
+    names.sort_unstable();
+    let mut shown: Vec<String> = serde_json::from_value(shown).expect("rib ids");
+    shown.sort_unstable();
+    assert_eq!(shown, names, "every rib is in the 3D view");
+    let ticked = "return document.querySelector('#model3d-ribs').checked;";
+    assert_eq!(js(&c, ticked).await, false, "the ribs are hidden at first");
+    let (rib, rib_sheet) = &ribs[0];
+    c.find(Locator::Css(&format!("button.piece[data-piece='{rib}']")))
+        .await
+        .expect("the rib's button on its sheet")
+        .click()
+        .await
+        .expect("pick the rib");
+    assert_eq!(
+        js(&c, "return window.__foldmold3d.selected();").await,
+        json!(rib)
+    );
+    assert_eq!(js(&c, ticked).await, true, "picking a rib shows the ribs");
+    // Tap the model where a rib is: the rib is picked and its sheet marked.
+    let at = js(
+        &c,
+        "const cv = document.querySelector('#model3d canvas'), w = cv.clientWidth, h = cv.clientHeight, ribs = window.__foldmold3d.ribs;
+         for (let i = 1; i < 24; i++) for (let j = 1; j < 24; j++) {
+           const p = window.__foldmold3d.pieceAt(w * i / 24, h * j / 24);
+           if (p && ribs.includes(p)) return [w * i / 24, h * j / 24, p];
+         }
+         return null;",
+    )
+    .await;
+    let (x, y) = (
+        at[0].as_f64().expect("a rib in view"),
+        at[1].as_f64().unwrap_or(0.0),
+    );
+    let tapped = at[2].as_str().unwrap_or("").to_string();
+    js(&c, "window.__foldmold3d.select('', false); return true;").await;
+    tap_3d(&c, x, y).await;
+    assert_eq!(
+        js(&c, "return window.__foldmold3d.selected();").await,
+        json!(tapped)
+    );
+    let sheet = ribs.iter().find(|(n, _)| *n == tapped).map(|(_, s)| *s);
+    let marked = js(
+        &c,
+        "return [...document.querySelectorAll('.sheets figure[data-selected]')].map(f => Number(f.dataset.sheet));",
+    )
+    .await;
+    assert_eq!(marked, json!([sheet]), "the tapped rib's sheet is marked");
+    let pressed = js(
+        &c,
+        "return document.querySelector('button.piece[aria-pressed=true]')?.dataset.piece;",
+    )
+    .await;
+    assert_eq!(pressed, json!(tapped));
+    js(
+        &c,
+        "document.querySelector('#model3d').scrollIntoView({ block: 'start' }); return true;",
+    )
+    .await;
+    shoot(&c, "walk-cup-rib-3d-laptop.png").await;
+    // With the ribs hidden, the same point is the cup (or nothing), never a rib.
+    c.find(Locator::Css("#model3d-ribs"))
+        .await
+        .expect("the ribs' tick box")
+        .click()
+        .await
+        .expect("hide the ribs");
+    let under = js(
+        &c,
+        &format!("return window.__foldmold3d.pieceAt({x}, {y});"),
+    )
+    .await;
+    assert!(
+        !ribs.iter().any(|(n, _)| under == json!(n)),
+        "hidden ribs are not picked: {under}"
+    );
+    shoot(&c, "walk-cup-no-ribs-laptop.png").await;
+    let _ = rib_sheet;
+
+    // The failed job: plain words, the model's size, then edit and resubmit with the upload kept.
+    both_sizes(&c, &d.base, &format!("/jobs/{big}"), "failed", &mut small).await;
+    let said = js(
+        &c,
+        "return document.querySelector('.status')?.textContent || '';",
+    )
+    .await;
+    let said = said.as_str().unwrap_or_default().to_string();
+    assert!(!said.contains("--"), "no command-line words: {said}");
+    assert!(said.contains("The model as uploaded is"), "{said}");
+    c.find(Locator::Css("a[data-owner-action=edit]"))
+        .await
+        .expect("edit and resubmit")
+        .click()
+        .await
+        .expect("edit");
+    wait_js(
+        &c,
+        "the form, filled in",
+        &format!("return location.pathname === '/submit' && document.querySelector('input[name=from_job]')?.value === '{big}';"),
+    )
+    .await;
+    assert_eq!(
+        js(&c, "return document.querySelector('#fit_size').value;").await,
+        "2000"
+    );
+    shoot(&c, "walk-edit-laptop.png").await;
+    js(
+        &c,
+        "document.querySelector('#fit_size').value = '120'; return true;",
+    )
+    .await;
+    c.find(Locator::Css("form[action='/submit'] button[type=submit]"))
+        .await
+        .expect("submit button")
+        .click()
+        .await
+        .expect("resubmit");
+    let again = wait_js(
+        &c,
+        "the resubmitted job's page",
+        &format!("const m = location.pathname.match(/^\\/jobs\\/(\\d+)$/); return m && Number(m[1]) !== {big} ? Number(m[1]) : null;"),
+    )
+    .await
+    .as_i64()
+    .expect("job id");
+    let j = wait_state(&ana, again, &["ready", "failed"]).await;
+    assert_eq!(j["state"], "ready", "{j}");
+    assert_eq!(j["mesh"]["file"], "cup.obj");
+    assert_eq!(j["settings"]["fit_size"], 120.0);
+    both_sizes(
+        &c,
+        &d.base,
+        &format!("/jobs/{again}"),
+        "resubmitted",
+        &mut small,
+    )
+    .await;
+    // Times read as "just now", the exact time in the title.
+    let when = js(
+        &c,
+        "const t = document.querySelector('.details time'); return [t.textContent, t.title];",
+    )
+    .await;
+    assert!(
+        when[0] == "just now" || when[0].as_str().is_some_and(|t| t.ends_with("min ago")),
+        "{when}"
+    );
+    assert!(
+        when[1].as_str().is_some_and(|t| t.contains("UTC")),
+        "{when}"
+    );
+    log_out(&c).await;
+    step(started, "maker done");
+
+    // The operator, on a phone: the grip sheet after sheet from the device panel. The first sheet from the
+    // panel's "Ready to cut" list (through the job's start form); after it, the grip's next sheet is the
+    // device's next, started on the panel in one step.
+    c.set_window_size(390, 844).await.expect("phone size");
+    log_in(&c, &d.base, &operator).await;
+    let sheets = olga.job(grip).await["pages"].as_i64().expect("pages");
+    assert!(sheets >= 3, "the grip takes several sheets: {sheets}");
+    for n in 1..=3 {
+        start_from_panel(
+            &c,
+            &d.base,
+            "cutter",
+            grip,
+            n == 1,
+            &format!("walk-next-sheet-{n}-phone.png"),
+        )
+        .await;
+        let waited = Instant::now();
+        loop {
+            let j = olga.job(grip).await;
+            if j["pages_cut"].as_i64() == Some(n) && j["state"] != "cutting" {
+                break;
+            }
+            assert!(
+                waited.elapsed() < Duration::from_secs(120),
+                "sheet {n}: {j}"
+            );
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+    step(started, "three sheets of the grip");
+    // The cow on the slow cutter: started, its sheet stopped, then the job cancelled.
+    start_from_panel(&c, &d.base, "slow", spot, true, "walk-start-cow-phone.png").await;
+    wait_state(&olga, spot, &["cutting"]).await;
+    open(&c, &d.base, "/devices").await;
+    wait_js(
+        &c,
+        "the cow cutting",
+        &format!("return document.querySelector(\"section[data-device='slow'] [data-progress-job='{spot}']\") !== null;"),
+    )
+    .await;
+    no_overflow(&c, "/devices while the cow is cut").await;
+    small.extend(touch_targets(&c, "/devices (cutting)").await);
+    open(&c, &d.base, "/devices").await;
+    shoot(&c, "walk-cutting-phone.png").await;
+    c.find(Locator::Css(
+        "section[data-device='slow'] summary[data-action='stop-sheet']",
+    ))
+    .await
+    .expect("stop this sheet")
+    .click()
+    .await
+    .expect("open");
+    let confirm = "section[data-device='slow'] details[data-confirm='stop-sheet'] form";
+    shoot(&c, "walk-stop-confirm-phone.png").await;
+    confirm_with_reason(&c, confirm, "paper jammed").await;
+    let j = wait_state(&olga, spot, &["interrupted"]).await;
+    assert_eq!(j["stop"]["reason"], "paper jammed");
+    both_sizes(
+        &c,
+        &d.base,
+        &format!("/jobs/{spot}"),
+        "interrupted",
+        &mut small,
+    )
+    .await;
+    let said = js(
+        &c,
+        "return document.querySelector('[data-interrupted]').textContent;",
+    )
+    .await;
+    let said = said.as_str().unwrap_or_default();
+    assert!(
+        said.contains("load a Cameo 12 × 12 in sheet of chipboard, then start sheet 1 again"),
+        "the sheet's name keeps its capitals: {said}"
+    );
+    assert!(
+        !said.contains("was stopped by"),
+        "who stopped it is said once, below: {said}"
+    );
+    c.set_window_size(390, 844).await.expect("phone size");
+    open(&c, &d.base, &format!("/jobs/{spot}")).await;
+    c.find(Locator::Css("summary[data-action='cancel']"))
+        .await
+        .expect("cancel the job")
+        .click()
+        .await
+        .expect("open");
+    confirm_with_reason(&c, "details[data-confirm='cancel'] form", "cow not needed").await;
+    let cancelled = wait_js(
+        &c,
+        "who cancelled and why",
+        "const s = document.querySelector('.status.cancelled'); return s ? s.textContent : null;",
+    )
+    .await;
+    assert!(
+        format!("{cancelled}").contains("Cancelled by olga")
+            && format!("{cancelled}").contains("cow not needed"),
+        "{cancelled}"
+    );
+    shoot(&c, "walk-cancelled-phone.png").await;
+    step(started, "stopped and cancelled");
+
+    // The queue: open jobs first, newest first, then the finished ones (failed, cancelled, done), newest first.
+    for (size, name) in [((1280, 800), "laptop"), ((390, 844), "phone")] {
+        c.set_window_size(size.0, size.1).await.expect("size");
+        open(&c, &d.base, "/").await;
+        no_overflow(&c, &format!("the queue on a {name}")).await;
+        shoot(&c, &format!("walk-queue-{name}.png")).await;
+        open(&c, &d.base, "/devices").await;
+        no_overflow(&c, &format!("the panel on a {name}")).await;
+        shoot(&c, &format!("walk-devices-{name}.png")).await;
+    }
+    small.extend(touch_targets(&c, "/devices (operator)").await);
+    open(&c, &d.base, "/").await;
+    small.extend(touch_targets(&c, "/ (operator)").await);
+
+    // The large model's 3D view: every face, coloured by piece.
+    if let Some(id) = ogre {
+        let j = wait_state(&ana, id, &["ready", "failed"]).await;
+        assert_eq!(j["state"], "ready", "{j}");
+        let faces = j["report"]["faces"].as_u64().unwrap_or(0);
+        assert!(faces > 60_000, "{faces}");
+        c.set_window_size(1280, 800).await.expect("laptop size");
+        open(&c, &d.base, &format!("/jobs/{id}")).await;
+        let seen = js(
+            &c,
+            "const v = window.__foldmold3d; return v ? [v.triangles, v.faces, v.thinned, v.pieces.length, document.querySelector('#islands-count').textContent] : null;",
+        )
+        .await;
+        assert_eq!(seen[0], json!(faces), "every face is drawn: {seen}");
+        assert_eq!(seen[2], false, "{seen}");
+        assert_eq!(
+            seen[3].as_u64().map(|n| n.to_string()),
+            seen[4].as_str().map(str::to_string),
+            "one piece per island: {seen}"
+        );
+        let ink = js(
+            &c,
+            "const cv = document.querySelector('#model3d canvas');
+             const c2 = document.createElement('canvas'); c2.width = cv.width; c2.height = cv.height;
+             const x = c2.getContext('2d'); x.drawImage(cv, 0, 0);
+             const d = x.getImageData(0, 0, c2.width, c2.height).data; let ink = 0;
+             for (let i = 0; i < d.length; i += 4) if (d[i] < 240 || d[i + 1] < 240 || d[i + 2] < 240) ink++;
+             return ink / (d.length / 4);",
+        )
+        .await;
+        js(
+            &c,
+            "document.querySelector('#model3d').scrollIntoView({ block: 'start' }); return true;",
+        )
+        .await;
+        shoot(&c, "walk-ogre-laptop.png").await;
+        assert!(
+            ink.as_f64().unwrap_or(0.0) > 0.02,
+            "the ogre covers part of the view: {ink}"
+        );
+        step(started, "ogre shown");
+    }
+    c.close().await.expect("close the browser");
+    drop(driver);
+    assert!(
+        small.is_empty(),
+        "{} interactive elements have less than a 44 × 44 px hit area at 390 × 844:\n{}",
+        small.len(),
+        small.join("\n")
+    );
+    eprintln!("walkthrough took {:.1} s", started.elapsed().as_secs_f64());
+}

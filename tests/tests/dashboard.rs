@@ -1012,3 +1012,163 @@ async fn a_finished_job_is_edited_and_resubmitted_with_its_upload_retried_and_de
     );
     let _ = d.stop().await;
 }
+
+/// A PNG's width and height, from its header.
+fn png_size(bytes: &[u8]) -> (u32, u32) {
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "a PNG");
+    let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+    (w, h)
+}
+
+/// The queue's rows in the order shown: `(job, state)`.
+fn rows(page: &str) -> Vec<(i64, String)> {
+    page.split("<tr data-job=\"")
+        .skip(1)
+        .map(|rest| {
+            let id = rest.split('"').next().unwrap().parse().unwrap();
+            let state = rest
+                .split("data-state=\"")
+                .nth(1)
+                .and_then(|s| s.split('"').next())
+                .unwrap()
+                .to_string();
+            (id, state)
+        })
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_favicon_the_sheets_words_enlarged_previews_and_the_queues_order() {
+    let d = TestDaemon::start(Options::default()).await;
+    let ana = d.token("ana", Role::Maker).await;
+    let olga = d.token("olga", Role::Operator).await;
+    let op = Browserish::with_token(&d.base, &olga);
+    let api = d.client(&olga);
+
+    // The favicon: served without a cookie, and every page links it.
+    for path in ["/favicon.ico", "/dashboard/assets/icon.svg"] {
+        let r = Browserish::send(
+            Browserish::new(&d.base)
+                .req(reqwest::Method::GET, path)
+                .header("accept", "image/*"),
+        )
+        .await;
+        assert_eq!(r.status, 200, "{path}");
+        assert!(
+            r.body.starts_with("<svg") && r.body.contains("</svg>"),
+            "{path}: {}",
+            r.body
+        );
+    }
+    for path in ["/", "/submit", "/devices", "/login"] {
+        let page = op.get(path).await.body;
+        assert!(
+            page.contains(
+                "<link rel=\"icon\" type=\"image/svg+xml\" href=\"/dashboard/assets/icon.svg\">"
+            ),
+            "{path} links the icon"
+        );
+    }
+
+    // A cube with one rib: sheet 1 is the skin's chipboard, sheet 2 the rib's cardboard, and the page says so.
+    let submit = |settings: &'static str| {
+        let c = d.client(&ana);
+        async move {
+            let r = c
+                .submit_mesh("cube.obj", box_obj(40.0, 40.0, 40.0), settings)
+                .await;
+            assert_eq!(r.status, 202, "{:?}", r.json);
+            r.json["id"].as_i64().unwrap()
+        }
+    };
+    let ribbed = submit(r#"{"sheet": "a4", "material": "chipboard", "ribs": [1, 0, 0]}"#).await;
+    let job = api.wait_state(ribbed, "ready").await;
+    assert_eq!(job["pages"], 2, "{job}");
+    let page = op.get(&format!("/jobs/{ribbed}")).await.body;
+    assert!(page.contains("Load an A4 sheet of chipboard"), "{page}");
+    assert!(
+        page.contains("data-sheet=\"2\" data-material=\"cardboard\""),
+        "{page}"
+    );
+    let r = api
+        .post(
+            &format!("/api/v1/jobs/{ribbed}/cut"),
+            json!({"device": "sim-a", "material_loaded": true}),
+        )
+        .await;
+    assert!(r.status == 200 || r.status == 202, "{:?}", r.json);
+    let start = std::time::Instant::now();
+    while api.job(ribbed).await["pages_cut"] != 1 || api.job(ribbed).await["state"] == "cutting" {
+        assert!(start.elapsed() < std::time::Duration::from_secs(60));
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    let page = op.get(&format!("/jobs/{ribbed}")).await.body;
+    assert!(
+        page.contains("Sheet <strong>2</strong> of 2 is next. <strong class=\"load\">Load an A4 sheet of cardboard</strong>"),
+        "the rib sheet is loaded with the rib's material: {page}"
+    );
+    assert!(
+        !page.contains("Load a a4") && !page.contains("sheet of kraft"),
+        "{page}"
+    );
+    assert!(
+        page.contains("the cardboard preset"),
+        "and its cutter settings: {page}"
+    );
+
+    // Each preview links to an enlarged one, drawn at a higher resolution.
+    assert!(
+        page.contains(&format!("href=\"/jobs/{ribbed}/sheets/1?large=1\"")),
+        "{page}"
+    );
+    let png = |path: String| {
+        let r = op.req(reqwest::Method::GET, &path);
+        async move {
+            let resp = r.send().await.unwrap();
+            assert_eq!(resp.status(), 200, "{path}");
+            resp.bytes().await.unwrap().to_vec()
+        }
+    };
+    let small = png_size(&png(format!("/jobs/{ribbed}/sheets/1")).await);
+    let large = png_size(&png(format!("/jobs/{ribbed}/sheets/1?large=1")).await);
+    assert!(
+        large.0 >= small.0 * 2 && large.1 >= small.1 * 2,
+        "the enlarged preview is {large:?}, the preview {small:?}"
+    );
+    assert!(
+        (large.0 as f64 / large.1 as f64 - 210.0 / 297.0).abs() < 0.01,
+        "an A4 sheet: {large:?}"
+    );
+
+    // The queue: the jobs still to do first, newest first, then the finished ones (failed, cancelled, done),
+    // newest first, each group apart.
+    let failed = submit(r#"{"sheet": "a4", "fit_size": 2000, "ribs": [0, 0, 0]}"#).await;
+    api.wait_state(failed, "failed").await;
+    let cancelled = submit(r#"{"sheet": "a4", "ribs": [0, 0, 0]}"#).await;
+    api.wait_state(cancelled, "ready").await;
+    let r = api
+        .post(
+            &format!("/api/v1/jobs/{cancelled}/cancel"),
+            json!({"reason": "no"}),
+        )
+        .await;
+    assert!(r.status == 200 || r.status == 202, "{:?}", r.json);
+    api.wait_state(cancelled, "cancelled").await;
+    let newest = submit(r#"{"sheet": "a4", "ribs": [0, 0, 0]}"#).await;
+    api.wait_state(newest, "ready").await;
+    let failed_again = submit(r#"{"sheet": "a4", "fit_size": 3000, "ribs": [0, 0, 0]}"#).await;
+    api.wait_state(failed_again, "failed").await;
+    let shown = rows(&op.get("/").await.body);
+    assert_eq!(
+        shown,
+        vec![
+            (newest, "ready".to_string()),
+            (ribbed, "ready".to_string()),
+            (failed_again, "failed".to_string()),
+            (cancelled, "cancelled".to_string()),
+            (failed, "failed".to_string()),
+        ],
+        "open jobs newest first, then the finished ones newest first"
+    );
+}

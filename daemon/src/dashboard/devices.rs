@@ -108,7 +108,12 @@ async fn panel(app: &State, viewer: &Person) -> Result<Markup, PageError> {
                             button type="submit" data-action="reset" { "Reset " (view.id) }
                         }
                     }
-                    @let first_ready = (view.queue.is_empty() && operator).then(|| unqueued.first()).flatten()
+                    // With nothing queued, the next sheet of a job this device has begun comes before any other job.
+                    @let first_ready = (view.queue.is_empty() && operator).then(|| {
+                        unqueued.iter()
+                            .find(|(j, _)| j.device.as_deref() == Some(view.id.as_str()) && j.pages_cut > 0)
+                            .or_else(|| unqueued.first())
+                    }).flatten()
                         .map(|(j, s)| (*j, s.clone()));
                     @let next_up = view.queue.first().and_then(|id| on.get(id)).map(|(j, s)| (j, s.clone())).or(first_ready);
                     @if let Some((job, summary)) = next_up {

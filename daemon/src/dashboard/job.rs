@@ -422,8 +422,9 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
                 @let page = next_page(job);
                 div.alert.warn.status role="alert" data-interrupted="1" {
                     strong { "Interrupted: sheet " (page + 1) " of " (pages) " is partly cut" }
-                    @if let Some(e) = &job.error { p { (e) } }
-                    p { "What to do: take the partly cut sheet off the device, " (sheets::load_words(&sheet, &sheet_material(job, summary, page)).to_lowercase())
+                    // A stop by someone is said below (who, when, why); other interruptions say what happened.
+                    @if let (Some(e), None) = (&job.error, &job.stop) { p { (e) } }
+                    p { "What to do: take the partly cut sheet off the device, " (lower_first(&sheets::load_words(&sheet, &sheet_material(job, summary, page))))
                         ", then start sheet " (page + 1) " again below; or cancel the job." }
                 }
             }
@@ -465,6 +466,14 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
     }
 }
 
+/// `Load an A4 sheet` → `load an A4 sheet`: only the first letter (the sheet's name keeps its capitals).
+fn lower_first(text: &str) -> String {
+    let mut c = text.chars();
+    c.next().map_or_else(String::new, |f| {
+        f.to_lowercase().collect::<String>() + c.as_str()
+    })
+}
+
 /// A pattern maker's error in the words of the submit form: the command line's flags, which the form does not
 /// have, become what to do on the form.
 pub fn form_words(message: &str) -> String {
@@ -489,6 +498,15 @@ pub fn form_words(message: &str) -> String {
         out = out.replace(&format!("({flag})"), &format!("({words})"));
         out = out.replace(&format!("`{flag}`"), words);
         out = out.replace(flag, words);
+    }
+    // Several flags become the same words: say them once ("(--scale, --fit-size)" → "(“Fit to size (mm)”)").
+    for (_, words) in WORDS {
+        for sep in [", ", " or "] {
+            let twice = format!("{words}{sep}{words}");
+            while out.contains(&twice) {
+                out = out.replace(&twice, words);
+            }
+        }
     }
     out
 }
@@ -913,6 +931,11 @@ mod tests {
         );
         assert!(said.contains("\u{201c}Fit to size (mm)\u{201d}"), "{said}");
         assert_eq!(form_words("nothing to change"), "nothing to change");
+        // Two flags with the same words on the form are said once.
+        assert_eq!(
+            form_words("too large: scale the model down (--scale, --fit-size) or use a larger sheet"),
+            "too large: scale the model down (\u{201c}Fit to size (mm)\u{201d}) or use a larger sheet"
+        );
     }
 
     #[test]

@@ -158,9 +158,26 @@ pub fn load_words(sheet: &str, material: &str) -> String {
     format!("Load {article} {size} sheet of {material}")
 }
 
-/// A sheet preset's name as people write it: `a4` → `A4`, `cameo-12x12` stays.
+/// A sheet preset's name as people write it: `a4` → `A4`, `cameo-12x12` → `Cameo 12 × 12 in`, `letter` →
+/// `Letter`; a custom `WxH` (mm) → `W × H mm`.
 pub fn sheet_label(sheet: &str) -> String {
     let s = sheet.trim();
+    if let Some(size) = s.strip_prefix("cameo-") {
+        if let Some((w, h)) = size.split_once('x') {
+            return format!("Cameo {w} × {h} in");
+        }
+    }
+    if s == "letter" || s == "legal" || s == "tabloid" {
+        let mut c = s.chars();
+        return c.next().map_or_else(String::new, |f| {
+            f.to_ascii_uppercase().to_string() + c.as_str()
+        });
+    }
+    if let Some((w, h)) = s.split_once('x') {
+        if w.parse::<f64>().is_ok() && h.parse::<f64>().is_ok() {
+            return format!("{w} × {h} mm");
+        }
+    }
     let mut chars = s.chars();
     match (chars.next(), chars.as_str()) {
         (Some(c), rest)
@@ -254,11 +271,16 @@ mod tests {
         );
         assert_eq!(
             load_words("letter", "kraft-board"),
-            "Load a letter sheet of kraft-board"
+            "Load a Letter sheet of kraft-board"
         );
         assert_eq!(
             load_words("cameo-12x12", "cardboard"),
-            "Load a cameo-12x12 sheet of cardboard"
+            "Load a Cameo 12 × 12 in sheet of cardboard"
         );
+        assert_eq!(
+            load_words("800x500", "cardboard"),
+            "Load an 800 × 500 mm sheet of cardboard"
+        );
+        assert_eq!(sheet_label("cameo-12x24"), "Cameo 12 × 24 in");
     }
 }
