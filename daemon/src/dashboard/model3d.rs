@@ -199,7 +199,7 @@ pub fn encode(d: &Display) -> Vec<u8> {
     })
     .to_string();
     let mut header = header.into_bytes();
-    while header.len() % 4 != 0 {
+    while !header.len().is_multiple_of(4) {
         header.push(b' ');
     }
     let mut out = Vec::with_capacity(12 + header.len() + d.triangles() * 18);
@@ -338,7 +338,7 @@ mod tests {
         assert_eq!(&bytes[..4], b"FM3D");
         assert_eq!(u32::from_le_bytes(bytes[4..8].try_into().unwrap()), 1);
         let len = u32::from_le_bytes(bytes[8..12].try_into().unwrap()) as usize;
-        assert_eq!(len % 4, 0);
+        assert!(len.is_multiple_of(4));
         let header: serde_json::Value = serde_json::from_slice(&bytes[12..12 + len]).unwrap();
         assert_eq!(header["lo"], serde_json::json!([0.0, 0.0, 0.0]));
         assert_eq!(header["hi"], serde_json::json!([200.0, 100.0, 40.0]));

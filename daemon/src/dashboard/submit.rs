@@ -113,7 +113,7 @@ fn form(choices: &Choices, error: Option<(&str, &str)>) -> Markup {
                     label for="sheet" { "Sheet" }
                     select #sheet name="sheet" aria-invalid=[invalid("sheet")] {
                         @for (name, w, h) in SHEET_PRESETS {
-                            option value=(name) selected[choices.sheet == name] { (name) " (" (w) " × " (h) " mm)" }
+                            option value=(name) selected[choices.sheet == name] { (super::sheets::sheet_label(name)) " (" (w) " × " (h) " mm)" }
                         }
                     }
                 }
