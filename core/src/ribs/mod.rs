@@ -884,7 +884,17 @@ fn pt(p: &DVec2) -> pattern::Point2 {
 fn page_to_plane(motion: &crate::geom::Rigid) -> [f64; 6] {
     let (c, s) = (motion.rot.x, motion.rot.y);
     let t = motion.shift;
-    [c, s, -(c * t.x + s * t.y), s, -c, c * t.y - s * t.x]
+    // Rounded (1e-9 for the turn, 1e-6 mm for the shift) so the numbers read back from the JSON exactly.
+    let turn = |v: f64| (v * 1e9).round() / 1e9;
+    let mm = |v: f64| (v * 1e6).round() / 1e6;
+    [
+        turn(c),
+        turn(s),
+        mm(-(c * t.x + s * t.y)),
+        turn(s),
+        turn(-c),
+        mm(c * t.y - s * t.x),
+    ]
 }
 
 /// A rib piece of a pattern as triangles where it goes in model space (for a 3D view): its outline less its
