@@ -258,7 +258,10 @@ fn part_touches(ring: &mut Vec<DVec2>) {
     let grid_cell = |p: DVec2| ((p.x / size).floor() as i64, (p.y / size).floor() as i64);
     let mut segments: FastMap<(i64, i64), Vec<usize>> = FastMap::default();
     for i in 0..n {
-        let (a, b) = (grid_cell(ring[i]), grid_cell(ring[(i + 1) % n]));
+        // Indexed by its box grown by the touch distance, so a point just across a cell's border finds it.
+        let (p, q) = (ring[i], ring[(i + 1) % n]);
+        let grow = DVec2::splat(TOUCH_MM);
+        let (a, b) = (grid_cell(p.min(q) - grow), grid_cell(p.max(q) + grow));
         for x in a.0.min(b.0)..=a.0.max(b.0) {
             for y in a.1.min(b.1)..=a.1.max(b.1) {
                 segments.entry((x, y)).or_default().push(i);
@@ -1481,8 +1484,17 @@ mod tests {
             v(10.0, 10.0),
             v(0.0, 10.0),
         ];
+        // The same C moved down so that the edge (y = -0.0002) and the tip (y = 0.0002) lie in different cells of
+        // the search grid: the touch is found all the same.
+        let mut shifted: Vec<DVec2> = tooth.iter().map(|p| *p - v(0.0, 1.0002)).collect();
         part_touches(&mut tooth);
         assert_eq!(tooth.len(), 11);
+        part_touches(&mut shifted);
+        assert!(
+            (shifted[6].y - (0.0002 + TOUCH_PUSH_MM)).abs() < 1e-9,
+            "{:?}",
+            shifted[6]
+        );
         let t = TOUCH_PUSH_MM;
         assert!(
             (tooth[6].y - (1.0004 + t)).abs() < 1e-9 && (tooth[6].x - 5.0).abs() < 1e-9,
