@@ -21,6 +21,7 @@ pub mod ribs;
 pub mod rings;
 pub mod settings;
 pub mod shape;
+pub mod snap;
 pub mod tabs;
 pub mod text;
 pub mod unfold;

@@ -160,6 +160,59 @@ impl Plan {
             .collect()
     }
 
+    /// The plan as a cutter with a grid of `step` mm is sent it, and how many faults were left.
+    ///
+    /// Every closed cut (an outline or a hole, followed once or more and overcut) is put on the grid together
+    /// with the page's other closed cuts by [`snap::snap_rings`](crate::snap::snap_rings), so that each stays a
+    /// simple polygon apart from all the others once rounded; every other point is rounded to the nearest grid
+    /// point. The count is [`Snapped::unresolved`](crate::snap::Snapped::unresolved): zero when the closed
+    /// cuts are valid on the grid.
+    pub fn snapped(&self, step: f64) -> (Plan, usize) {
+        let round = |p: Point2| [(p[0] / step).round() * step, (p[1] / step).round() * step];
+        let mut rings: Vec<Vec<Point2>> = Vec::new();
+        // (pass, stroke, ring length) of every closed cut.
+        let mut closed: Vec<(usize, usize, usize)> = Vec::new();
+        for (i, pass) in self.passes.iter().enumerate() {
+            if pass.kind != PathKind::Cut {
+                continue;
+            }
+            for (j, stroke) in pass.strokes.iter().enumerate() {
+                if let Some(k) = ring_length(&stroke.points) {
+                    rings.push(stroke.points[..k].to_vec());
+                    closed.push((i, j, k));
+                }
+            }
+        }
+        let grid = crate::snap::snap_rings(&rings, step);
+        let mut out = self.clone();
+        for pass in &mut out.passes {
+            for stroke in &mut pass.strokes {
+                for p in &mut stroke.points {
+                    *p = round(*p);
+                }
+            }
+        }
+        let mm = |g: crate::snap::GridPoint| [g[0] as f64 * step, g[1] as f64 * step];
+        for (r, &(i, j, k)) in closed.iter().enumerate() {
+            let given = &self.passes[i].strokes[j].points;
+            let on = &grid.rings[r];
+            let points = &mut out.passes[i].strokes[j].points;
+            for (q, p) in given.iter().enumerate() {
+                points[q] = if *p == given[q % k] {
+                    mm(on[q % k])
+                } else {
+                    // The overcut's end, partway along an edge: the same share of the edge on the grid.
+                    let (a, b) = (given[(q + k - 1) % k], given[q % k]);
+                    let len = dist(a, b);
+                    let t = if len > 0.0 { dist(a, *p) / len } else { 0.0 };
+                    let (ga, gb) = (mm(on[(q + k - 1) % k]), mm(on[q % k]));
+                    round([ga[0] + (gb[0] - ga[0]) * t, ga[1] + (gb[1] - ga[1]) * t])
+                };
+            }
+        }
+        (out, grid.unresolved)
+    }
+
     /// Every stroke with its kind, in order.
     pub fn strokes(&self) -> impl Iterator<Item = (PathKind, &Stroke)> {
         self.passes
@@ -755,6 +808,13 @@ fn walk(ring: &[Point2], len: f64) -> Vec<Point2> {
     out
 }
 
+/// The length of the ring a closed stroke follows (its points are the ring, its first point again, then repeats
+/// and the overcut along the same ring), or `None` for an open stroke.
+fn ring_length(points: &[Point2]) -> Option<usize> {
+    let n = points.len();
+    (3..n).find(|&k| points[k] == points[0] && (0..n - 1).all(|q| points[q] == points[q % k]))
+}
+
 fn polyline_length(points: &[Point2]) -> f64 {
     points.windows(2).map(|w| dist(w[0], w[1])).sum()
 }
@@ -816,6 +876,63 @@ mod tests {
             closed: false,
             points: vec![a, b],
         }
+    }
+
+    #[test]
+    fn snapped_puts_closed_cuts_on_the_grid_apart_and_keeps_passes_and_overcut_on_them() {
+        // Two pieces 0.02 mm apart, cut twice with an overcut, and a score: on a 0.05 mm grid the facing edges
+        // would fall on one line.
+        let paths = vec![
+            square(PathKind::Cut, "A", 10.0, 10.0, 20.0),
+            square(PathKind::Cut, "B", 30.02, 10.0, 20.0),
+            line(PathKind::Score, "A", [10.01, 20.01], [29.99, 20.01]),
+        ];
+        let options = PlanOptions {
+            cut: KindPlan {
+                passes: 2,
+                overcut_mm: 0.5,
+            },
+            ..PlanOptions::default()
+        };
+        let plan = Plan::build(&pattern(paths), 0, &options);
+        let (on, faults) = plan.snapped(0.05);
+        assert_eq!(faults, 0);
+        let steps = |p: Point2| [p[0] / 0.05, p[1] / 0.05];
+        let mut rings = Vec::new();
+        for (kind, stroke) in on.strokes() {
+            for p in &stroke.points {
+                let s = steps(*p);
+                assert!((s[0] - s[0].round()).abs() < 1e-9 && (s[1] - s[1].round()).abs() < 1e-9);
+            }
+            if kind == PathKind::Cut {
+                // Ring, start again, ring again, start again, then 0.5 mm of overcut along the first edge.
+                let k = ring_length(&stroke.points).expect("a closed cut stays closed");
+                assert_eq!(k, 4);
+                assert_eq!(stroke.points.len(), 2 * k + 2);
+                let last = *stroke.points.last().unwrap();
+                assert!(dist(last, stroke.points[1]) < dist(stroke.points[0], stroke.points[1]));
+                rings.push(
+                    stroke.points[..k]
+                        .iter()
+                        .map(|p| [steps(*p)[0].round() as i64, steps(*p)[1].round() as i64])
+                        .collect::<Vec<_>>(),
+                );
+            }
+        }
+        assert_eq!(rings.len(), 2);
+        assert_eq!(crate::snap::grid_faults(&rings), 0);
+        // Naively rounded, the two squares touch.
+        let naive: Vec<Vec<crate::snap::GridPoint>> = plan
+            .strokes()
+            .filter(|(kind, _)| *kind == PathKind::Cut)
+            .map(|(_, s)| {
+                s.points[..4]
+                    .iter()
+                    .map(|p| [steps(*p)[0].round() as i64, steps(*p)[1].round() as i64])
+                    .collect()
+            })
+            .collect();
+        assert!(crate::snap::grid_faults(&naive) > 0);
     }
 
     fn no_overcut() -> PlanOptions {

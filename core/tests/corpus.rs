@@ -1,7 +1,9 @@
 //! Real models at default settings: every model of `../shared/meshes/real/` and `../shared/meshes/` (fitted to
 //! 150 mm, as a maker would) and the examples (as they are), on A4 and on the Cameo's 12 × 12 in sheet, with glue
 //! tabs and with `joint: auto`, give a pattern that passes [`validate::check`] as read back from its JSON file
-//! (the rounded numbers as written), with no weak or unslidable ribs.
+//! (the rounded numbers as written), with no weak or unslidable ribs, and whose closed cuts stay simple and
+//! apart on the grids of a Cameo (0.05 mm) and of a GRBL laser (0.001 mm) as the drivers send them
+//! ([`Plan::snapped`]).
 //!
 //! The real models are also run at their full resolution (`detail: as_modelled`, A4, glue tabs). Three of them
 //! are not valid yet there and are listed in `NOT_YET_VALID_AS_MODELLED` with the reason; their runs still have
@@ -9,6 +11,7 @@
 //! kept honest.
 
 use foldmold_core::pattern::Pattern;
+use foldmold_core::plan::{Plan, PlanOptions};
 use foldmold_core::settings::{Detail, Settings};
 use foldmold_core::{generate, validate};
 use std::path::PathBuf;
@@ -50,6 +53,18 @@ fn problems(path: &PathBuf, runs: &[(&str, &str)], base: &Settings) -> Vec<Strin
         let back = Pattern::from_json(std::str::from_utf8(&json).unwrap()).unwrap();
         for p in validate::check(&back).into_iter().take(5) {
             out.push(format!("{name} {sheet} {joint}: {p}"));
+        }
+        // As a Cameo (0.05 mm steps) and a GRBL laser (three decimals) are sent it.
+        for plan in Plan::build_all(&back, &PlanOptions::default()) {
+            for step in [0.05, 0.001] {
+                let (_, faults) = plan.snapped(step);
+                if faults > 0 {
+                    out.push(format!(
+                        "{name} {sheet} {joint}: sheet {}: {faults} fault(s) on a {step} mm grid",
+                        plan.page
+                    ));
+                }
+            }
         }
         for w in &back.warnings {
             if w.code == "rib-too-weak" || w.code == "rib-not-slidable" {

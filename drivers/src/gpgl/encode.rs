@@ -210,8 +210,19 @@ impl Encoded {
 }
 
 /// Checks a job against a model and encodes it. Nothing is sent; an error names what does not fit.
+///
+/// The closed cuts are put on the machine's 0.05 mm grid so that each stays a simple polygon apart from the
+/// others ([`Plan::snapped`](foldmold_core::plan::Plan::snapped)).
 pub fn encode(model: &Model, job: &CutJob) -> Result<Encoded, CutError> {
-    let plan = &job.plan;
+    let (snapped, faults) = job.plan.snapped(1.0 / SU_PER_MM);
+    if faults > 0 {
+        tracing::warn!(
+            page = job.plan.page,
+            faults,
+            "some outlines of this sheet still touch or cross themselves on the 0.05 mm grid"
+        );
+    }
+    let plan = &snapped;
     let [sheet_w, sheet_h] = plan.sheet_mm;
     if !(sheet_w.is_finite() && sheet_h.is_finite() && sheet_w > 0.0 && sheet_h > 0.0) {
         return Err(CutError::TooLarge(format!(

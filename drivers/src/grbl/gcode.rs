@@ -273,6 +273,9 @@ impl Builder {
     }
 }
 
+/// The step of the numbers GRBL is sent (three decimals), mm.
+pub const GRID_MM: f64 = 0.001;
+
 /// A point on the 0.001 mm grid the program writes, so that what is compared is what GRBL reads.
 fn on_grid(p: [f64; 2]) -> [f64; 2] {
     let r = |v: f64| {
@@ -349,8 +352,17 @@ pub fn program(job: &CutJob, options: &GcodeOptions) -> Result<Program, CutError
     b.push("M4 S0".into())?;
     let mut air_on = false;
     let sheet_h = job.plan.sheet_mm[1];
+    // The closed cuts on the three decimals GRBL is sent, each a simple polygon apart from the others.
+    let (plan, faults) = job.plan.snapped(GRID_MM);
+    if faults > 0 {
+        tracing::warn!(
+            page = job.plan.page,
+            faults,
+            "some outlines of this sheet still touch or cross themselves on the 0.001 mm grid"
+        );
+    }
     let mut index = 0usize;
-    for pass in &job.plan.passes {
+    for pass in &plan.passes {
         let settings = job.settings(pass.kind);
         if settings.air_assist != air_on {
             b.push(if settings.air_assist { "M8" } else { "M9" }.into())?;
