@@ -6,7 +6,7 @@ use crate::geom::{signed_area2, Aabb, Rigid};
 use crate::joinery::{self, Fit, Role, TileSet};
 use crate::mesh::Mesh;
 use crate::pattern::{Edge, EdgeKind, Warning};
-use crate::tabs::{fit_tab, Obstacles, TabFit};
+use crate::tabs::{corner_taper, fit_tab, Obstacles, TabFit};
 use crate::unfold::{EdgeClass, FlatIsland, HalfEdge, Unfolding};
 use glam::DVec2;
 
@@ -1063,7 +1063,14 @@ fn island_shape(
                 len += point(next).distance(end(next));
                 count += 1;
             }
-            let fit = fit_tab(&base, options.tab_height, &mut obstacles);
+            // Steeper sides where the outline turns in, so the tabs of two edges meeting there leave a notch.
+            let (before, after) = (point(&lp[(k + n - 1) % n]), end(&lp[(k + count) % n]));
+            let m = base.len();
+            let tapers = [
+                corner_taper(before, base[0], base[1]),
+                corner_taper(base[m - 2], base[m - 1], after),
+            ];
+            let fit = fit_tab(&base, options.tab_height, tapers, &mut obstacles);
             if matches!(fit, TabFit::Shortened(_)) {
                 shortened += count;
             }

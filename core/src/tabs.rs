@@ -12,6 +12,29 @@ use glam::DVec2;
 /// The side angle of a tab against its base line (45° keeps neighbouring tabs apart at corners).
 pub const TAPER_DEG: f64 = 45.0;
 
+/// The least opening (degrees) between a tab's side and whatever is beside it at the corner its base starts
+/// or ends at: where the outline turns in (a reflex corner of the piece), the tabs of the two edges would stand
+/// side by side on one line at 45° and cut as a slit of no width; tapered more steeply, they leave a V notch
+/// this wide between them, which cuts cleanly and lets both tabs fold.
+pub const NOTCH_OPENING_DEG: f64 = 20.0;
+
+/// The steepest taper a corner can ask for (degrees); a tab on a base that cannot take it is made lower.
+const MIN_TAPER_DEG: f64 = 5.0;
+
+/// The taper (degrees) of a tab's side at the corner `b` of the outline `a → b → c` (the piece on the left, the
+/// tab on the right of the edge at `b` that it stands on): [`TAPER_DEG`], or less where the room outside the
+/// corner is under `2 × TAPER_DEG + NOTCH_OPENING_DEG`, so that the tab's side and its neighbour's stay
+/// [`NOTCH_OPENING_DEG`] apart.
+pub fn corner_taper(a: DVec2, b: DVec2, c: DVec2) -> f64 {
+    let (u, w) = (b - a, c - b);
+    if u.length_squared() == 0.0 || w.length_squared() == 0.0 {
+        return TAPER_DEG;
+    }
+    // The room outside the corner: a half turn plus the turn to the left.
+    let outside = std::f64::consts::PI + u.perp_dot(w).atan2(u.dot(w));
+    ((outside.to_degrees() - NOTCH_OPENING_DEG) / 2.0).clamp(MIN_TAPER_DEG, TAPER_DEG)
+}
+
 /// Tabs never go below this height; a tab that does not fit at this height is dropped.
 pub const MIN_TAB_MM: f64 = 1.5;
 
@@ -45,12 +68,23 @@ impl Tab {
 
 /// The largest height up to `wanted` that leaves the top of a tab on a base of `len` mm at least a fifth of it.
 pub fn fitting_height(len: f64, wanted: f64) -> f64 {
-    wanted.min(0.4 * len * TAPER_DEG.to_radians().tan())
+    fitting_height_tapered(len, wanted, [TAPER_DEG; 2])
+}
+
+/// [`fitting_height`] for a tab with the side angles `tapers` (degrees) at its base's start and end.
+pub fn fitting_height_tapered(len: f64, wanted: f64, tapers: [f64; 2]) -> f64 {
+    let cot = |deg: f64| 1.0 / deg.to_radians().tan();
+    wanted.min(0.8 * len / (cot(tapers[0]) + cot(tapers[1])))
 }
 
 /// The tab of height `h` on the base polyline (tab on the base's right side), or `None` when the shape would
 /// not be a simple polygon (the run is too short or too curved for that height).
 pub fn tab_shape(base: &[DVec2], h: f64) -> Option<Tab> {
+    tab_shape_tapered(base, h, [TAPER_DEG; 2])
+}
+
+/// [`tab_shape`] with the side angles `tapers` (degrees, above 0) at the base's start and end.
+pub fn tab_shape_tapered(base: &[DVec2], h: f64, tapers: [f64; 2]) -> Option<Tab> {
     let n = base.len();
     if n < 2 || h.is_nan() || h <= 0.0 {
         return None;
@@ -71,13 +105,14 @@ pub fn tab_shape(base: &[DVec2], h: f64) -> Option<Tab> {
         offset.push(*p + (a + b) * (h / denom));
     }
     offset.push(base[n - 1] + right(n - 2) * h);
-    // Taper: cut `inset` off both ends of the offset line.
-    let inset = h / TAPER_DEG.to_radians().tan();
+    // Taper: cut each end's inset off the offset line.
+    let inset = |deg: f64| h / deg.to_radians().tan();
+    let (from, to) = (inset(tapers[0]), inset(tapers[1]));
     let length: f64 = offset.windows(2).map(|w| w[0].distance(w[1])).sum();
-    if length - 2.0 * inset < 0.2 * length {
+    if length - from - to < 0.2 * length {
         return None;
     }
-    let top = trim(&offset, inset, length - inset);
+    let top = trim(&offset, from, length - to);
     let tab = Tab {
         base: base.to_vec(),
         top,
@@ -307,15 +342,16 @@ pub enum TabFit {
     Dropped,
 }
 
-/// Fits a tab on a base run: the wanted height, else lower heights, else none. A placed tab is added to the
-/// obstacles so later tabs avoid it.
-pub fn fit_tab(base: &[DVec2], wanted: f64, obstacles: &mut Obstacles) -> TabFit {
+/// Fits a tab on a base run, with the side angles `tapers` (degrees) at its start and end ([`corner_taper`]):
+/// the wanted height, else lower heights, else none. A placed tab is added to the obstacles so later tabs
+/// avoid it.
+pub fn fit_tab(base: &[DVec2], wanted: f64, tapers: [f64; 2], obstacles: &mut Obstacles) -> TabFit {
     let length: f64 = base.windows(2).map(|w| w[0].distance(w[1])).sum();
-    let first = fitting_height(length, wanted);
+    let first = fitting_height_tapered(length, wanted, tapers);
     let mut h = first;
     let mut blocked = false;
     while h >= MIN_TAB_MM {
-        if let Some(tab) = tab_shape(base, h) {
+        if let Some(tab) = tab_shape_tapered(base, h, tapers) {
             let poly = tab.polygon();
             if !obstacles.hits(&poly) {
                 obstacles.add(&poly);
@@ -352,6 +388,34 @@ mod tests {
     }
 
     #[test]
+    fn tabs_meeting_at_a_reflex_corner_leave_a_v_notch_between_them() {
+        // An L-shaped piece turning in at (10, 0) by a right angle (the piece on the left of a → b → c): the room
+        // outside is 90°, so each tab's side is tapered to 35° and the sides stand 20° apart.
+        let (a, b, c) = (v(0.0, 0.0), v(10.0, 0.0), v(10.0, -10.0));
+        assert!((corner_taper(a, b, c) - 35.0).abs() < 1e-9);
+        // Straight on and at a convex corner, the usual 45°.
+        assert_eq!(
+            corner_taper(v(0.0, 0.0), v(10.0, 0.0), v(20.0, 0.0)),
+            TAPER_DEG
+        );
+        assert_eq!(
+            corner_taper(v(0.0, 0.0), v(10.0, 0.0), v(10.0, 10.0)),
+            TAPER_DEG
+        );
+        let t = 35.0;
+        let first = tab_shape_tapered(&[a, b], 3.0, [TAPER_DEG, t]).unwrap();
+        let second = tab_shape_tapered(&[b, c], 3.0, [t, TAPER_DEG]).unwrap();
+        // The sides at the shared corner `b`: from `b` to each tab's top corner next to it.
+        let side1 = *first.top.last().unwrap() - b;
+        let side2 = second.top[0] - b;
+        let opening = side1.angle_to(side2).abs().to_degrees();
+        assert!((opening - NOTCH_OPENING_DEG).abs() < 1e-9, "{opening}");
+        assert!(!polygons_overlap(&first.polygon(), &second.polygon()));
+        // The steeper side takes a longer base for its height.
+        assert!(fitting_height_tapered(10.0, 6.0, [TAPER_DEG, t]) < fitting_height(10.0, 6.0));
+    }
+
+    #[test]
     fn a_tab_on_a_gently_curved_run_follows_it_at_its_height() {
         // Three edges of a convex arc (the island is on the left, so the tab goes outward, to the right).
         let base: Vec<DVec2> = (0..4)
@@ -371,14 +435,14 @@ mod tests {
         let mut obs = Obstacles::new(5.0);
         // A strip 4–5 mm beside the base line (on the tab's side).
         obs.add(&[v(5.0, -5.0), v(15.0, -5.0), v(15.0, -4.0), v(5.0, -4.0)]);
-        match fit_tab(&[v(0.0, 0.0), v(20.0, 0.0)], 6.0, &mut obs) {
+        match fit_tab(&[v(0.0, 0.0), v(20.0, 0.0)], 6.0, [TAPER_DEG; 2], &mut obs) {
             TabFit::Shortened(t) => assert!(t.height() < 4.0 && t.height() >= MIN_TAB_MM, "{t:?}"),
             other => panic!("{other:?}"),
         }
         let mut wall = Obstacles::new(5.0);
         wall.add(&[v(-5.0, -1.0), v(25.0, -1.0), v(25.0, -0.5), v(-5.0, -0.5)]);
         assert_eq!(
-            fit_tab(&[v(0.0, 0.0), v(20.0, 0.0)], 6.0, &mut wall),
+            fit_tab(&[v(0.0, 0.0), v(20.0, 0.0)], 6.0, [TAPER_DEG; 2], &mut wall),
             TabFit::Dropped
         );
     }
