@@ -370,7 +370,8 @@ impl Pattern {
     /// flushed here. The error is the writer's own I/O error (disk full, broken pipe, ...); serialising the
     /// pattern's plain data cannot fail otherwise.
     pub fn write_json<W: std::io::Write>(&self, w: W) -> std::io::Result<()> {
-        serde_json::to_writer_pretty(w, self).map_err(std::io::Error::from)
+        let mut ser = serde_json::Serializer::with_formatter(w, Pretty::default());
+        self.serialize(&mut ser).map_err(std::io::Error::from)
     }
 
     /// Paths on one page, in cutting order.
@@ -385,6 +386,111 @@ impl Pattern {
             .filter(|p| p.kind == kind)
             .map(path_length)
             .sum()
+    }
+}
+
+/// serde_json's pretty form (two spaces a level), byte for byte, written with one `write_all` for each line
+/// break and its indent instead of one for the break and one for every level: a pattern's JSON is mostly short
+/// lines of one number several levels deep, and the per-level writes were a third of the time it took to write.
+#[derive(Default)]
+struct Pretty {
+    depth: usize,
+    has_value: bool,
+}
+
+/// A comma, a line break and the indent of [`INDENT_LEVELS`] levels; the indent of fewer levels is a prefix.
+const BREAKS: &[u8; 2 + 2 * INDENT_LEVELS] = &{
+    let mut b = [b' '; 2 + 2 * INDENT_LEVELS];
+    b[0] = b',';
+    b[1] = b'\n';
+    b
+};
+/// How deep an indent [`BREAKS`] holds; deeper ones are written in steps (no pattern nests that deep).
+const INDENT_LEVELS: usize = 32;
+
+impl Pretty {
+    /// A line break (after a comma when `comma`) and the indent of the current depth.
+    #[inline]
+    fn line<W: ?Sized + std::io::Write>(&self, w: &mut W, comma: bool) -> std::io::Result<()> {
+        let from = usize::from(!comma);
+        if self.depth <= INDENT_LEVELS {
+            w.write_all(&BREAKS[from..2 + 2 * self.depth])
+        } else {
+            w.write_all(&BREAKS[from..])?;
+            for _ in INDENT_LEVELS..self.depth {
+                w.write_all(b"  ")?;
+            }
+            Ok(())
+        }
+    }
+}
+
+impl serde_json::ser::Formatter for Pretty {
+    #[inline]
+    fn begin_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.depth += 1;
+        self.has_value = false;
+        w.write_all(b"[")
+    }
+
+    #[inline]
+    fn end_array<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.depth -= 1;
+        if self.has_value {
+            self.line(w, false)?;
+        }
+        w.write_all(b"]")
+    }
+
+    #[inline]
+    fn begin_array_value<W: ?Sized + std::io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> std::io::Result<()> {
+        self.line(w, !first)
+    }
+
+    #[inline]
+    fn end_array_value<W: ?Sized + std::io::Write>(&mut self, _w: &mut W) -> std::io::Result<()> {
+        self.has_value = true;
+        Ok(())
+    }
+
+    #[inline]
+    fn begin_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.depth += 1;
+        self.has_value = false;
+        w.write_all(b"{")
+    }
+
+    #[inline]
+    fn end_object<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        self.depth -= 1;
+        if self.has_value {
+            self.line(w, false)?;
+        }
+        w.write_all(b"}")
+    }
+
+    #[inline]
+    fn begin_object_key<W: ?Sized + std::io::Write>(
+        &mut self,
+        w: &mut W,
+        first: bool,
+    ) -> std::io::Result<()> {
+        self.line(w, !first)
+    }
+
+    #[inline]
+    fn begin_object_value<W: ?Sized + std::io::Write>(&mut self, w: &mut W) -> std::io::Result<()> {
+        w.write_all(b": ")
+    }
+
+    #[inline]
+    fn end_object_value<W: ?Sized + std::io::Write>(&mut self, _w: &mut W) -> std::io::Result<()> {
+        self.has_value = true;
+        Ok(())
     }
 }
 
@@ -422,6 +528,25 @@ mod tests {
             "the text is serde_json's pretty form, as before"
         );
         assert_eq!(Pattern::from_json(&text).unwrap(), made.pattern);
+    }
+
+    #[test]
+    fn the_line_at_a_time_formatter_writes_serde_jsons_pretty_form() {
+        // Nested past the indent table, with empty arrays and objects, strings, numbers and nulls.
+        let mut v = serde_json::json!({"a": [], "b": {}, "c": [1.5, -0.0, 1e300, "x\"y", null, {"d": [[]]}]});
+        for k in 0..40 {
+            v = serde_json::json!({ "k": k, "v": [v.clone(), [k, {"e": {}}]], "w": {} });
+        }
+        let mut ours = Vec::new();
+        let mut ser = serde_json::Serializer::with_formatter(&mut ours, Pretty::default());
+        v.serialize(&mut ser).unwrap();
+        assert_eq!(
+            String::from_utf8(ours).unwrap(),
+            serde_json::to_string_pretty(&v).unwrap()
+        );
+        // Some lines are indented deeper than the table holds.
+        let deep = format!("\n{}\"", "  ".repeat(INDENT_LEVELS + 10));
+        assert!(serde_json::to_string_pretty(&v).unwrap().contains(&deep));
     }
 
     #[test]
