@@ -204,7 +204,7 @@ pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
     let (lo, hi) = mesh.bounds();
     // Each plane's place is found on its own (side by side in the rayon pool the caller runs in), then the ribs
     // are taken in the planes' order.
-    let chosen: Vec<(String, RibPlane, Option<Candidate>)> = planes(mesh, options)
+    let chosen: Vec<(String, RibPlane, Option<(Candidate, Split)>)> = planes(mesh, options)
         .into_par_iter()
         .map(|(name, plane)| {
             let c = place(mesh, &plane, options, auto, lo, hi);
@@ -213,7 +213,7 @@ pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
         .collect();
     for (name, plane, c) in chosen {
         let k = slice::index(plane.axis);
-        let Some(c) = c else { continue };
+        let Some((c, split)) = c else { continue };
         let axis_name = ["x", "y", "z"][k];
         if c.section.loops.is_empty() {
             warnings.push(Warning::new(
@@ -244,7 +244,7 @@ pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
             full: c.pieces.clone(),
             conformed: c.pieces,
             slots: Vec::new(),
-            split: c.split,
+            split,
             parts: Vec::new(),
         };
         if rib.split.margin < -split::SLIDE_TOLERANCE_MM {
@@ -269,7 +269,7 @@ pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
 }
 
 /// Where a rib plane goes: evenly spaced ones (`auto`) may move by up to three steps either way, to the first
-/// place (nearest the even spacing) where the halves slide apart, else the best place tried.
+/// place (nearest the even spacing) where the halves slide apart, else the best place tried; with its split.
 fn place(
     mesh: &Mesh,
     plane: &RibPlane,
@@ -277,7 +277,7 @@ fn place(
     auto: bool,
     lo: glam::DVec3,
     hi: glam::DVec3,
-) -> Option<Candidate> {
+) -> Option<(Candidate, Split)> {
     let k = slice::index(plane.axis);
     let step = SHIFT_STEP * (hi[k] - lo[k]);
     let shifts: &[f64] = if auto {
@@ -298,20 +298,28 @@ fn place(
             break;
         }
     }
-    best.map(|(c, _)| c)
+    // Only the place taken needs its split chosen; the others were judged by whether any split frees them.
+    best.map(|(c, _)| {
+        let split = c.split();
+        (c, split)
+    })
 }
 
 /// How far an evenly spaced rib moves per step when it looks for a better place, as a share of the mold's
 /// extent along its axis (up to three steps either way).
 const SHIFT_STEP: f64 = 0.03;
 
-/// A rib plane's section, conformed rectangle and split, before slots.
+/// A rib plane's section and conformed rectangle, before slots, and whether any split frees its halves.
 struct Candidate {
     offset: f64,
     section: slice::Section,
     rect: Vec<P2>,
     pieces: Region,
-    split: Split,
+    /// The rib's holes (the grown section) and whether it stands on the table (an X or Y rib).
+    holes: Region,
+    upright: bool,
+    /// Whether no split lets both halves slide free ([`split::blocked`]).
+    blocked: bool,
 }
 
 impl Candidate {
@@ -323,10 +331,25 @@ impl Candidate {
             return (true, usize::MAX, usize::MAX);
         }
         let holes = self.pieces.iter().map(|s| s.len().saturating_sub(1)).sum();
-        (
-            self.split.margin < -split::SLIDE_TOLERANCE_MM,
-            holes,
-            self.section.closed_open_chains,
+        (self.blocked, holes, self.section.closed_open_chains)
+    }
+
+    /// The split of the rib: X and Y ribs (standing on the table) split across Z when they can, so their
+    /// halves go on from below and from above and their slots engage in the same motion; when no straight
+    /// split frees both halves, they are halved left and right like the paper's.
+    fn split(&self) -> Split {
+        if self.section.loops.is_empty() {
+            return Split {
+                dir: [1.0, 0.0],
+                at: 0.0,
+                margin: 0.0,
+                straight: true,
+            };
+        }
+        split::choose(
+            &self.holes,
+            self.upright.then_some([0.0, 1.0]),
+            self.upright.then_some([1.0, 0.0]),
         )
     }
 }
@@ -340,12 +363,9 @@ fn conform(mesh: &Mesh, plane: &RibPlane, offset: f64, options: &RibOptions) -> 
             section,
             rect,
             pieces: Vec::new(),
-            split: Split {
-                dir: [1.0, 0.0],
-                at: 0.0,
-                margin: 0.0,
-                straight: true,
-            },
+            holes: Vec::new(),
+            upright: false,
+            blocked: true,
         };
     }
     // Simplified within SIMPLIFY_MM: far fewer points for every boolean after.
@@ -362,21 +382,16 @@ fn conform(mesh: &Mesh, plane: &RibPlane, offset: f64, options: &RibOptions) -> 
     });
     pieces.truncate(1);
     let holes = holes_of_region(&pieces);
-    // Ribs standing on the table (X, Y) split across Z, so their halves go on from below and from above and
-    // their slots engage in the same motion.
-    // When no straight split frees both halves, X and Y ribs are halved left and right like the paper's.
     let upright = plane.axis != Axis::Z;
-    let split = split::choose(
-        &holes,
-        upright.then_some([0.0, 1.0]),
-        upright.then_some([1.0, 0.0]),
-    );
+    let blocked = split::blocked(&holes, upright.then_some([0.0, 1.0]));
     Candidate {
         offset,
         section,
         rect,
         pieces,
-        split,
+        holes,
+        upright,
+        blocked,
     }
 }
 
@@ -415,15 +430,51 @@ fn reach(rib: &Rib) -> f64 {
         + 10.0
 }
 
+/// Number of pieces a region falls into on each side of a split.
+fn pieces_on(r: &Region, side: &Region) -> usize {
+    region::intersection(r, side)
+        .iter()
+        .filter(|s| region::signed_area2(&s[0]).abs() > 2.0)
+        .count()
+}
+
 /// Number of pieces a region falls into on the two sides of a split.
-fn pieces_by_side(r: &Region, sides: &(Region, Region)) -> usize {
-    let count = |side: &Region| {
-        region::intersection(r, side)
-            .iter()
-            .filter(|s| region::signed_area2(&s[0]).abs() > 2.0)
-            .count()
-    };
-    count(&sides.0) + count(&sides.1)
+fn pieces_by_side(r: &Region, sides: &(Region, Region)) -> (usize, usize) {
+    (pieces_on(r, &sides.0), pieces_on(r, &sides.1))
+}
+
+/// Which sides of a rib's split a cut (a convex polygon) may reach: (side `a`, side `b`). Only a straight split
+/// is sure: its sides are the half-planes beyond and before its line, and a cut clear of one leaves that side's
+/// pieces as they were.
+fn sides_reached(split: &Split, cut: &Region) -> (bool, bool) {
+    if !split.straight {
+        return (true, true);
+    }
+    let ts = cut
+        .iter()
+        .flatten()
+        .flatten()
+        .map(|p| p[0] * split.dir[0] + p[1] * split.dir[1] - split.at);
+    let (lo, hi) = ts.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), t| {
+        (lo.min(t), hi.max(t))
+    });
+    (hi > -1e-6, lo < 1e-6)
+}
+
+/// The pieces on each side of `cut_from` less `cut` (that difference is `after`), from the count before the
+/// cut (`before`): a side the cut does not reach keeps its count.
+fn pieces_after_cut(
+    after: &Region,
+    split: &Split,
+    cut: &Region,
+    sides: &(Region, Region),
+    before: (usize, usize),
+) -> (usize, usize) {
+    let (ra, rb) = sides_reached(split, cut);
+    (
+        if ra { pieces_on(after, &sides.0) } else { before.0 },
+        if rb { pieces_on(after, &sides.1) } else { before.1 },
+    )
 }
 
 /// Cuts the slots of every crossing, one crossing after the other. The two slots of a crossing meet at the
@@ -435,11 +486,13 @@ fn cut_slots(ribs: &mut [Rib], width: f64) {
         .par_iter()
         .map(|r| split::sides(&r.split, &holes_of(r), reach(r)))
         .collect();
-    let mut count: Vec<usize> = ribs
+    // Pieces on each side of each rib's split; a slot may not add any.
+    let mut count: Vec<(usize, usize)> = ribs
         .par_iter()
         .zip(&sides)
         .map(|(r, s)| pieces_by_side(&r.full, s))
         .collect();
+    let total = |c: (usize, usize)| c.0 + c.1;
     for i in 0..ribs.len() {
         for j in i + 1..ribs.len() {
             if ribs[i].axis == ribs[j].axis {
@@ -464,17 +517,20 @@ fn cut_slots(ribs: &mut [Rib], width: f64) {
                     }));
                     let mut chosen = None;
                     for m in candidates {
-                        let a = region::difference(
-                            &ribs[i].full,
-                            &slot_rect(oi, di, m, p1 + ext, width),
-                        );
-                        let b = region::difference(
-                            &ribs[j].full,
-                            &slot_rect(oj, dj, q0 - ext, m, width),
-                        );
-                        let (ca, cb) =
-                            (pieces_by_side(&a, &sides[i]), pieces_by_side(&b, &sides[j]));
-                        let whole = ca <= count[i] && cb <= count[j];
+                        let cut_a = slot_rect(oi, di, m, p1 + ext, width);
+                        let a = region::difference(&ribs[i].full, &cut_a);
+                        let ca =
+                            pieces_after_cut(&a, &ribs[i].split, &cut_a, &sides[i], count[i]);
+                        // A place that cuts rib `i` apart is not taken unless it is the first tried (kept if
+                        // no place keeps both whole): rib `j`'s cut need not be tried there.
+                        if chosen.is_some() && total(ca) > total(count[i]) {
+                            continue;
+                        }
+                        let cut_b = slot_rect(oj, dj, q0 - ext, m, width);
+                        let b = region::difference(&ribs[j].full, &cut_b);
+                        let cb =
+                            pieces_after_cut(&b, &ribs[j].split, &cut_b, &sides[j], count[j]);
+                        let whole = total(ca) <= total(count[i]) && total(cb) <= total(count[j]);
                         if chosen.is_none() || whole {
                             chosen = Some((m, a, b, ca, cb));
                         }
@@ -732,10 +788,17 @@ const KERF_MM: f64 = 0.5;
 /// part of its own, [`KERF_MM`] from the others), slivers and small strips ([`fragment`]) left out.
 fn strengthen(r: Region) -> Vec<(Vec<Vec<P2>>, bool)> {
     let mut out = Vec::new();
-    let mut todo: Vec<(Vec<Vec<P2>>, u32)> = r.into_iter().map(|s| (s, 0)).collect();
-    while let Some((shape, depth)) = todo.pop() {
+    // Each shape with its depth of parting and whether it is open already (a core grown back, which the
+    // opening would give back as it is: a shape grown by a disc is its own opening by that disc).
+    let mut todo: Vec<(Vec<Vec<P2>>, u32, bool)> = r.into_iter().map(|s| (s, 0, false)).collect();
+    while let Some((shape, depth, open)) = todo.pop() {
         let one = vec![shape];
         if region::area(&one) < SLIVER_MM2 {
+            continue;
+        }
+        if open {
+            // Its one core grown back: strong.
+            out.extend(one.into_iter().filter(|s| !fragment(s)).map(|s| (s, true)));
             continue;
         }
         let mut cores = region::offset_coarse(&one, -STRENGTH_MM);
@@ -757,11 +820,14 @@ fn strengthen(r: Region) -> Vec<(Vec<Vec<P2>>, bool)> {
         let mut taken: Region = Vec::new();
         for c in cores {
             let mut piece = region::offset_coarse(&vec![c], STRENGTH_MM);
-            if !taken.is_empty() {
+            // The first piece is a core grown back; a later one is cut clear of those before, which may leave
+            // new necks, so it is opened again.
+            let open = taken.is_empty();
+            if !open {
                 piece = region::difference(&piece, &region::offset_coarse(&taken, KERF_MM));
             }
             taken = region::union(&taken, &piece);
-            todo.extend(piece.into_iter().map(|s| (s, depth + 1)));
+            todo.extend(piece.into_iter().map(|s| (s, depth + 1, open)));
         }
     }
     out

@@ -305,6 +305,19 @@ pub fn parallel_line_intervals_with(
     cs: &[f64],
     mut f: impl FnMut(usize, &[(f64, f64)]),
 ) {
+    parallel_line_intervals_until(r, dir, cs, |q, iv| {
+        f(q, iv);
+        false
+    });
+}
+
+/// [`parallel_line_intervals_with`] that stops at the first line for which `f` says `true`; whether it did.
+pub fn parallel_line_intervals_until(
+    r: &Region,
+    dir: P2,
+    cs: &[f64],
+    mut f: impl FnMut(usize, &[(f64, f64)]) -> bool,
+) -> bool {
     let w = [-dir[1], dir[0]];
     // Each edge with the span of `p · w` it covers; a line can only be crossed by an edge whose span, widened
     // by far more than the rounding of `side` in `crossing`, holds it.
@@ -344,8 +357,11 @@ pub fn parallel_line_intervals_with(
                 .filter_map(|&e| crossing(edges[e].2, edges[e].3, origin, dir)),
         );
         intervals_into(&mut ts, &mut iv);
-        f(q, &iv);
+        if f(q, &iv) {
+            return true;
+        }
     }
+    false
 }
 
 /// [`intervals`] into a buffer (`ts` is sorted in place).

@@ -49,23 +49,7 @@ fn perp(d: P2) -> P2 {
 /// the margin is how far a straight line could move and still cross every column's interval (0 when no
 /// straight line does, which is fine), or minus the widest gap between two obstacles (the halves cannot slide).
 fn evaluate(holes: &Region, dir: P2) -> (f64, f64, bool) {
-    let w = perp(dir);
-    let mut ws: Vec<f64> = holes
-        .iter()
-        .flatten()
-        .flatten()
-        .map(|p| dot(*p, w))
-        .collect();
-    ws.sort_by(f64::total_cmp);
-    ws.dedup_by(|a, b| (*a - *b).abs() < 1e-7);
-    let mut columns = Vec::with_capacity(ws.len() * 3);
-    for (i, &x) in ws.iter().enumerate() {
-        columns.push(x - 1e-6);
-        columns.push(x + 1e-6);
-        if let Some(&y) = ws.get(i + 1) {
-            columns.push((x + y) / 2.0);
-        }
-    }
+    let columns = columns(holes, dir);
     let (mut max_lo, mut min_hi, mut gap) = (f64::NEG_INFINITY, f64::INFINITY, 0.0f64);
     // The middles of the first and the last column (in the columns' order) the obstacles reach.
     let mut first: Option<(usize, f64)> = None;
@@ -100,6 +84,54 @@ fn evaluate(holes: &Region, dir: P2) -> (f64, f64, bool) {
         // No straight line crosses every column: meet the obstacles at their ends.
         (0.0, (first_mid.unwrap_or(0.0) + last_mid) / 2.0, false)
     }
+}
+
+/// Whether rib material lies between two obstacles, by more than [`SLIDE_TOLERANCE_MM`], in some line parallel
+/// to `dir`: exactly when [`evaluate`]'s margin is below `-SLIDE_TOLERANCE_MM`, found by a sweep that stops at
+/// the first such line.
+fn blocked_along(holes: &Region, dir: P2) -> bool {
+    let columns = columns(holes, dir);
+    region::parallel_line_intervals_until(holes, dir, &columns, |_, iv| {
+        iv.windows(2)
+            .any(|pair| pair[1].0 - pair[0].1 > SLIDE_TOLERANCE_MM)
+    })
+}
+
+/// Whether no split [`choose`] could make lets both halves slide free: its split's margin would be below
+/// `-SLIDE_TOLERANCE_MM`. That is so exactly when every direction it tries (`prefer` and every 15°) has rib
+/// material between two obstacles (the fallback is one of those directions), so it is found without the rest of
+/// the search, stopping at the first free direction.
+pub fn blocked(holes: &Region, prefer: Option<P2>) -> bool {
+    prefer
+        .into_iter()
+        .chain((0..12).map(|k| {
+            let a = (k as f64 * 15.0).to_radians();
+            [a.cos(), a.sin()]
+        }))
+        .all(|d| blocked_along(holes, d))
+}
+
+/// The lines [`evaluate`] looks along: just either side of every obstacle corner (across `dir`), and halfway
+/// between neighbouring ones.
+fn columns(holes: &Region, dir: P2) -> Vec<f64> {
+    let w = perp(dir);
+    let mut ws: Vec<f64> = holes
+        .iter()
+        .flatten()
+        .flatten()
+        .map(|p| dot(*p, w))
+        .collect();
+    ws.sort_by(f64::total_cmp);
+    ws.dedup_by(|a, b| (*a - *b).abs() < 1e-7);
+    let mut columns = Vec::with_capacity(ws.len() * 3);
+    for (i, &x) in ws.iter().enumerate() {
+        columns.push(x - 1e-6);
+        columns.push(x + 1e-6);
+        if let Some(&y) = ws.get(i + 1) {
+            columns.push((x + y) / 2.0);
+        }
+    }
+    columns
 }
 
 /// The obstacles swept along `dir` for `len` mm: every point that has an obstacle point behind it.
