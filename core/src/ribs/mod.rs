@@ -204,7 +204,7 @@ pub fn build(mesh: &Mesh, options: &RibOptions) -> (Vec<Rib>, Vec<Warning>) {
     let (lo, hi) = mesh.bounds();
     // Each plane's place is found on its own (side by side in the rayon pool the caller runs in), then the ribs
     // are taken in the planes' order.
-    let chosen: Vec<(String, RibPlane, Option<(Candidate, Split)>)> = planes(mesh, options)
+    let chosen: Vec<(String, RibPlane, Option<Placed>)> = planes(mesh, options)
         .into_par_iter()
         .map(|(name, plane)| {
             let c = place(mesh, &plane, options, auto, lo, hi);
@@ -277,7 +277,7 @@ fn place(
     auto: bool,
     lo: glam::DVec3,
     hi: glam::DVec3,
-) -> Option<(Candidate, Split)> {
+) -> Option<Placed> {
     let k = slice::index(plane.axis);
     let step = SHIFT_STEP * (hi[k] - lo[k]);
     let shifts: &[f64] = if auto {
@@ -304,6 +304,9 @@ fn place(
         (c, split)
     })
 }
+
+/// A rib plane's place taken, with its split.
+type Placed = (Candidate, Split);
 
 /// How far an evenly spaced rib moves per step when it looks for a better place, as a share of the mold's
 /// extent along its axis (up to three steps either way).
@@ -472,8 +475,16 @@ fn pieces_after_cut(
 ) -> (usize, usize) {
     let (ra, rb) = sides_reached(split, cut);
     (
-        if ra { pieces_on(after, &sides.0) } else { before.0 },
-        if rb { pieces_on(after, &sides.1) } else { before.1 },
+        if ra {
+            pieces_on(after, &sides.0)
+        } else {
+            before.0
+        },
+        if rb {
+            pieces_on(after, &sides.1)
+        } else {
+            before.1
+        },
     )
 }
 
@@ -519,8 +530,7 @@ fn cut_slots(ribs: &mut [Rib], width: f64) {
                     for m in candidates {
                         let cut_a = slot_rect(oi, di, m, p1 + ext, width);
                         let a = region::difference(&ribs[i].full, &cut_a);
-                        let ca =
-                            pieces_after_cut(&a, &ribs[i].split, &cut_a, &sides[i], count[i]);
+                        let ca = pieces_after_cut(&a, &ribs[i].split, &cut_a, &sides[i], count[i]);
                         // A place that cuts rib `i` apart is not taken unless it is the first tried (kept if
                         // no place keeps both whole): rib `j`'s cut need not be tried there.
                         if chosen.is_some() && total(ca) > total(count[i]) {
@@ -528,8 +538,7 @@ fn cut_slots(ribs: &mut [Rib], width: f64) {
                         }
                         let cut_b = slot_rect(oj, dj, q0 - ext, m, width);
                         let b = region::difference(&ribs[j].full, &cut_b);
-                        let cb =
-                            pieces_after_cut(&b, &ribs[j].split, &cut_b, &sides[j], count[j]);
+                        let cb = pieces_after_cut(&b, &ribs[j].split, &cut_b, &sides[j], count[j]);
                         let whole = total(ca) <= total(count[i]) && total(cb) <= total(count[j]);
                         if chosen.is_none() || whole {
                             chosen = Some((m, a, b, ca, cb));
