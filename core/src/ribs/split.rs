@@ -421,6 +421,58 @@ mod tests {
         least
     }
 
+    fn circle(c: P2, r: f64, n: usize) -> Vec<P2> {
+        (0..n)
+            .map(|k| {
+                let a = -(k as f64) / n as f64 * std::f64::consts::TAU;
+                [c[0] + r * a.cos(), c[1] + r * a.sin()]
+            })
+            .collect()
+    }
+
+    #[test]
+    fn blocked_says_what_the_whole_split_search_says() {
+        // Three round obstacles at the corners of a triangle, large enough that in every direction some column
+        // crosses two of them with rib material between: no split frees the halves. Two of them side by side:
+        // splits across the line through them do. One alone, or an oval, or none: always free.
+        let tri = |r: f64| -> Region {
+            (0..3)
+                .map(|k| {
+                    let a = k as f64 * std::f64::consts::TAU / 3.0 + 0.3;
+                    vec![circle([20.0 * a.cos(), 20.0 * a.sin()], r, 48)]
+                })
+                .collect()
+        };
+        let pair: Region = vec![
+            vec![circle([-15.0, 2.0], 6.0, 40)],
+            vec![circle([15.0, -1.0], 6.0, 40)],
+        ];
+        let oval: Region = vec![vec![(0..60)
+            .map(|k| {
+                let a = -(k as f64) / 60.0 * std::f64::consts::TAU;
+                [25.0 * a.cos(), 9.0 * a.sin()]
+            })
+            .collect()]];
+        let cases: Vec<(Region, Option<bool>)> = vec![
+            (tri(11.0), Some(true)),
+            (tri(3.0), None),
+            (pair, Some(false)),
+            (oval, Some(false)),
+            (vec![vec![circle([0.0, 0.0], 5.0, 32)]], Some(false)),
+            (Vec::new(), Some(false)),
+        ];
+        for (k, (holes, expect)) in cases.iter().enumerate() {
+            for prefer in [None, Some([0.0, 1.0])] {
+                let fallback = prefer.map(|_| [1.0, 0.0]);
+                let whole = choose(holes, prefer, fallback).margin < -SLIDE_TOLERANCE_MM;
+                assert_eq!(blocked(holes, prefer), whole, "case {k}, prefer {prefer:?}");
+                if let Some(e) = expect {
+                    assert_eq!(whole, *e, "case {k}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn halves_parting_at_an_obstacle_meet_it_at_a_right_angle_not_in_a_wedge() {
         // A round obstacle of radius 5 in a 40 mm rib, parted across x with the split line 3 mm beyond the
