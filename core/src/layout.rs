@@ -33,10 +33,12 @@ pub struct Placement {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LayoutError {
     /// A piece is larger than the usable sheet in every rotation.
-    #[error("piece {piece} is {excess:.1} mm too large for the usable sheet ({w:.1} × {h:.1} mm) in every rotation: scale the model down (--scale, --fit-size), use a larger sheet, or add seams (--seam-angle)")]
+    #[error("piece {piece} is {:.0} × {:.0} mm with its tabs, {excess:.1} mm too large for the usable sheet ({w:.1} × {h:.1} mm) in every rotation: scale the model down (--fit-size), use a larger sheet (--sheet), or add seams (--seam-angle)", size[0], size[1])]
     TooLarge {
         /// The piece.
         piece: String,
+        /// Its extent in its best rotation, mm, the longer side first.
+        size: [f64; 2],
         /// By how much, mm.
         excess: f64,
         /// Usable width, mm.
@@ -44,6 +46,11 @@ pub enum LayoutError {
         /// Usable height, mm.
         h: f64,
     },
+}
+
+/// A box's sides, the longer first.
+fn longer_first(e: DVec2) -> [f64; 2] {
+    [e.x.max(e.y), e.x.min(e.y)]
 }
 
 /// A bitmap of cells, row by row.
@@ -392,9 +399,10 @@ pub fn pack(
         let orientations = orientations(&shape.outline, usable, cell);
         if orientations.is_empty() {
             let hull = convex_hull(&shape.outline);
-            let (excess, _) = fit_excess(&hull, usable.x, usable.y);
+            let (excess, angle) = fit_excess(&hull, usable.x, usable.y);
             return Err(LayoutError::TooLarge {
                 piece: shape.id.clone(),
+                size: longer_first(extent_at(&hull, angle)),
                 excess,
                 w: usable.x,
                 h: usable.y,
@@ -416,9 +424,10 @@ pub fn pack(
                     Some(spot) => (page, spot),
                     None => {
                         let hull = convex_hull(&shape.outline);
-                        let (excess, _) = fit_excess(&hull, usable.x, usable.y);
+                        let (excess, angle) = fit_excess(&hull, usable.x, usable.y);
                         return Err(LayoutError::TooLarge {
                             piece: shape.id.clone(),
+                            size: longer_first(extent_at(&hull, angle)),
                             excess: excess.max(0.0),
                             w: usable.x,
                             h: usable.y,

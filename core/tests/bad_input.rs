@@ -443,12 +443,33 @@ fn a_hundred_thousand_group_names_import_in_one_pass() {
 }
 
 #[test]
-fn a_face_larger_than_the_sheet_says_by_how_much() {
-    let e = err("wide.obj", b"v 0 0 0\nv 600 0 0\nv 0 600 0\nf 1 2 3\n");
-    assert!(
-        e.contains("larger than the usable sheet") && e.contains("--scale"),
-        "{e}"
+fn a_face_larger_than_the_sheet_says_how_large_and_the_fit_size_that_works() {
+    // A 600 mm right triangle on the default Cameo 12 × 12 in sheet: 304.8 mm less 5 mm margins each side and
+    // 14 mm for tabs and spacing leaves 280.8 mm for a piece. It fits at 280.8 / 600 of its size; less 3 % and
+    // rounded down to ten millimetres, a fit size of 270 mm.
+    let wide = b"v 0 0 0\nv 600 0 0\nv 0 600 0\nf 1 2 3\n";
+    let e = err("wide.obj", wide);
+    assert_eq!(
+        e,
+        "the model is too large for the sheet: it is 600 × 600 × 0 mm, and one of its faces alone (face 1 of the \
+         file) is 600 × 600 mm, more than the 281 × 281 mm a piece can take on this sheet (the sheet less its \
+         margins and room for glue tabs). Scale the model down to a fit size of at most 270 mm (--fit-size), or \
+         use a larger sheet (--sheet)"
     );
+    assert!(!e.contains("face 0"), "{e}");
+    // The fit size it names works.
+    let fitted = Settings {
+        fit_size: Some(270.0),
+        ..Settings::default()
+    };
+    let out = generate("wide.obj", wide, &fitted).expect("the suggested fit size fits");
+    assert_eq!(out.report.sheets, 1);
+    // So does a larger sheet than the face: an 800 mm square one.
+    let large = Settings {
+        sheet: "800x800".into(),
+        ..Settings::default()
+    };
+    generate("wide.obj", wide, &large).expect("a larger sheet fits");
 }
 
 #[test]

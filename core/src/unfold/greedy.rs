@@ -8,7 +8,7 @@ use crate::geom::{
 };
 use crate::mesh::Mesh;
 use crate::pattern::Warning;
-use glam::DVec2;
+use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 use std::collections::BTreeSet;
 
@@ -154,15 +154,58 @@ fn check_faces_fit(
         if size.length() <= options.max_size.min_element() {
             continue;
         }
-        let (excess, _) = fit_excess(&convex_hull(pts), options.max_size.x, options.max_size.y);
+        let hull = convex_hull(pts);
+        let (w, h) = (options.max_size.x, options.max_size.y);
+        let (excess, angle) = fit_excess(&hull, w, h);
         if excess > 0.0 {
+            let e = extent_at(&hull, angle);
+            let mut lo = DVec3::splat(f64::INFINITY);
+            let mut hi = DVec3::splat(f64::NEG_INFINITY);
+            for p in &mesh.positions {
+                lo = lo.min(*p);
+                hi = hi.max(*p);
+            }
+            let model = (hi - lo).max(DVec3::ZERO);
             return Err(UnfoldError::FaceTooLarge {
                 face: mesh.faces[f].source,
                 excess,
+                face_size: [e.x.max(e.y), e.x.min(e.y)],
+                room: [w.max(h), w.min(h)],
+                model: model.to_array(),
+                fit_size: fitting_size(&hull, w, h, model.max_element()),
             });
         }
     }
     Ok(())
+}
+
+/// A fit size (the model's largest dimension, mm) at which a face whose flat hull is `hull` fits `w × h`, now
+/// that the model's largest dimension is `largest`: the largest scale that fits, found by bisection, less 3 % for
+/// what scaling changes around it (the compensation offset, the tabs), rounded down to whole millimetres (to ten
+/// from 100 mm). 0 when there is none.
+fn fitting_size(hull: &[DVec2], w: f64, h: f64, largest: f64) -> f64 {
+    if !largest.is_finite() || largest <= 0.0 {
+        return 0.0;
+    }
+    let fits = |s: f64| {
+        let scaled: Vec<DVec2> = hull.iter().map(|p| *p * s).collect();
+        fit_excess(&scaled, w, h).0 <= 0.0
+    };
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..50 {
+        let mid = 0.5 * (lo + hi);
+        if fits(mid) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let size = largest * lo * 0.97;
+    if size >= 100.0 {
+        (size / 10.0).floor() * 10.0
+    } else {
+        size.floor()
+    }
 }
 
 /// The faces on an edge, each with the corner where its side of the edge starts.

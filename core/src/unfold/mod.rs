@@ -93,14 +93,49 @@ pub struct Unfolding {
 /// Why unfolding failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum UnfoldError {
-    /// A single face is larger than the sheet.
-    #[error("face {face} of the mesh is {excess:.1} mm larger than the usable sheet in its best rotation: scale the model down (--scale, --fit-size) or use a larger sheet")]
+    /// A single face is larger than the sheet: the model is too large for it.
+    #[error(
+        "the model is too large for the sheet: it is {} mm, and one of its faces alone (face {} of the file) is \
+         {:.0} × {:.0} mm, more than the {:.0} × {:.0} mm a piece can take on this sheet (the sheet less its margins \
+         and room for glue tabs){}",
+        dims(model),
+        face + 1,
+        face_size[0],
+        face_size[1],
+        room[0],
+        room[1],
+        what_to_do(*fit_size)
+    )]
     FaceTooLarge {
-        /// The face's source index.
+        /// The face's source index (0-based, file order).
         face: usize,
         /// By how much, mm.
         excess: f64,
+        /// The face's extent in its best rotation, mm, the longer side first.
+        face_size: [f64; 2],
+        /// The room a piece has on the sheet, mm, the longer side first.
+        room: [f64; 2],
+        /// The model's size as it was unfolded (x, y, z), mm.
+        model: [f64; 3],
+        /// A fit size (largest dimension, mm) at which this face fits, rounded down; 0 when none is found.
+        fit_size: f64,
     },
+}
+
+/// `120 × 80 × 40`, whole millimetres.
+fn dims(v: &[f64; 3]) -> String {
+    format!("{:.0} × {:.0} × {:.0}", v[0], v[1], v[2])
+}
+
+fn what_to_do(fit_size: f64) -> String {
+    if fit_size >= 1.0 {
+        format!(
+            ". Scale the model down to a fit size of at most {fit_size:.0} mm (--fit-size), or use a larger sheet \
+             (--sheet)"
+        )
+    } else {
+        ". Scale the model down (--fit-size), or use a larger sheet (--sheet)".into()
+    }
 }
 
 /// Lays one face flat in its own plane: corners counter-clockwise seen from outside, first corner at the origin.
