@@ -485,7 +485,7 @@ fn child_work(request: &ChildRequest, bytes: &[u8]) -> ChildAnswer {
     };
     drop(mesh);
     made.report.import_s = import_s;
-    if let Err(r) = crate::limits::check_pattern(&made.pattern, &request.limits) {
+    if let Err(r) = crate::limits::check_made_pattern(&made.pattern, &request.limits) {
         return ChildAnswer::Refused(r);
     }
     let written = crate::files::Files::write_pattern_to(out, |w| made.pattern.write_json(w));

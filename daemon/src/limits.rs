@@ -118,13 +118,38 @@ pub fn check_faces(
 
 /// Checks a pattern's size before it is stored or planned: paths, points per path, points in all.
 pub fn check_pattern(pattern: &Pattern, limits: &WorkLimits) -> Result<(), Refusal> {
+    pattern_within(pattern, limits, None)
+}
+
+/// What to do about a pattern the daemon made that is over a limit: the same mesh with less detail makes fewer,
+/// larger pieces (so fewer paths and points), or the workshop raises the limit.
+const MADE_TOO_LARGE: &str = "choose less detail (detail coarse, or a larger max_deviation) for fewer, larger \
+                              pieces, or ask whoever runs the daemon to raise";
+
+/// [`check_pattern`] for a pattern made from a mesh: a refusal says what to choose instead.
+pub fn check_made_pattern(pattern: &Pattern, limits: &WorkLimits) -> Result<(), Refusal> {
+    pattern_within(pattern, limits, Some(MADE_TOO_LARGE))
+}
+
+/// The checks of [`check_pattern`]; `made` is the advice for a pattern made from a mesh (else a submitted
+/// pattern's).
+fn pattern_within(
+    pattern: &Pattern,
+    limits: &WorkLimits,
+    made: Option<&str>,
+) -> Result<(), Refusal> {
+    let advice = |key: &str, submitted: &str| match made {
+        Some(m) => format!(": {m} {key}"),
+        None => submitted.to_string(),
+    };
     let paths = pattern.paths.len() as u64;
     if paths > limits.max_pattern_paths {
         return Err(refuse(
             "pattern",
             format!(
-                "the pattern has {paths} paths; the limit is {} paths (limits.max_pattern_paths)",
-                limits.max_pattern_paths
+                "the pattern has {paths} paths; the limit is {} paths (limits.max_pattern_paths){}",
+                limits.max_pattern_paths,
+                advice("limits.max_pattern_paths", "")
             ),
         ));
     }
@@ -135,9 +160,9 @@ pub fn check_pattern(pattern: &Pattern, limits: &WorkLimits) -> Result<(), Refus
             return Err(refuse(
                 "pattern",
                 format!(
-                    "path {i} has {n} points; the limit is {} points a path (limits.max_path_points): simplify \
-                     the path",
-                    limits.max_path_points
+                    "path {i} has {n} points; the limit is {} points a path (limits.max_path_points){}",
+                    limits.max_path_points,
+                    advice("limits.max_path_points", ": simplify the path")
                 ),
             ));
         }
@@ -147,8 +172,9 @@ pub fn check_pattern(pattern: &Pattern, limits: &WorkLimits) -> Result<(), Refus
         return Err(refuse(
             "pattern",
             format!(
-                "the pattern has {total} points in all; the limit is {} points (limits.max_pattern_points)",
-                limits.max_pattern_points
+                "the pattern has {total} points in all; the limit is {} points (limits.max_pattern_points){}",
+                limits.max_pattern_points,
+                advice("limits.max_pattern_points", "")
             ),
         ));
     }
@@ -757,5 +783,52 @@ mod tests {
             err.message.contains("face 2 has 5000 corners")
                 && err.message.contains("max_face_corners")
         );
+    }
+
+    #[test]
+    fn a_made_pattern_over_a_limit_says_to_choose_less_detail_a_submitted_one_does_not() {
+        let cube = "v 0 0 0\nv 40 0 0\nv 40 40 0\nv 0 40 0\nv 0 0 40\nv 40 0 40\nv 40 40 40\nv 0 40 40\n\
+                    f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n";
+        let made = foldmold_core::generate("cube.obj", cube.as_bytes(), &Default::default())
+            .expect("a cube");
+        let paths = made.pattern.paths.len() as u64;
+        assert!(paths > 10, "{paths}");
+        let l = WorkLimits {
+            max_pattern_paths: 10,
+            ..limits()
+        };
+        let err = check_made_pattern(&made.pattern, &l).unwrap_err();
+        assert_eq!(err.field, "pattern");
+        assert_eq!(
+            err.message,
+            format!(
+                "the pattern has {paths} paths; the limit is 10 paths (limits.max_pattern_paths): choose less \
+                 detail (detail coarse, or a larger max_deviation) for fewer, larger pieces, or ask whoever runs \
+                 the daemon to raise limits.max_pattern_paths"
+            )
+        );
+        let err = check_pattern(&made.pattern, &l).unwrap_err();
+        assert_eq!(
+            err.message,
+            format!("the pattern has {paths} paths; the limit is 10 paths (limits.max_pattern_paths)")
+        );
+        let few_points = WorkLimits {
+            max_path_points: 2,
+            ..limits()
+        };
+        let err = check_made_pattern(&made.pattern, &few_points).unwrap_err();
+        assert!(
+            err.message.ends_with("(limits.max_path_points): choose less detail (detail coarse, or a larger \
+                                   max_deviation) for fewer, larger pieces, or ask whoever runs the daemon to \
+                                   raise limits.max_path_points"),
+            "{}",
+            err.message
+        );
+        assert!(check_pattern(&made.pattern, &few_points)
+            .unwrap_err()
+            .message
+            .ends_with(": simplify the path"));
+        // The defaults take it.
+        assert_eq!(check_made_pattern(&made.pattern, &limits()), Ok(()));
     }
 }

@@ -201,6 +201,46 @@ fn broken_inputs_fail_with_a_message_and_no_panic() {
 }
 
 #[test]
+fn a_model_far_too_large_for_its_sheet_says_how_large_and_what_fit_size_works() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cup.json");
+    let run = foldmold()
+        .arg("unfold")
+        .arg(example("cup.obj"))
+        .args(["--fit-size", "2000", "--sheet", "a4", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(!out.exists(), "nothing is written on failure");
+    assert!(
+        stderr.contains("the model is too large for the sheet: it is ") && !stderr.contains("face 0"),
+        "{stderr}"
+    );
+    // The fit size it names, then the sheet's own size, both work.
+    let said = stderr
+        .split("a fit size of at most ")
+        .nth(1)
+        .and_then(|t| t.split(" mm (--fit-size), or use a larger sheet (--sheet)").next())
+        .unwrap_or_else(|| panic!("no fit size in {stderr}"));
+    let fit: f64 = said.parse().unwrap_or_else(|_| panic!("{said}: {stderr}"));
+    assert!(fit > 100.0 && fit < 2000.0, "{stderr}");
+    let run = foldmold()
+        .arg("unfold")
+        .arg(example("cup.obj"))
+        .args(["--fit-size", &fit.to_string(), "--sheet", "a4", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "at the fit size it named ({fit} mm): {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
+
+#[test]
 fn a_file_that_cannot_be_written_is_named_with_what_to_do_and_nothing_is_left_behind() {
     let dir = tempfile::tempdir().unwrap();
     // A folder where the file should go: the pattern is written to the temporary file, the rename fails.

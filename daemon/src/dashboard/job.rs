@@ -477,7 +477,7 @@ fn lower_first(text: &str) -> String {
 /// A pattern maker's error in the words of the submit form: the command line's flags, which the form does not
 /// have, become what to do on the form.
 pub fn form_words(message: &str) -> String {
-    const WORDS: [(&str, &str); 11] = [
+    const WORDS: [(&str, &str); 12] = [
         (
             "detail coarse, or a larger max_deviation",
             "\u{201c}Detail\u{201d}: coarse",
@@ -492,6 +492,7 @@ pub fn form_words(message: &str) -> String {
         ("--no-compensation", "a thinner material"),
         ("--seam-angle", "another joint choice"),
         ("--open-faces", "a closed mesh"),
+        ("--sheet", "\u{201c}Sheet\u{201d}"),
     ];
     let mut out = message.to_string();
     for (flag, words) in WORDS {
@@ -935,6 +936,45 @@ mod tests {
         assert_eq!(
             form_words("too large: scale the model down (--scale, --fit-size) or use a larger sheet"),
             "too large: scale the model down (\u{201c}Fit to size (mm)\u{201d}) or use a larger sheet"
+        );
+    }
+
+    #[test]
+    fn a_model_too_large_for_its_sheet_is_told_in_the_forms_words() {
+        // The core's message for a face larger than the sheet (core/tests/bad_input.rs makes it).
+        let core = "the model is too large for the sheet: it is 600 × 600 × 0 mm, and one of its faces alone \
+                    (face 1 of the file) is 600 × 600 mm, more than the 281 × 281 mm a piece can take on this \
+                    sheet (the sheet less its margins and room for glue tabs). Scale the model down to a fit size \
+                    of at most 270 mm (--fit-size), or use a larger sheet (--sheet)";
+        let said = form_words(core);
+        assert!(!said.contains("--"), "{said}");
+        assert!(
+            said.ends_with(
+                "Scale the model down to a fit size of at most 270 mm (\u{201c}Fit to size (mm)\u{201d}), or use \
+                 a larger sheet (\u{201c}Sheet\u{201d})"
+            ),
+            "{said}"
+        );
+        // A pattern over the daemon's limit on paths (limits::check_made_pattern says it).
+        let paths = "the pattern has 117918 paths; the limit is 100000 paths (limits.max_pattern_paths): choose \
+                     less detail (detail coarse, or a larger max_deviation) for fewer, larger pieces, or ask \
+                     whoever runs the daemon to raise limits.max_pattern_paths";
+        assert!(
+            form_words(paths).contains(
+                "choose less detail (\u{201c}Detail\u{201d}: coarse) for fewer, larger pieces, or ask whoever"
+            ),
+            "{}",
+            form_words(paths)
+        );
+        // A piece too large for the sheet names the fields too.
+        let piece = "piece C is 300 × 120 mm with its tabs, 5.2 mm too large for the usable sheet (294.8 × 294.8 \
+                     mm) in every rotation: scale the model down (--fit-size), use a larger sheet (--sheet), or \
+                     add seams (--seam-angle)";
+        assert_eq!(
+            form_words(piece),
+            "piece C is 300 × 120 mm with its tabs, 5.2 mm too large for the usable sheet (294.8 × 294.8 mm) in \
+             every rotation: scale the model down (\u{201c}Fit to size (mm)\u{201d}), use a larger sheet \
+             (\u{201c}Sheet\u{201d}), or add seams (another joint choice)"
         );
     }
 
