@@ -863,6 +863,30 @@ async fn stopping_a_sheet_keeps_the_job_interrupted_and_says_who_and_why() {
         "{page}"
     );
     assert!(page.contains("Stopped by <strong>olga</strong>"), "{page}");
+    // One statement of what happened and what to do: not "waiting", an error box and "load a sheet" beside it.
+    assert!(
+        page.contains("load a Cameo 12 × 12 in sheet of chipboard, then start sheet 1 again below; or cancel \
+                       the job. It keeps its place: number 1 in sim-b's queue."),
+        "the sheet of a submitted pattern is the pattern's own: {page}"
+    );
+    for other in ["Waiting for", "The last cut did not start", "Ready to cut", "a —"] {
+        assert!(
+            !page.contains(other),
+            "an interrupted job's page also says {other:?}: {page}"
+        );
+    }
+    // The device panel marks it interrupted and says its sheet is partly cut.
+    let panel = op.get("/devices").await.body;
+    let section = panel
+        .split("data-device=\"sim-b\"")
+        .nth(1)
+        .and_then(|s| s.split("data-device=").next())
+        .unwrap_or_default();
+    assert!(
+        section.contains("<span class=\"badge s-interrupted\">interrupted</span>")
+            && section.contains("Sheet 1 is partly cut: take it off, load a fresh sheet."),
+        "{section}"
+    );
     // The job goes on: sheet 1 again, then a cancel through the API with a reason.
     let r = op
         .post(

@@ -2,7 +2,7 @@
 //! progress bar and time left, its error; for operators the pause, resume, cancel and reset buttons, and the jobs
 //! waiting to be cut, each a link to its start form.
 
-use super::job::{action_button, sheet_material, start_form, stop_controls};
+use super::job::{action_button, sheet_material, sheet_name, start_form, stop_controls};
 use super::page::{
     html_response, is_operator, job_name, job_progress, state_badge, Page, PageError, Section,
 };
@@ -43,12 +43,7 @@ async fn waiting(app: &State) -> Result<Vec<Job>, PageError> {
 
 /// A queue row's or a waiting job's sheet size and material: `A4 · cardstock`.
 fn sheet_words(job: &Job, summary: Option<&Summary>) -> String {
-    let size = job
-        .settings
-        .get("sheet")
-        .and_then(|v| v.as_str())
-        .map(sheets::sheet_label)
-        .unwrap_or_else(|| "—".into());
+    let size = sheets::sheet_label(&sheet_name(job, summary));
     let page = sheets::next_page(job);
     let material = sheet_material(job, summary, page);
     match job.pages {

@@ -34,6 +34,16 @@ fn setting<'a>(job: &'a Job, key: &str) -> Option<&'a serde_json::Value> {
     job.settings.get(key).filter(|v| !v.is_null())
 }
 
+/// The job's sheet: the one its settings asked for, or for a submitted pattern the pattern's own; `—` when
+/// neither is known.
+pub fn sheet_name(job: &Job, summary: Option<&Summary>) -> String {
+    match (setting(job, "sheet"), summary) {
+        (Some(serde_json::Value::String(s)), _) => s.clone(),
+        (_, Some(s)) if !s.sheet.is_empty() => s.sheet.clone(),
+        _ => "\u{2014}".into(),
+    }
+}
+
 fn setting_text(job: &Job, key: &str) -> String {
     match setting(job, key) {
         Some(serde_json::Value::String(s)) => s.clone(),
@@ -206,7 +216,7 @@ pub fn start_form(
     let pages = job.pages.unwrap_or(0);
     let page = next_page(job);
     let material = sheet_material(job, summary, page);
-    let sheet = setting_text(job, "sheet");
+    let sheet = sheet_name(job, summary);
     html! {
         form.op-action.stack.start-form method="post" action={ "/jobs/" (job.id) "/cut" } data-start-form=(job.id) {
             input type="hidden" name="device" value=(view.id);
@@ -393,7 +403,7 @@ pub fn action_button(job: i64, action: &str, label: &str, class: &str, back: &st
 /// What the job's state means for the maker and operator, in one plain statement with what to do.
 fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Markup {
     let pages = job.pages.unwrap_or(0);
-    let sheet = setting_text(job, "sheet");
+    let sheet = sheet_name(job, summary);
     html! {
         @match job.state {
             JobState::Queued => { div.alert.status role="status" { strong { "Waiting for a pattern maker" } "It starts as soon as one is free." } }
@@ -425,7 +435,8 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
                     // A stop by someone is said below (who, when, why); other interruptions say what happened.
                     @if let (Some(e), None) = (&job.error, &job.stop) { p { (e) } }
                     p { "What to do: take the partly cut sheet off the device, " (lower_first(&sheets::load_words(&sheet, &sheet_material(job, summary, page))))
-                        ", then start sheet " (page + 1) " again below; or cancel the job." }
+                        ", then start sheet " (page + 1) " again below; or cancel the job."
+                        @if let Some(slot) = &job.queue { " It keeps its place: number " (slot.position) " in " (slot.device) "'s queue." } }
                 }
             }
             JobState::Done => { div.alert.ok.status role="status" { strong { @if pages == 1 { "The sheet is cut" } @else { "All " (pages) " sheets are cut" } } "Fold and glue the pieces; the 3D view and the sheet previews show where each goes." } }
@@ -457,7 +468,8 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
             p.stopped-by data-stopped-by=(stop.by) { "Stopped by " strong { (stop.by) } " " (time_tag(&stop.at))
                 @if let Some(r) = &stop.reason { ": " (r) } }
         }
-        @if let Some(slot) = &job.queue {
+        // An interrupted job keeps its place in its device's queue: its own statement says what to do, once.
+        @if let (Some(slot), false) = (&job.queue, job.state == JobState::Interrupted) {
             div.alert.warn role="status" { strong { "Waiting for " (slot.device) } "Number " (slot.position) " in its cut queue." }
         }
         @if job.state == JobState::Ready {
@@ -685,7 +697,7 @@ fn body(
                 div { dt { "Owner" } dd { (job.owner) } }
                 div { dt { "Islands" } dd #islands-count { @if let Some(n) = islands { (n) } @else { "—" } } }
                 div { dt { "Device" } dd { (job.device.as_deref().unwrap_or("—")) } }
-                div { dt { "Sheet size" } dd { (sheets::sheet_label(&setting_text(job, "sheet"))) } }
+                div { dt { "Sheet size" } dd { (sheets::sheet_label(&sheet_name(job, summary))) } }
                 div { dt { "Joint" } dd { (setting_text(job, "joint").replace('_', " ")) } }
                 div { dt { "Ribs" } dd { (ribs_text(job)) } }
                 div { dt { "Submitted" } dd { (time_tag(&job.created_at)) } }

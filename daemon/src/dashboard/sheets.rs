@@ -39,6 +39,8 @@ pub struct Summary {
     pub material: String,
     /// The sheet's width and height, mm (so a preview keeps its place before it loads).
     pub sheet_mm: [f64; 2],
+    /// The sheet's name in the pattern (`a4`, `cameo-12x12`, `300x200`).
+    pub sheet: String,
 }
 
 impl Summary {
@@ -88,6 +90,7 @@ impl Summary {
             score_mm: pattern.length_of(PathKind::Score),
             material: main,
             sheet_mm: [pattern.sheet.width, pattern.sheet.height],
+            sheet: pattern.sheet.name.clone(),
         }
     }
 
@@ -151,6 +154,9 @@ pub fn next_page(job: &Job) -> i64 {
 /// "a sheet of kraft-board" style words for loading a sheet: `Load an A4 sheet of cardboard`.
 pub fn load_words(sheet: &str, material: &str) -> String {
     let size = sheet_label(sheet);
+    if size.is_empty() || size == "\u{2014}" {
+        return format!("Load a sheet of {material}");
+    }
     let article = match size.chars().next() {
         Some(c) if "AEIOUaeiou8".contains(c) => "an",
         _ => "a",
