@@ -69,9 +69,14 @@
     }, 120);
   }
 
-  // Someone in the middle of a confirmation or typing in a region keeps it as it is until they are done.
+  // Someone in the middle of a confirmation, typing in a region or with a box ticked that they have not sent yet
+  // (the "material loaded" tick of a start form) keeps it as it is until they are done.
   function busy(region) {
     if (region.querySelector("details.confirm[open]")) return true;
+    var boxes = region.querySelectorAll("form[method=post] input[type=checkbox]");
+    for (var i = 0; i < boxes.length; i++) {
+      if (boxes[i].checked !== boxes[i].defaultChecked) return true;
+    }
     var a = document.activeElement;
     return !!(a && region.contains(a) && /^(INPUT|TEXTAREA|SELECT)$/.test(a.tagName));
   }
@@ -91,7 +96,9 @@
         return r.ok ? r.text() : null;
       })
       .then(function (html) {
-        if (typeof html === "string") {
+        // The same HTML as last time is left in place: a control someone is reaching for stays the same element.
+        if (typeof html === "string" && html !== region.fmShown) {
+          region.fmShown = html;
           region.innerHTML = html;
           region.setAttribute("data-updated", String(Date.now()));
           document.dispatchEvent(new CustomEvent("foldmold:region", { detail: region }));

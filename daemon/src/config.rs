@@ -313,7 +313,7 @@ impl Default for Limits {
             generation_seconds: 300,
             max_faces: 250_000,
             max_face_corners: 1_000,
-            max_pattern_paths: 100_000,
+            max_pattern_paths: 250_000,
             max_path_points: 100_000,
             max_pattern_points: 5_000_000,
             max_render_pixels: 100_000_000,

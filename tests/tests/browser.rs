@@ -77,13 +77,22 @@ impl Drop for Driver {
 }
 
 async fn browser(driver: &Driver, chromium: &Path, profile: &Path) -> Client {
+    // WebGL on the CPU (SwiftShader), for the job page's 3D view.
+    browser_with(
+        driver,
+        chromium,
+        profile,
+        &["--enable-unsafe-swiftshader", "--use-angle=swiftshader"],
+    )
+    .await
+}
+
+/// A chromium session with `extra` flags besides the usual headless ones.
+async fn browser_with(driver: &Driver, chromium: &Path, profile: &Path, extra: &[&str]) -> Client {
     let args = [
         "--headless",
         "--no-sandbox",
         "--disable-gpu",
-        // WebGL on the CPU (SwiftShader), for the job page's 3D view.
-        "--enable-unsafe-swiftshader",
-        "--use-angle=swiftshader",
         "--disable-quic",
         "--no-first-run",
         "--disable-background-networking",
@@ -93,6 +102,7 @@ async fn browser(driver: &Driver, chromium: &Path, profile: &Path) -> Client {
         "--window-size=1280,900",
     ]
     .iter()
+    .chain(extra)
     .map(|s| s.to_string())
     .chain([format!("--user-data-dir={}", profile.display())])
     .collect::<Vec<_>>();
@@ -999,6 +1009,74 @@ async fn open(c: &Client, base: &str, path: &str) {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn without_webgl_the_job_page_says_so_and_keeps_its_flat_previews() {
+    let Some((chromium, chromedriver)) =
+        programs("without_webgl_the_job_page_says_so_and_keeps_its_flat_previews")
+    else {
+        return;
+    };
+    let d = TestDaemon::start(Options::default()).await;
+    let maker = d.token("ana", Role::Maker).await;
+    let ana = d.client(&maker);
+    let r = ana
+        .submit_mesh(
+            "cube.obj",
+            box_obj(40.0, 40.0, 40.0),
+            r#"{"sheet": "a4", "ribs": [0, 0, 1]}"#,
+        )
+        .await;
+    assert_eq!(r.status, 202, "{:?}", r.json);
+    let id = r.json["id"].as_i64().expect("job id");
+    let j = wait_state(&ana, id, &["ready", "failed"]).await;
+    assert_eq!(j["state"], "ready", "{j}");
+    let profile = tempfile::tempdir().expect("profile dir");
+    let driver = Driver::start(&chromedriver);
+    // No WebGL at all (a browser without it, or with it turned off).
+    let c = browser_with(
+        &driver,
+        &chromium,
+        profile.path(),
+        &["--disable-webgl", "--disable-3d-apis"],
+    )
+    .await;
+    c.set_window_size(390, 844).await.expect("phone size");
+    log_in(&c, &d.base, &maker).await;
+    open(&c, &d.base, &format!("/jobs/{id}")).await;
+    let seen = wait_js(
+        &c,
+        "the sheet previews",
+        "const imgs = [...document.querySelectorAll('.sheets img')];
+         if (!imgs.length || !imgs.every(i => i.complete && i.naturalWidth > 0)) return null;
+         const b = document.querySelector('#model3d');
+         return [b.dataset.noWebgl || '', b.hidden, document.querySelector('.no3d')?.textContent || '', imgs.length,
+                 !!window.__foldmold3d, document.querySelectorAll('button.piece').length];",
+    )
+    .await;
+    assert_eq!(seen[0], "1", "{seen}");
+    assert_eq!(seen[1], true, "no empty 3D box: {seen}");
+    assert!(
+        seen[2]
+            .as_str()
+            .is_some_and(|t| t.contains("no WebGL") && t.contains("sheet previews")),
+        "{seen}"
+    );
+    assert_eq!(seen[3], j["pages"], "every sheet's preview: {seen}");
+    assert_eq!(seen[4], false, "{seen}");
+    assert!(seen[5].as_u64().unwrap_or(0) > 0, "the pieces are still named: {seen}");
+    // A piece's button does nothing harmful without the view.
+    c.find(Locator::Css("button.piece"))
+        .await
+        .expect("a piece button")
+        .click()
+        .await
+        .expect("tap it");
+    no_overflow(&c, "the job page without WebGL").await;
+    shoot(&c, "job-no-webgl-phone.png").await;
+    c.close().await.expect("close the browser");
+    drop(driver);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn every_page_has_touch_targets_of_44_px_on_a_phone() {
     let Some((chromium, chromedriver)) =
         programs("every_page_has_touch_targets_of_44_px_on_a_phone")
@@ -1185,9 +1263,94 @@ async fn both_sizes(c: &Client, base: &str, path: &str, name: &str, small: &mut 
     c.set_window_size(390, 844).await.expect("phone size");
     open(c, base, path).await;
     no_overflow(c, &format!("{path} ({name}) on a phone")).await;
+    // The downloads come right after the job's state and numbers (they were once ~7,500 px down, after the
+    // warnings): within the first two screens.
+    let pdf = js(
+        c,
+        "const a = document.querySelector('a[download]'); return a ? a.getBoundingClientRect().top + scrollY : null;",
+    )
+    .await;
+    if let Some(top) = pdf.as_f64() {
+        assert!(top < 2.0 * 844.0, "{path} ({name}): the downloads are {top} px down");
+    }
     shoot(c, &format!("walk-{name}-phone.png")).await;
     small.extend(touch_targets(c, &format!("{path} ({name})")).await);
+    if name == "spot" {
+        // The page's first three screens at once: its state, numbers, downloads and the 3D view (for the README).
+        c.set_window_size(390, 1540).await.expect("a tall phone");
+        open(c, base, path).await;
+        turn_3d(c, -60.0, 45.0, 2).await;
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        shoot(c, &format!("walk-{name}-phone-tall.png")).await;
+    }
     c.set_window_size(1280, 800).await.expect("laptop size");
+}
+
+/// Asserts that the submit form's fields line up: in each row of a `.grid-form`, the labels' tops, the boxes' tops
+/// and the boxes' heights are the same.
+async fn form_lines_up(c: &Client, what: &str) {
+    let rows = js(
+        c,
+        "const rows = [];
+         for (const g of document.querySelectorAll('.grid-form')) {
+           // Fields side by side overlap vertically: they are one row of the grid.
+           const fields = [...g.querySelectorAll(':scope > .field')].map(f => [f, f.getBoundingClientRect()]).sort((a, b) => a[1].top - b[1].top);
+           let row = null, bottom = -Infinity;
+           for (const [f, r] of fields) {
+             if (r.top >= bottom - 1) { row = []; rows.push(row); }
+             bottom = Math.max(bottom, r.bottom);
+             const box = f.querySelector('select, input').getBoundingClientRect();
+             row.push([f.querySelector('label').textContent, Math.round(box.top), Math.round(box.height)]);
+           }
+         }
+         return rows;",
+    )
+    .await;
+    let rows = rows.as_array().expect("rows").clone();
+    assert!(rows.len() >= 2, "{what}: {rows:?}");
+    let mut wide = false;
+    for row in &rows {
+        let row = row.as_array().expect("a row");
+        wide |= row.len() > 1;
+        for f in row {
+            assert!(
+                (f[1].as_i64().unwrap_or(0) - row[0][1].as_i64().unwrap_or(0)).abs() <= 1
+                    && f[2] == row[0][2],
+                "{what}: the fields of a row do not line up: {row:?}"
+            );
+        }
+    }
+    // On a laptop several fields share a row (so the check above compares something).
+    if what == "laptop" {
+        assert!(wide, "{what}: one field a row: {rows:?}");
+    }
+}
+
+/// The 3D view's canvas as a short fingerprint: its share of non-white pixels and a sum of their positions.
+const CANVAS_INK: &str = "const cv = document.querySelector('#model3d canvas');
+     const c2 = document.createElement('canvas'); c2.width = cv.width; c2.height = cv.height;
+     const x = c2.getContext('2d'); x.drawImage(cv, 0, 0);
+     const d = x.getImageData(0, 0, c2.width, c2.height).data; let ink = 0, at = 0;
+     for (let i = 0; i < d.length; i += 4) if (d[i] < 240 || d[i + 1] < 240 || d[i + 2] < 240) { ink++; at += (i / 4) % 997; }
+     return [ink, at];";
+
+/// Drags across the 3D view by `(dx, dy)` CSS px from its centre (turning the model), then zooms in `zoom_in`
+/// wheel steps.
+async fn turn_3d(c: &Client, dx: f64, dy: f64, zoom_in: u32) {
+    js(
+        c,
+        &format!(
+            "const cv = document.querySelector('#model3d canvas'); const r = cv.getBoundingClientRect();
+             const x = r.left + r.width / 2, y = r.top + r.height / 2;
+             const o = (cx, cy) => ({{ clientX: cx, clientY: cy, pointerId: 9, bubbles: true, isPrimary: true }});
+             cv.dispatchEvent(new PointerEvent('pointerdown', o(x, y)));
+             for (let k = 1; k <= 10; k++) cv.dispatchEvent(new PointerEvent('pointermove', o(x + {dx} * k / 10, y + {dy} * k / 10)));
+             cv.dispatchEvent(new PointerEvent('pointerup', o(x + {dx}, y + {dy})));
+             for (let k = 0; k < {zoom_in}; k++) cv.dispatchEvent(new WheelEvent('wheel', {{ deltaY: -100, bubbles: true, cancelable: true }}));
+             return true;"
+        ),
+    )
+    .await;
 }
 
 /// Dispatches a tap (pointer down and up) at `(x, y)` CSS px from the 3D view's top-left.
@@ -1248,18 +1411,36 @@ async fn start_from_panel(c: &Client, base: &str, device: &str, job: i64, first:
     assert!(!load.contains(" a a") && !load.contains(" a4 "), "{words}");
     no_overflow(c, &format!("the start form of job {job} on {device}")).await;
     shoot(c, shot).await;
-    c.find(Locator::Css(&format!("{form} input[name=material_loaded]")))
-        .await
-        .expect("material loaded")
-        .click()
-        .await
-        .expect("tick");
-    c.find(Locator::Css(&format!("{form} button[type=submit]")))
-        .await
-        .expect("start")
-        .click()
-        .await
-        .expect("start");
+    click_fresh(c, &format!("{form} input[name=material_loaded]")).await;
+    // Ticked, the form stays as it is while the panel follows the workshop live.
+    assert_eq!(
+        js(
+            c,
+            &format!("return document.querySelector(\"{form} input[name=material_loaded]\").checked;")
+        )
+        .await,
+        true
+    );
+    click_fresh(c, &format!("{form} button[type=submit]")).await;
+}
+
+/// Clicks what `css` finds; when a live update replaced it between finding and clicking (a person's click would
+/// have landed on the new one), finds it again.
+async fn click_fresh(c: &Client, css: &str) {
+    for _ in 0..5 {
+        let e = c
+            .find(Locator::Css(css))
+            .await
+            .unwrap_or_else(|e| panic!("{css}: {e}"));
+        match e.click().await {
+            Ok(_) => return,
+            Err(e) if format!("{e:?}").contains("StaleElementReference") => {
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+            Err(e) => panic!("click {css}: {e}"),
+        }
+    }
+    panic!("{css} was replaced five times in a row");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -1272,8 +1453,7 @@ async fn a_workshop_day_with_the_examples_and_real_models_on_a_laptop_and_a_phon
     // A quick cutter for sheet after sheet, and a slow one whose cut is still running when it is stopped.
     let d = TestDaemon::start(Options {
         sims: vec![("cutter".into(), 400.0), ("slow".into(), 3.0)],
-        // The ogre with every face has 117,918 paths, over the default limit of 100,000.
-        toml: "[limits]\nmax_pattern_paths = 200000\n".into(),
+        // The default limits: the ogre with every face (117,918 paths) is within them.
         ..Options::default()
     })
     .await;
@@ -1300,6 +1480,16 @@ async fn a_workshop_day_with_the_examples_and_real_models_on_a_laptop_and_a_phon
 
     // The maker, on a laptop: the examples and two real models through the form.
     log_in(&c, &d.base, &maker).await;
+    // The form's fields line up, row by row (their boxes side by side, whether a field has a hint under it or not),
+    // at a laptop's, a tablet's and a phone's width.
+    for (w, h, name) in [(1280, 800, "laptop"), (820, 1180, "tablet"), (390, 844, "phone")] {
+        c.set_window_size(w, h).await.expect("size");
+        open(&c, &d.base, "/submit").await;
+        form_lines_up(&c, name).await;
+        no_overflow(&c, &format!("the submit form on a {name}")).await;
+        shoot(&c, &format!("walk-submit-{name}.png")).await;
+    }
+    c.set_window_size(1280, 800).await.expect("laptop size");
     if let Some(id) = ogre {
         // While the large model is being made, its bar moves (it is not an empty bar).
         open(&c, &d.base, &format!("/jobs/{id}")).await;
@@ -1362,6 +1552,29 @@ async fn a_workshop_day_with_the_examples_and_real_models_on_a_laptop_and_a_phon
         .await;
         assert_eq!(view, "drawn", "{name}");
     }
+
+    // The cow in 3D on a laptop: a drag turns it (to face the front: the scans stand on Y), the wheel zooms; the
+    // README's picture of the 3D view, with the sheets' previews loaded under it.
+    c.set_window_size(1280, 1250).await.expect("a tall laptop window");
+    open(&c, &d.base, &format!("/jobs/{spot}")).await;
+    let before = js(&c, CANVAS_INK).await;
+    turn_3d(&c, -60.0, 45.0, 4).await;
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let after = js(&c, CANVAS_INK).await;
+    assert_ne!(before, after, "a drag turns the model");
+    js(
+        &c,
+        "document.querySelector('#model3d').scrollIntoView({ block: 'start' }); scrollBy(0, -60); return true;",
+    )
+    .await;
+    wait_js(
+        &c,
+        "the previews in view to load",
+        "return [...document.querySelectorAll('.sheets img')].filter(i => i.getBoundingClientRect().top < innerHeight)
+             .every(i => i.complete && i.naturalWidth > 0);",
+    )
+    .await;
+    shoot(&c, "walk-spot-3d-front-laptop.png").await;
 
     // The cup's ribs in 3D: a rib picked on its sheet is shown on the model, a rib tapped on the model marks its
     // sheet.
@@ -1476,6 +1689,15 @@ async fn a_workshop_day_with_the_examples_and_real_models_on_a_laptop_and_a_phon
     let said = said.as_str().unwrap_or_default().to_string();
     assert!(!said.contains("--"), "no command-line words: {said}");
     assert!(said.contains("The model as uploaded is"), "{said}");
+    // What is too large and what to do, in the form's words (not "face 0 of the mesh").
+    assert!(
+        said.contains("The model is too large for the sheet: it is ")
+            && said.contains("a piece can take on this sheet")
+            && said.contains("Scale the model down to a fit size of at most ")
+            && said.contains("mm (\u{201c}Fit to size (mm)\u{201d}), or use a larger sheet (\u{201c}Sheet\u{201d})")
+            && !said.contains("face 0"),
+        "{said}"
+    );
     c.find(Locator::Css("a[data-owner-action=edit]"))
         .await
         .expect("edit and resubmit")
@@ -1586,6 +1808,23 @@ async fn a_workshop_day_with_the_examples_and_real_models_on_a_laptop_and_a_phon
     small.extend(touch_targets(&c, "/devices (cutting)").await);
     open(&c, &d.base, "/devices").await;
     shoot(&c, "walk-cutting-phone.png").await;
+    // The queue on a laptop while the cow is cut, its bar moving (the README's picture of the dashboard: a
+    // window tall enough for every row).
+    c.set_window_size(1280, 1330).await.expect("laptop size");
+    open(&c, &d.base, "/").await;
+    wait_js(
+        &c,
+        "the cow's bar and time left in the queue",
+        &format!(
+            "const b = document.querySelector(\"tr[data-job='{spot}'] [data-progress-job]\");
+             return b && Number(b.dataset.progress) > 0.02 && (b.querySelector('.left')?.textContent || '').includes('left');"
+        ),
+    )
+    .await;
+    no_overflow(&c, "the queue while the cow is cut").await;
+    shoot(&c, "walk-queue-cutting-laptop.png").await;
+    c.set_window_size(390, 844).await.expect("phone size");
+    open(&c, &d.base, "/devices").await;
     c.find(Locator::Css(
         "section[data-device='slow'] summary[data-action='stop-sheet']",
     ))
@@ -1649,6 +1888,13 @@ async fn a_workshop_day_with_the_examples_and_real_models_on_a_laptop_and_a_phon
         c.set_window_size(size.0, size.1).await.expect("size");
         open(&c, &d.base, "/").await;
         no_overflow(&c, &format!("the queue on a {name}")).await;
+        // The ogre is on one sheet: "0 of 1 sheet cut", not "sheets".
+        let text = js(&c, "return document.querySelector('main').textContent;").await;
+        let text = text.as_str().unwrap_or_default();
+        assert!(
+            text.contains("0 of 1 sheet cut") && !text.contains(" of 1 sheets"),
+            "{text}"
+        );
         shoot(&c, &format!("walk-queue-{name}.png")).await;
         open(&c, &d.base, "/devices").await;
         no_overflow(&c, &format!("the panel on a {name}")).await;

@@ -192,7 +192,7 @@ async fn a_generation_past_its_time_is_stopped_its_output_discarded_and_the_work
 async fn hostile_patterns_are_refused_before_they_are_stored_or_planned() {
     let d = daemon("").await;
     let ana = d.client(&d.token("ana", Role::Maker).await);
-    // 300,000 paths (the default limit is 100,000): refused when the count passes the limit, while reading.
+    // 300,000 paths (the default limit is 250,000): refused when the count passes the limit, while reading.
     let mut p = squares_pattern(1, 40.0);
     let path = json!({ "page": 0, "kind": "score", "piece": "P0", "closed": false, "points": [[30.0, 30.0], [40.0, 40.0]] });
     p["paths"] = Value::Array(vec![path.clone(); 300_000]);
@@ -201,14 +201,14 @@ async fn hostile_patterns_are_refused_before_they_are_stored_or_planned() {
     assert_eq!(r.json["field"], "pattern");
     let msg = r.json["message"].as_str().unwrap();
     assert!(
-        msg.contains("more than 100000 paths") && msg.contains("limits.max_pattern_paths"),
+        msg.contains("more than 250000 paths") && msg.contains("limits.max_pattern_paths"),
         "{msg}"
     );
     healthy(&d).await;
-    // The reading stops at the limit: a document cut off after its 100,001st path is refused for the limit (a
+    // The reading stops at the limit: a document cut off after its 250,001st path is refused for the limit (a
     // parse of the whole text would have said it is cut off).
     let mut p = squares_pattern(1, 40.0);
-    p["paths"] = Value::Array(vec![path.clone(); 100_001]);
+    p["paths"] = Value::Array(vec![path.clone(); 250_001]);
     let mut body = serde_json::to_vec(&json!({ "pattern": p })).unwrap();
     let cut = body.len() - 200;
     body.truncate(cut);
@@ -228,12 +228,12 @@ async fn hostile_patterns_are_refused_before_they_are_stored_or_planned() {
     // Pieces are bounded as paths are.
     let mut p = squares_pattern(1, 40.0);
     let piece = p["pieces"][0].clone();
-    p["pieces"] = Value::Array(vec![piece; 100_001]);
+    p["pieces"] = Value::Array(vec![piece; 250_001]);
     let r = ana.submit_pattern(p).await;
     assert_eq!(r.status, 422, "{:?}", r.json);
     let msg = r.json["message"].as_str().unwrap();
     assert!(
-        msg.contains("more than 100000 pieces") && msg.contains("limits.max_pattern_paths"),
+        msg.contains("more than 250000 pieces") && msg.contains("limits.max_pattern_paths"),
         "{msg}"
     );
     healthy(&d).await;

@@ -286,7 +286,8 @@ pub fn stop_controls(job: &Job, viewer: &Person, back: &str, open: Option<&str>)
     let cut = job.pages_cut;
     let action = format!("/jobs/{}/cancel", job.id);
     let cut_words = if pages > 0 {
-        format!(" {cut} of {pages} sheets are cut; they stay cut, the rest will not be.")
+        let are = if pages == 1 { "sheet is" } else { "sheets are" };
+        format!(" {cut} of {pages} {are} cut; they stay cut, the rest will not be.")
     } else {
         String::new()
     };
@@ -443,7 +444,7 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
             JobState::Failed => {
                 div.alert.error.status role="alert" {
                     strong { "The pattern could not be made" }
-                    @if let Some(e) = &job.error { p.error-words { (form_words(e)) } }
+                    @if let Some(e) = &job.error { p.error-words { (upper_first(&form_words(e))) } }
                     @if let Some([x, y, z]) = size {
                         @let fit = setting(job, "fit_size").and_then(|v| v.as_f64());
                         p.model-size { "The model as uploaded is " (format!("{x:.1} × {y:.1} × {z:.1}")) " (file units, read as mm)"
@@ -460,7 +461,7 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
                     } @else {
                         strong { "Cancelled" }
                     }
-                    @if pages > 0 { p { (job.pages_cut) " of " (pages) " sheets had been cut." } }
+                    @if pages > 0 { p { (job.pages_cut) " of " (pages) @if pages == 1 { " sheet had" } @else { " sheets had" } " been cut." } }
                 }
             }
         }
@@ -476,6 +477,14 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
             @if let Some(e) = &job.error { div.alert.error role="alert" { strong { "The last cut did not start" } (e) } }
         }
     }
+}
+
+/// `the model is …` → `The model is …`: a message from the pattern maker as a sentence on the page.
+fn upper_first(text: &str) -> String {
+    let mut c = text.chars();
+    c.next().map_or_else(String::new, |f| {
+        f.to_uppercase().collect::<String>() + c.as_str()
+    })
 }
 
 /// `Load an A4 sheet` → `load an A4 sheet`: only the first letter (the sheet's name keeps its capitals).

@@ -172,9 +172,9 @@ fn table(jobs: &[Job], total: i64, filters: &Filters) -> Markup {
                                 @match job.state {
                                     JobState::Generating | JobState::Cutting => (job_progress(job)),
                                     JobState::Ready | JobState::Interrupted => {
-                                        @if let Some(p) = job.pages { (job.pages_cut) " of " (p) " sheets cut" }
+                                        @if let Some(p) = job.pages { (job.pages_cut) " of " (p) @if p == 1 { " sheet cut" } @else { " sheets cut" } }
                                     }
-                                    JobState::Done => { @if let Some(p) = job.pages { "all " (p) " sheets cut" } }
+                                    JobState::Done => { @if let Some(p) = job.pages { @if p == 1 { "the sheet is cut" } @else { "all " (p) " sheets cut" } } }
                                     _ => { "—" }
                                 }
                             }
