@@ -274,7 +274,8 @@ fn compensation_never_makes_a_pattern_too_large_that_fits_without_it() {
     };
     let e = generate("wide.obj", obj.as_bytes(), &exact).unwrap_err();
     assert!(
-        e.to_string().contains("the model is too large for the sheet"),
+        e.to_string()
+            .contains("the model is too large for the sheet"),
         "{e}"
     );
     // A box that fits with the offset keeps it.

@@ -123,7 +123,8 @@ pub fn check_pattern(pattern: &Pattern, limits: &WorkLimits) -> Result<(), Refus
 
 /// What to do about a pattern the daemon made that is over a limit: the same mesh with less detail makes fewer,
 /// larger pieces (so fewer paths and points), or the workshop raises the limit.
-const MADE_TOO_LARGE: &str = "choose less detail (detail coarse, or a larger max_deviation) for fewer, larger \
+const MADE_TOO_LARGE: &str =
+    "choose less detail (detail coarse, or a larger max_deviation) for fewer, larger \
                               pieces, or ask whoever runs the daemon to raise";
 
 /// [`check_pattern`] for a pattern made from a mesh: a refusal says what to choose instead.
@@ -787,7 +788,8 @@ mod tests {
 
     #[test]
     fn a_made_pattern_over_a_limit_says_to_choose_less_detail_a_submitted_one_does_not() {
-        let cube = "v 0 0 0\nv 40 0 0\nv 40 40 0\nv 0 40 0\nv 0 0 40\nv 40 0 40\nv 40 40 40\nv 0 40 40\n\
+        let cube =
+            "v 0 0 0\nv 40 0 0\nv 40 40 0\nv 0 40 0\nv 0 0 40\nv 40 0 40\nv 40 40 40\nv 0 40 40\n\
                     f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n";
         let made = foldmold_core::generate("cube.obj", cube.as_bytes(), &Default::default())
             .expect("a cube");
@@ -810,7 +812,9 @@ mod tests {
         let err = check_pattern(&made.pattern, &l).unwrap_err();
         assert_eq!(
             err.message,
-            format!("the pattern has {paths} paths; the limit is 10 paths (limits.max_pattern_paths)")
+            format!(
+                "the pattern has {paths} paths; the limit is 10 paths (limits.max_pattern_paths)"
+            )
         );
         let few_points = WorkLimits {
             max_path_points: 2,

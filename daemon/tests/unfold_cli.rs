@@ -215,14 +215,18 @@ fn a_model_far_too_large_for_its_sheet_says_how_large_and_what_fit_size_works() 
     assert_eq!(run.status.code(), Some(1), "{stderr}");
     assert!(!out.exists(), "nothing is written on failure");
     assert!(
-        stderr.contains("the model is too large for the sheet: it is ") && !stderr.contains("face 0"),
+        stderr.contains("the model is too large for the sheet: it is ")
+            && !stderr.contains("face 0"),
         "{stderr}"
     );
     // The fit size it names, then the sheet's own size, both work.
     let said = stderr
         .split("a fit size of at most ")
         .nth(1)
-        .and_then(|t| t.split(" mm (--fit-size), or use a larger sheet (--sheet)").next())
+        .and_then(|t| {
+            t.split(" mm (--fit-size), or use a larger sheet (--sheet)")
+                .next()
+        })
         .unwrap_or_else(|| panic!("no fit size in {stderr}"));
     let fit: f64 = said.parse().unwrap_or_else(|_| panic!("{said}: {stderr}"));
     assert!(fit > 100.0 && fit < 2000.0, "{stderr}");

@@ -1062,7 +1062,10 @@ async fn without_webgl_the_job_page_says_so_and_keeps_its_flat_previews() {
     );
     assert_eq!(seen[3], j["pages"], "every sheet's preview: {seen}");
     assert_eq!(seen[4], false, "{seen}");
-    assert!(seen[5].as_u64().unwrap_or(0) > 0, "the pieces are still named: {seen}");
+    assert!(
+        seen[5].as_u64().unwrap_or(0) > 0,
+        "the pieces are still named: {seen}"
+    );
     // A piece's button does nothing harmful without the view.
     c.find(Locator::Css("button.piece"))
         .await
@@ -1271,7 +1274,10 @@ async fn both_sizes(c: &Client, base: &str, path: &str, name: &str, small: &mut 
     )
     .await;
     if let Some(top) = pdf.as_f64() {
-        assert!(top < 2.0 * 844.0, "{path} ({name}): the downloads are {top} px down");
+        assert!(
+            top < 2.0 * 844.0,
+            "{path} ({name}): the downloads are {top} px down"
+        );
     }
     shoot(c, &format!("walk-{name}-phone.png")).await;
     small.extend(touch_targets(c, &format!("{path} ({name})")).await);
@@ -1416,7 +1422,9 @@ async fn start_from_panel(c: &Client, base: &str, device: &str, job: i64, first:
     assert_eq!(
         js(
             c,
-            &format!("return document.querySelector(\"{form} input[name=material_loaded]\").checked;")
+            &format!(
+                "return document.querySelector(\"{form} input[name=material_loaded]\").checked;"
+            )
         )
         .await,
         true
@@ -1482,7 +1490,11 @@ async fn a_workshop_day_with_the_examples_and_real_models_on_a_laptop_and_a_phon
     log_in(&c, &d.base, &maker).await;
     // The form's fields line up, row by row (their boxes side by side, whether a field has a hint under it or not),
     // at a laptop's, a tablet's and a phone's width.
-    for (w, h, name) in [(1280, 800, "laptop"), (820, 1180, "tablet"), (390, 844, "phone")] {
+    for (w, h, name) in [
+        (1280, 800, "laptop"),
+        (820, 1180, "tablet"),
+        (390, 844, "phone"),
+    ] {
         c.set_window_size(w, h).await.expect("size");
         open(&c, &d.base, "/submit").await;
         form_lines_up(&c, name).await;
@@ -1555,7 +1567,9 @@ async fn a_workshop_day_with_the_examples_and_real_models_on_a_laptop_and_a_phon
 
     // The cow in 3D on a laptop: a drag turns it (to face the front: the scans stand on Y), the wheel zooms; the
     // README's picture of the 3D view, with the sheets' previews loaded under it.
-    c.set_window_size(1280, 1250).await.expect("a tall laptop window");
+    c.set_window_size(1280, 1250)
+        .await
+        .expect("a tall laptop window");
     open(&c, &d.base, &format!("/jobs/{spot}")).await;
     let before = js(&c, CANVAS_INK).await;
     turn_3d(&c, -60.0, 45.0, 4).await;

@@ -869,7 +869,12 @@ async fn stopping_a_sheet_keeps_the_job_interrupted_and_says_who_and_why() {
                        the job. It keeps its place: number 1 in sim-b's queue."),
         "the sheet of a submitted pattern is the pattern's own: {page}"
     );
-    for other in ["Waiting for", "The last cut did not start", "Ready to cut", "a —"] {
+    for other in [
+        "Waiting for",
+        "The last cut did not start",
+        "Ready to cut",
+        "a —",
+    ] {
         assert!(
             !page.contains(other),
             "an interrupted job's page also says {other:?}: {page}"
