@@ -34,6 +34,16 @@ fn setting<'a>(job: &'a Job, key: &str) -> Option<&'a serde_json::Value> {
     job.settings.get(key).filter(|v| !v.is_null())
 }
 
+/// The job's sheet: the one its settings asked for, or for a submitted pattern the pattern's own; `—` when
+/// neither is known.
+pub fn sheet_name(job: &Job, summary: Option<&Summary>) -> String {
+    match (setting(job, "sheet"), summary) {
+        (Some(serde_json::Value::String(s)), _) => s.clone(),
+        (_, Some(s)) if !s.sheet.is_empty() => s.sheet.clone(),
+        _ => "\u{2014}".into(),
+    }
+}
+
 fn setting_text(job: &Job, key: &str) -> String {
     match setting(job, key) {
         Some(serde_json::Value::String(s)) => s.clone(),
@@ -206,7 +216,7 @@ pub fn start_form(
     let pages = job.pages.unwrap_or(0);
     let page = next_page(job);
     let material = sheet_material(job, summary, page);
-    let sheet = setting_text(job, "sheet");
+    let sheet = sheet_name(job, summary);
     html! {
         form.op-action.stack.start-form method="post" action={ "/jobs/" (job.id) "/cut" } data-start-form=(job.id) {
             input type="hidden" name="device" value=(view.id);
@@ -276,7 +286,8 @@ pub fn stop_controls(job: &Job, viewer: &Person, back: &str, open: Option<&str>)
     let cut = job.pages_cut;
     let action = format!("/jobs/{}/cancel", job.id);
     let cut_words = if pages > 0 {
-        format!(" {cut} of {pages} sheets are cut; they stay cut, the rest will not be.")
+        let are = if pages == 1 { "sheet is" } else { "sheets are" };
+        format!(" {cut} of {pages} {are} cut; they stay cut, the rest will not be.")
     } else {
         String::new()
     };
@@ -393,7 +404,7 @@ pub fn action_button(job: i64, action: &str, label: &str, class: &str, back: &st
 /// What the job's state means for the maker and operator, in one plain statement with what to do.
 fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Markup {
     let pages = job.pages.unwrap_or(0);
-    let sheet = setting_text(job, "sheet");
+    let sheet = sheet_name(job, summary);
     html! {
         @match job.state {
             JobState::Queued => { div.alert.status role="status" { strong { "Waiting for a pattern maker" } "It starts as soon as one is free." } }
@@ -425,14 +436,15 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
                     // A stop by someone is said below (who, when, why); other interruptions say what happened.
                     @if let (Some(e), None) = (&job.error, &job.stop) { p { (e) } }
                     p { "What to do: take the partly cut sheet off the device, " (lower_first(&sheets::load_words(&sheet, &sheet_material(job, summary, page))))
-                        ", then start sheet " (page + 1) " again below; or cancel the job." }
+                        ", then start sheet " (page + 1) " again below; or cancel the job."
+                        @if let Some(slot) = &job.queue { " It keeps its place: number " (slot.position) " in " (slot.device) "'s queue." } }
                 }
             }
             JobState::Done => { div.alert.ok.status role="status" { strong { @if pages == 1 { "The sheet is cut" } @else { "All " (pages) " sheets are cut" } } "Fold and glue the pieces; the 3D view and the sheet previews show where each goes." } }
             JobState::Failed => {
                 div.alert.error.status role="alert" {
                     strong { "The pattern could not be made" }
-                    @if let Some(e) = &job.error { p.error-words { (form_words(e)) } }
+                    @if let Some(e) = &job.error { p.error-words { (upper_first(&form_words(e))) } }
                     @if let Some([x, y, z]) = size {
                         @let fit = setting(job, "fit_size").and_then(|v| v.as_f64());
                         p.model-size { "The model as uploaded is " (format!("{x:.1} × {y:.1} × {z:.1}")) " (file units, read as mm)"
@@ -449,7 +461,7 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
                     } @else {
                         strong { "Cancelled" }
                     }
-                    @if pages > 0 { p { (job.pages_cut) " of " (pages) " sheets had been cut." } }
+                    @if pages > 0 { p { (job.pages_cut) " of " (pages) @if pages == 1 { " sheet had" } @else { " sheets had" } " been cut." } }
                 }
             }
         }
@@ -457,13 +469,22 @@ fn status(job: &Job, summary: Option<&Summary>, size: Option<[f64; 3]>) -> Marku
             p.stopped-by data-stopped-by=(stop.by) { "Stopped by " strong { (stop.by) } " " (time_tag(&stop.at))
                 @if let Some(r) = &stop.reason { ": " (r) } }
         }
-        @if let Some(slot) = &job.queue {
+        // An interrupted job keeps its place in its device's queue: its own statement says what to do, once.
+        @if let (Some(slot), false) = (&job.queue, job.state == JobState::Interrupted) {
             div.alert.warn role="status" { strong { "Waiting for " (slot.device) } "Number " (slot.position) " in its cut queue." }
         }
         @if job.state == JobState::Ready {
             @if let Some(e) = &job.error { div.alert.error role="alert" { strong { "The last cut did not start" } (e) } }
         }
     }
+}
+
+/// `the model is …` → `The model is …`: a message from the pattern maker as a sentence on the page.
+fn upper_first(text: &str) -> String {
+    let mut c = text.chars();
+    c.next().map_or_else(String::new, |f| {
+        f.to_uppercase().collect::<String>() + c.as_str()
+    })
 }
 
 /// `Load an A4 sheet` → `load an A4 sheet`: only the first letter (the sheet's name keeps its capitals).
@@ -477,7 +498,7 @@ fn lower_first(text: &str) -> String {
 /// A pattern maker's error in the words of the submit form: the command line's flags, which the form does not
 /// have, become what to do on the form.
 pub fn form_words(message: &str) -> String {
-    const WORDS: [(&str, &str); 11] = [
+    const WORDS: [(&str, &str); 12] = [
         (
             "detail coarse, or a larger max_deviation",
             "\u{201c}Detail\u{201d}: coarse",
@@ -492,6 +513,7 @@ pub fn form_words(message: &str) -> String {
         ("--no-compensation", "a thinner material"),
         ("--seam-angle", "another joint choice"),
         ("--open-faces", "a closed mesh"),
+        ("--sheet", "\u{201c}Sheet\u{201d}"),
     ];
     let mut out = message.to_string();
     for (flag, words) in WORDS {
@@ -684,7 +706,7 @@ fn body(
                 div { dt { "Owner" } dd { (job.owner) } }
                 div { dt { "Islands" } dd #islands-count { @if let Some(n) = islands { (n) } @else { "—" } } }
                 div { dt { "Device" } dd { (job.device.as_deref().unwrap_or("—")) } }
-                div { dt { "Sheet size" } dd { (sheets::sheet_label(&setting_text(job, "sheet"))) } }
+                div { dt { "Sheet size" } dd { (sheets::sheet_label(&sheet_name(job, summary))) } }
                 div { dt { "Joint" } dd { (setting_text(job, "joint").replace('_', " ")) } }
                 div { dt { "Ribs" } dd { (ribs_text(job)) } }
                 div { dt { "Submitted" } dd { (time_tag(&job.created_at)) } }
@@ -935,6 +957,45 @@ mod tests {
         assert_eq!(
             form_words("too large: scale the model down (--scale, --fit-size) or use a larger sheet"),
             "too large: scale the model down (\u{201c}Fit to size (mm)\u{201d}) or use a larger sheet"
+        );
+    }
+
+    #[test]
+    fn a_model_too_large_for_its_sheet_is_told_in_the_forms_words() {
+        // The core's message for a face larger than the sheet (core/tests/bad_input.rs makes it).
+        let core = "the model is too large for the sheet: it is 600 × 600 × 0 mm, and one of its faces alone \
+                    (face 1 of the file) is 600 × 600 mm, more than the 281 × 281 mm a piece can take on this \
+                    sheet (the sheet less its margins and room for glue tabs). Scale the model down to a fit size \
+                    of at most 270 mm (--fit-size), or use a larger sheet (--sheet)";
+        let said = form_words(core);
+        assert!(!said.contains("--"), "{said}");
+        assert!(
+            said.ends_with(
+                "Scale the model down to a fit size of at most 270 mm (\u{201c}Fit to size (mm)\u{201d}), or use \
+                 a larger sheet (\u{201c}Sheet\u{201d})"
+            ),
+            "{said}"
+        );
+        // A pattern over the daemon's limit on paths (limits::check_made_pattern says it).
+        let paths = "the pattern has 117918 paths; the limit is 100000 paths (limits.max_pattern_paths): choose \
+                     less detail (detail coarse, or a larger max_deviation) for fewer, larger pieces, or ask \
+                     whoever runs the daemon to raise limits.max_pattern_paths";
+        assert!(
+            form_words(paths).contains(
+                "choose less detail (\u{201c}Detail\u{201d}: coarse) for fewer, larger pieces, or ask whoever"
+            ),
+            "{}",
+            form_words(paths)
+        );
+        // A piece too large for the sheet names the fields too.
+        let piece = "piece C is 300 × 120 mm with its tabs, 5.2 mm too large for the usable sheet (294.8 × 294.8 \
+                     mm) in every rotation: scale the model down (--fit-size), use a larger sheet (--sheet), or \
+                     add seams (--seam-angle)";
+        assert_eq!(
+            form_words(piece),
+            "piece C is 300 × 120 mm with its tabs, 5.2 mm too large for the usable sheet (294.8 × 294.8 mm) in \
+             every rotation: scale the model down (\u{201c}Fit to size (mm)\u{201d}), use a larger sheet \
+             (\u{201c}Sheet\u{201d}), or add seams (another joint choice)"
         );
     }
 
