@@ -4,7 +4,7 @@
 //!
 //! Runs `foldmold_core::generate` once with the settings of `bench/compare-blender.sh` (A4, 5 mm margin, fitted
 //! to 150 mm), without ribs and compensation unless asked, and prints the report's counts and seconds. With
-//! `--defaults` it uses the CLI's defaults instead (`foldmold unfold MESH --fit-size 150 --sheet a4`). With
+//! `--defaults` it uses the CLI's defaults instead (`foldmold unfold MESH --fit-size 150 --sheet a4`); `--faces-all` keeps every face as modelled. With
 //! `--json OUT` it also writes the pattern, to check that a speed change changed no output (`cmp`).
 
 use foldmold_core::settings::Settings;
@@ -47,6 +47,15 @@ fn main() {
             no_compensation: !args.iter().any(|a| a == "--compensate"),
             ..Settings::default()
         }
+    };
+    // `--faces-all`: every face as modelled (`foldmold unfold --faces all`).
+    let settings = if args.iter().any(|a| a == "--faces-all") {
+        Settings {
+            detail: foldmold_core::settings::Detail::AsModelled,
+            ..settings
+        }
+    } else {
+        settings
     };
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let t = std::time::Instant::now();

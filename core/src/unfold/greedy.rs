@@ -49,7 +49,7 @@ pub(super) fn unfold(
         .fold(0.0, f64::max)
         .max(1e-12);
     let cell = cell_size(&flat);
-    let faces = FlatFaces::new(&flat);
+    let faces = FlatFaces::new(&flat, mesh);
 
     let attempt = |(wa, wl): (f64, f64)| {
         let cost: Vec<f64> = candidates
@@ -71,7 +71,7 @@ pub(super) fn unfold(
             state.island_count(),
             cut_length(&candidates, &folded, &edges, mesh),
         );
-        (state, folded, score)
+        (state, (folded, order), score)
     };
     // With more than one thread the attempts run side by side, as many at once as the pool (the caller's) has
     // threads, so that no more of them are held at once than run; the choice is the one of trying them one after
@@ -81,7 +81,7 @@ pub(super) fn unfold(
     } else {
         1
     };
-    let mut best: Option<(State, Vec<bool>, (usize, f64))> = None;
+    let mut best: Option<(State, (Vec<bool>, Vec<usize>), (usize, f64))> = None;
     let mut attempts = 0;
     'tries: for chunk in PRIORITIES.chunks(at_once) {
         if best.as_ref().is_some_and(|b| b.2 .0 == 1) {
@@ -109,7 +109,13 @@ pub(super) fn unfold(
         }
     }
     // (PRIORITIES is not empty: there is a best.)
-    let (state, folded, _) = best.unwrap_or_else(|| attempt(PRIORITIES[0]));
+    let (mut state, (mut folded, order), _) = best.unwrap_or_else(|| attempt(PRIORITIES[0]));
+    // The chosen attempt's small islands are shared out among their neighbours where they fit.
+    let mut rank = vec![0u32; candidates.len()];
+    for (r, &ci) in order.iter().enumerate() {
+        rank[ci] = r as u32;
+    }
+    state.dissolve_small(&candidates, &rank, options.max_size, &mut folded);
     let mut warnings = Vec::new();
     let failed_keeps = candidates
         .iter()
@@ -296,10 +302,17 @@ struct FlatFaces {
     pos: Vec<DVec2>,
     /// The same corners shrunk by [`crate::geom::SHRINK`], for the overlap tests.
     shr: Vec<DVec2>,
+    /// Each face's mesh vertices, in corner order (the same ranges).
+    verts: Vec<u32>,
 }
 
 impl FlatFaces {
-    fn new(flat: &[Vec<DVec2>]) -> FlatFaces {
+    fn new(flat: &[Vec<DVec2>], mesh: &Mesh) -> FlatFaces {
+        let verts = mesh
+            .faces
+            .iter()
+            .flat_map(|f| f.verts.iter().copied())
+            .collect();
         let mut start = Vec::with_capacity(flat.len() + 1);
         let (mut pos, mut shr) = (Vec::new(), Vec::new());
         for f in flat {
@@ -308,7 +321,12 @@ impl FlatFaces {
             shr.extend(shrunk(f));
         }
         start.push(pos.len() as u32);
-        FlatFaces { start, pos, shr }
+        FlatFaces {
+            start,
+            pos,
+            shr,
+            verts,
+        }
     }
 
     fn range(&self, f: u32) -> std::ops::Range<usize> {
@@ -316,6 +334,7 @@ impl FlatFaces {
     }
 }
 
+#[derive(Clone)]
 struct Island {
     faces: Vec<u32>,
     grid: FastMap<Cell, Vec<u32>>,
@@ -330,6 +349,50 @@ struct Island {
     fit_angle: f64,
 }
 
+impl Island {
+    /// Face `f` alone, as laid flat.
+    fn single(faces: &FlatFaces, f: u32) -> Island {
+        let pts = &faces.pos[faces.range(f)];
+        Island {
+            faces: vec![f],
+            grid: FastMap::default(),
+            // Faces are convex: a face is its own hull.
+            hull: pts.to_vec(),
+            hull_len: pts.len(),
+            fit_angle: 0.0,
+            bounds: Aabb::of(pts.iter().copied()),
+            version: 0,
+        }
+    }
+}
+
+/// How two islands join (see [`State::check_join`]).
+struct Join {
+    keep: u32,
+    moving: u32,
+    t: Rigid,
+    moved_hull: Vec<DVec2>,
+    bounds: Aabb,
+    hull: Option<Vec<DVec2>>,
+    fit_angle: Option<f64>,
+}
+
+/// Islands and their faces' corners as they were (see [`State::restore`]).
+struct Snapshot {
+    slots: Vec<(u32, Option<Island>)>,
+    /// Each face of those islands and the island it was in.
+    faces: Vec<(u32, u32)>,
+    /// Their corners, then the shrunk corners, face after face.
+    corners: Vec<DVec2>,
+}
+
+/// Islands of at most this many faces are taken apart to share their faces out (see
+/// [`State::dissolve_small`]).
+const DISSOLVE_MAX_FACES: usize = 12;
+
+/// How far (mm) faces shared out from a small island stay from faces they share no vertex with.
+const DISSOLVE_CLEARANCE: f64 = 0.3;
+
 /// The state of one greedy run.
 struct State<'a> {
     /// Where each face's corners are in `pos` and `shr`.
@@ -343,6 +406,8 @@ struct State<'a> {
     cell: f64,
     failed: FastMap<(u32, u32, u32, u32), u8>,
     scratch: Scratch,
+    /// The last island version given out.
+    next_version: u32,
 }
 
 /// Reused buffers of the overlap test.
@@ -410,19 +475,7 @@ impl<'a> State<'a> {
     fn new(faces: &'a FlatFaces, cell: f64) -> State<'a> {
         let n = faces.start.len() - 1;
         let islands = (0..n as u32)
-            .map(|f| {
-                let pts = &faces.pos[faces.range(f)];
-                Some(Island {
-                    faces: vec![f],
-                    grid: FastMap::default(),
-                    // Faces are convex: a face is its own hull.
-                    hull: pts.to_vec(),
-                    hull_len: pts.len(),
-                    fit_angle: 0.0,
-                    bounds: Aabb::of(pts.iter().copied()),
-                    version: 0,
-                })
-            })
+            .map(|f| Some(Island::single(faces, f)))
             .collect();
         State {
             faces,
@@ -438,6 +491,7 @@ impl<'a> State<'a> {
                 tick: 0,
                 moved: Vec::new(),
             },
+            next_version: 0,
         }
     }
 
@@ -480,6 +534,17 @@ impl<'a> State<'a> {
     }
 
     fn try_join(&mut self, c: &Candidate, max: DVec2) -> bool {
+        match self.check_join(c, max) {
+            Some(j) => {
+                self.apply_join(j);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Whether the islands of the edge's two faces can join across it (no overlap, fitting the sheet); how.
+    fn check_join(&mut self, c: &Candidate, max: DVec2) -> Option<Join> {
         let (ia, ib) = (self.island_of[c.f as usize], self.island_of[c.g as usize]);
         let (fa, fb) = self.edge_points(c.f, c.cf);
         let (ga, gb) = self.edge_points(c.g, c.cg);
@@ -496,11 +561,11 @@ impl<'a> State<'a> {
         };
         let (Some(k), Some(m)) = (&self.islands[keep as usize], &self.islands[moving as usize])
         else {
-            return false;
+            return None;
         };
         let key = (keep.min(moving), keep.max(moving), k.version, m.version);
         if self.failed.get(&key).copied().unwrap_or(0) >= 3 {
-            return false;
+            return None;
         }
         // Size: the joined island must fit the sheet in some rotation.
         let moved_hull: Vec<DVec2> = m.hull.iter().map(|p| t.apply(*p)).collect();
@@ -521,7 +586,7 @@ impl<'a> State<'a> {
             if !(e.x <= max.x && e.y <= max.y) {
                 let Some(angle) = fitting_angle(&h, max.x, max.y) else {
                     *self.failed.entry(key).or_insert(0) += 1;
-                    return false;
+                    return None;
                 };
                 fit_angle = Some(angle);
             }
@@ -540,15 +605,37 @@ impl<'a> State<'a> {
         );
         if clash {
             *self.failed.entry(key).or_insert(0) += 1;
-            return false;
+            return None;
         }
-        // Join.
+        Some(Join {
+            keep,
+            moving,
+            t,
+            moved_hull,
+            bounds,
+            hull,
+            fit_angle,
+        })
+    }
+
+    /// Joins two islands as [`State::check_join`] found they can.
+    fn apply_join(&mut self, j: Join) {
+        let Join {
+            keep,
+            moving,
+            t,
+            moved_hull,
+            bounds,
+            hull,
+            fit_angle,
+        } = j;
         let Some(mut m) = self.islands[moving as usize].take() else {
-            return false;
+            return;
         };
         let cell = self.cell;
         let Some(k) = self.islands[keep as usize].as_mut() else {
-            return false;
+            self.islands[moving as usize] = Some(m);
+            return;
         };
         for &h in &m.faces {
             let r = self.faces.range(h);
@@ -587,11 +674,264 @@ impl<'a> State<'a> {
             }
         }
         k.bounds = bounds;
-        k.version += 1;
+        // Versions are never used twice (an island put back by [`State::undo`] keeps its old one).
+        self.next_version += 1;
+        k.version = self.next_version;
         if let Some(a) = fit_angle {
             k.fit_angle = a;
         }
+    }
+
+    /// Whether the faces a join moves keep [`DISSOLVE_CLEARANCE`] from every face of the kept island that
+    /// shares no vertex with them. The greedy join lets faces touch; the faces shared out from a small island
+    /// are squeezed into the gaps along other islands' outlines, where touching outlines are common, so they
+    /// are kept clear of them.
+    fn clear(&self, j: &Join) -> bool {
+        let (Some(k), Some(m)) = (
+            &self.islands[j.keep as usize],
+            &self.islands[j.moving as usize],
+        ) else {
+            return false;
+        };
+        let mut grown = Vec::new();
+        for &h in &m.faces {
+            let r = self.faces.range(h);
+            let moved: Vec<DVec2> = self.pos[r.clone()].iter().map(|p| j.t.apply(*p)).collect();
+            let centre = moved.iter().copied().sum::<DVec2>() / moved.len() as f64;
+            grown.clear();
+            grown.extend(
+                moved
+                    .iter()
+                    .map(|p| *p + (*p - centre).normalize_or_zero() * DISSOLVE_CLEARANCE),
+            );
+            let b = Aabb::of(grown.iter().copied());
+            let vh = &self.faces.verts[r];
+            let near = |other: u32| {
+                let ro = self.faces.range(other);
+                let o = &self.pos[ro.clone()];
+                !self.faces.verts[ro].iter().any(|v| vh.contains(v))
+                    && !b.apart(&Aabb::of(o.iter().copied()))
+                    && convex_overlap(&grown, o)
+            };
+            if k.faces.len() <= SMALL_ISLAND {
+                if k.faces.iter().any(|&o| near(o)) {
+                    return false;
+                }
+                continue;
+            }
+            for cell in cells(&b, self.cell) {
+                if k.grid
+                    .get(&cell)
+                    .is_some_and(|l| l.iter().any(|&o| near(o)))
+                {
+                    return false;
+                }
+            }
+        }
         true
+    }
+
+    /// What [`State::restore`] needs to put these islands and their faces back as they are now.
+    fn snapshot(&self, slots: &[u32]) -> Snapshot {
+        let mut faces = Vec::new();
+        let mut corners = Vec::new();
+        let mut saved = Vec::with_capacity(slots.len());
+        for &s in slots {
+            let isl = self.islands[s as usize].clone();
+            if let Some(i) = &isl {
+                for &f in &i.faces {
+                    faces.push((f, self.island_of[f as usize]));
+                    let r = self.faces.range(f);
+                    corners.extend_from_slice(&self.pos[r.clone()]);
+                    corners.extend_from_slice(&self.shr[r]);
+                }
+            }
+            saved.push((s, isl));
+        }
+        Snapshot {
+            slots: saved,
+            faces,
+            corners,
+        }
+    }
+
+    fn restore(&mut self, snap: Snapshot) {
+        // Every face of the snapshot's islands first leaves whatever island holds it now (the caller restores
+        // snapshots newest first, so the islands they were taken into are put back too).
+        for (s, isl) in snap.slots {
+            self.islands[s as usize] = isl;
+        }
+        let mut at = 0;
+        for (f, island) in snap.faces {
+            self.island_of[f as usize] = island;
+            let r = self.faces.range(f);
+            let n = r.len();
+            self.pos[r.clone()].copy_from_slice(&snap.corners[at..at + n]);
+            self.shr[r].copy_from_slice(&snap.corners[at + n..at + 2 * n]);
+            at += 2 * n;
+        }
+    }
+
+    /// Tries to share out the faces of each small island among the islands around it: the island is taken
+    /// apart into its faces, each face joins a neighbouring island across one of its edges where it fits
+    /// (faces that joined let their neighbours follow), and what is left joins up again and tries the same.
+    /// When every face found a place the island is gone; otherwise everything is put back as it was.
+    /// Islands are tried smallest first; `rank` orders each face's edges (the attempt's priority).
+    ///
+    /// `folded` is updated: an edge with a face of a dissolved island is a fold exactly when a join was made
+    /// across it.
+    fn dissolve_small(
+        &mut self,
+        candidates: &[Candidate],
+        rank: &[u32],
+        max: DVec2,
+        folded: &mut [bool],
+    ) {
+        let n = self.island_of.len();
+        // Each face's candidate edges, best first.
+        let mut of_face: Vec<Vec<u32>> = vec![Vec::new(); n];
+        for (ci, c) in candidates.iter().enumerate() {
+            of_face[c.f as usize].push(ci as u32);
+            of_face[c.g as usize].push(ci as u32);
+        }
+        for list in &mut of_face {
+            list.sort_unstable_by_key(|&ci| rank[ci as usize]);
+        }
+        let mut small: Vec<(usize, u32)> = self
+            .islands
+            .iter()
+            .enumerate()
+            .filter_map(|(i, isl)| {
+                let isl = isl.as_ref()?;
+                (isl.faces.len() <= DISSOLVE_MAX_FACES).then_some((isl.faces.len(), i as u32))
+            })
+            .collect();
+        small.sort_unstable();
+        let mut in_s = vec![false; n];
+        for (_, slot) in small {
+            let Some(isl) = self.islands[slot as usize].as_ref() else {
+                continue;
+            };
+            if isl.faces.len() > DISSOLVE_MAX_FACES {
+                continue;
+            }
+            let members = isl.faces.clone();
+            for &f in &members {
+                in_s[f as usize] = true;
+            }
+            let joined = self.dissolve(&members, &in_s, candidates, &of_face, max);
+            for &f in &members {
+                in_s[f as usize] = false;
+            }
+            if let Some(joined) = joined {
+                for &f in &members {
+                    for &ci in &of_face[f as usize] {
+                        folded[ci as usize] = false;
+                    }
+                }
+                for ci in joined {
+                    folded[ci as usize] = true;
+                }
+            }
+        }
+    }
+
+    /// [`State::dissolve_small`] for one island of faces `members` (marked in `in_s`): when it is gone, the
+    /// edges joined across.
+    fn dissolve(
+        &mut self,
+        members: &[u32],
+        in_s: &[bool],
+        candidates: &[Candidate],
+        of_face: &[Vec<u32>],
+        max: DVec2,
+    ) -> Option<Vec<u32>> {
+        let mut log: Vec<Snapshot> = Vec::new();
+        let mut joined = Vec::new();
+        // Take the island apart: every face an island of its own again, as laid flat at first.
+        log.push(self.snapshot(&[self.island_of[members[0] as usize]]));
+        let whole = self.island_of[members[0] as usize];
+        self.islands[whole as usize] = None;
+        for &f in members {
+            let r = self.faces.range(f);
+            self.pos[r.clone()].copy_from_slice(&self.faces.pos[r.clone()]);
+            self.shr[r.clone()].copy_from_slice(&self.faces.shr[r]);
+            self.island_of[f as usize] = f;
+            self.islands[f as usize] = Some(Island::single(self.faces, f));
+        }
+        // An island made of the dissolved faces only.
+        let own = |st: &State, i: u32| {
+            st.islands[i as usize]
+                .as_ref()
+                .is_some_and(|isl| isl.faces.iter().all(|&f| in_s[f as usize]))
+        };
+        loop {
+            let mut progress = false;
+            // Out: a face of a piece of the dissolved island joins an island around it.
+            for &f in members {
+                let fi = self.island_of[f as usize];
+                if !own(self, fi) {
+                    continue;
+                }
+                for &ci in &of_face[f as usize] {
+                    let c = &candidates[ci as usize];
+                    let other = if c.f == f { c.g } else { c.f };
+                    let oi = self.island_of[other as usize];
+                    if oi == fi || own(self, oi) {
+                        continue;
+                    }
+                    if let Some(j) = self.check_join(c, max).filter(|j| self.clear(j)) {
+                        log.push(self.snapshot(&[j.keep, j.moving]));
+                        self.apply_join(j);
+                        joined.push(ci);
+                        progress = true;
+                        break;
+                    }
+                }
+            }
+            if !members
+                .iter()
+                .any(|&f| own(self, self.island_of[f as usize]))
+            {
+                return Some(joined);
+            }
+            if progress {
+                continue;
+            }
+            // Together: the pieces left join one another, then try to go out again.
+            for &f in members {
+                for &ci in &of_face[f as usize] {
+                    let c = &candidates[ci as usize];
+                    let (a, b) = (self.island_of[c.f as usize], self.island_of[c.g as usize]);
+                    if a == b || !in_s[c.f as usize] || !in_s[c.g as usize] {
+                        continue;
+                    }
+                    if !own(self, a) || !own(self, b) {
+                        continue;
+                    }
+                    if let Some(j) = self.check_join(c, max).filter(|j| self.clear(j)) {
+                        log.push(self.snapshot(&[j.keep, j.moving]));
+                        self.apply_join(j);
+                        joined.push(ci);
+                        progress = true;
+                    }
+                }
+            }
+            if !progress {
+                break;
+            }
+        }
+        // Some faces found no place: everything back as it was, newest first.
+        while let Some(snap) = log.pop() {
+            self.restore(snap);
+        }
+        // The faces' own slots, filled when the island was taken apart, were empty before.
+        for &f in members {
+            if f != whole {
+                self.islands[f as usize] = None;
+            }
+        }
+        None
     }
 
     fn into_islands(self, mesh: &Mesh, twins: &Twins) -> Vec<FlatIsland> {
