@@ -51,6 +51,13 @@ fn a_scan_is_simplified_within_one_percent_of_its_size_into_fewer_pieces() {
         full.report.islands
     );
     assert!(r.islands <= 15, "{} islands", r.islands);
+    // Every face as modelled: the unfolder shares small islands out among their neighbours (56 islands
+    // before that; Blender's Export Paper Model makes 64 of this mesh on A4 at this size).
+    assert!(
+        full.report.islands <= 50,
+        "{} islands as modelled",
+        full.report.islands
+    );
 }
 
 #[test]

@@ -388,7 +388,7 @@ struct Snapshot {
 
 /// Islands of at most this many faces are taken apart to share their faces out (see
 /// [`State::dissolve_small`]).
-const DISSOLVE_MAX_FACES: usize = 12;
+const DISSOLVE_MAX_FACES: usize = 40;
 
 /// How far (mm) faces shared out from a small island stay from faces they share no vertex with.
 const DISSOLVE_CLEARANCE: f64 = 0.3;
