@@ -52,7 +52,7 @@ fn a_scan_is_simplified_within_one_percent_of_its_size_into_fewer_pieces() {
     );
     assert!(r.islands <= 15, "{} islands", r.islands);
     // Every face as modelled: the unfolder shares small islands out among their neighbours (56 islands
-    // before that; Blender's Export Paper Model makes 64 of this mesh on A4 at this size).
+    // before that at `compare-blender.sh`'s settings, where Blender's Export Paper Model makes 64).
     assert!(
         full.report.islands <= 50,
         "{} islands as modelled",

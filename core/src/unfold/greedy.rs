@@ -34,6 +34,9 @@ const PRIORITIES: [(f64, f64); 4] = [(1.0, 0.25), (1.0, 1.0), (0.3, 1.0), (1.0, 
 /// `bench/README.md`).
 const PARALLEL_ATTEMPTS_MAX_FACES: usize = 50_000;
 
+/// One attempt's state, its folded edges and priority order, and its score (islands, cut length).
+type Attempt<'a> = (State<'a>, (Vec<bool>, Vec<usize>), (usize, f64));
+
 pub(super) fn unfold(
     mesh: &Mesh,
     options: &UnfoldOptions,
@@ -81,7 +84,7 @@ pub(super) fn unfold(
     } else {
         1
     };
-    let mut best: Option<(State, (Vec<bool>, Vec<usize>), (usize, f64))> = None;
+    let mut best: Option<Attempt> = None;
     let mut attempts = 0;
     'tries: for chunk in PRIORITIES.chunks(at_once) {
         if best.as_ref().is_some_and(|b| b.2 .0 == 1) {

@@ -8,6 +8,8 @@
 //!
 //! The joins are tried greedily in the order of a priority (edges the user keeps first, then flat and long
 //! edges), several priorities are tried, and the result with the fewest islands (then the shortest cut) wins.
+//! Its small islands are then taken apart and their faces shared out among the islands around them where they
+//! fit (an island is gone only when every one of its faces found a place).
 
 mod boundary;
 mod greedy;
