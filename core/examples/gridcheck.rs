@@ -16,7 +16,9 @@ fn closed_cuts(plan: &Plan, step: f64) -> Vec<Vec<GridPoint>> {
             .iter()
             .map(|q| [(q[0] / step).round() as i64, (q[1] / step).round() as i64])
             .collect();
-        if let Some(k) = (3..p.len()).find(|&k| p[k] == p[0]) {
+        // The ring: the points repeat with its length (passes), up to the overcut's last point.
+        let n = p.len();
+        if let Some(k) = (3..n).find(|&k| p[k] == p[0] && (0..n - 1).all(|q| p[q] == p[q % k])) {
             out.push(g[..k].to_vec());
         }
     }

@@ -405,6 +405,21 @@ mod tests {
         most
     }
 
+    /// A ring that rounded point by point to a 0.05 mm grid touches or crosses itself, and is valid snapped,
+    /// with no point moved further than allowed.
+    fn faulty_rounded_valid_snapped(ring: Vec<Point2>) {
+        let step = 0.05;
+        let naive: Vec<GridPoint> = ring
+            .iter()
+            .map(|p| [(p[0] / step).round() as i64, (p[1] / step).round() as i64])
+            .collect();
+        assert!(grid_faults(std::slice::from_ref(&naive)) > 0);
+        let out = snap_rings(std::slice::from_ref(&ring), step);
+        assert_eq!(out.unresolved, 0);
+        assert_eq!(grid_faults(&out.rings), 0);
+        assert!(moved_most(std::slice::from_ref(&ring), &out, step) <= MAX_MOVE_STEPS);
+    }
+
     #[test]
     fn a_ring_far_from_everything_is_rounded_point_by_point() {
         let ring = vec![[1.02, 1.01], [9.97, 1.04], [5.01, 7.49]];
@@ -426,16 +441,7 @@ mod tests {
             [20.0, 20.0],
             [0.0, 20.0],
         ];
-        let step: f64 = 0.05;
-        let naive: Vec<GridPoint> = ring
-            .iter()
-            .map(|p| [(p[0] / step).round() as i64, (p[1] / step).round() as i64])
-            .collect();
-        assert!(grid_faults(std::slice::from_ref(&naive)) > 0);
-        let out = snap_rings(std::slice::from_ref(&ring), step);
-        assert_eq!(out.unresolved, 0);
-        assert_eq!(grid_faults(&out.rings), 0);
-        assert!(moved_most(std::slice::from_ref(&ring), &out, step) <= MAX_MOVE_STEPS);
+        faulty_rounded_valid_snapped(ring);
     }
 
     #[test]
@@ -450,15 +456,7 @@ mod tests {
             [90.0, 165.0],
             [75.0, 165.0],
         ];
-        let step: f64 = 0.05;
-        let naive: Vec<GridPoint> = ring
-            .iter()
-            .map(|p| [(p[0] / step).round() as i64, (p[1] / step).round() as i64])
-            .collect();
-        assert!(grid_faults(std::slice::from_ref(&naive)) > 0);
-        let out = snap_rings(std::slice::from_ref(&ring), step);
-        assert_eq!(out.unresolved, 0);
-        assert_eq!(grid_faults(&out.rings), 0);
+        faulty_rounded_valid_snapped(ring);
     }
 
     #[test]
