@@ -9,6 +9,7 @@
 pub mod export;
 pub mod fast_hash;
 pub mod geom;
+pub mod hairline;
 pub mod joinery;
 pub mod layout;
 pub mod material;

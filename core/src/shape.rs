@@ -328,7 +328,7 @@ fn part_touches(ring: &mut Vec<DVec2>) {
 
 /// A hole that encloses no paper (at most a hairline wide on average: an edge cut inside a piece whose two
 /// sides lie together, walked out and back) is not a hole but slits: its edges, each cut once, as open paths.
-fn hole_as_slits(ring: &[DVec2]) -> Option<Vec<Vec<DVec2>>> {
+pub(crate) fn hole_as_slits(ring: &[DVec2]) -> Option<Vec<Vec<DVec2>>> {
     let n = ring.len();
     let perimeter: f64 = (0..n).map(|i| ring[i].distance(ring[(i + 1) % n])).sum();
     if n >= 3 && signed_area2(ring).abs() > crate::notch::HAIRLINE_MM * perimeter {
@@ -1008,6 +1008,7 @@ fn island_shape(
         }
     }
     let mut holes_from_joints: Vec<Vec<DVec2>> = Vec::new();
+    let mut hairline_slits: Vec<Vec<DVec2>> = Vec::new();
     let mut edge_labels: Vec<(Vec<DVec2>, DVec2, DVec2, String)> = Vec::new();
     for lp in &isl.loops {
         let n = lp.len();
@@ -1093,10 +1094,20 @@ fn island_shape(
             k += count;
         }
         drop_short_edges(&mut ring, MICRO_EDGE_MM);
-        open_slits(&mut ring);
-        drop_short_edges(&mut ring, TOUCH_MM);
-        part_touches(&mut ring);
-        rings.push(ring);
+        // Where the ring runs back along itself (a cut into a hole, a T-junction), that stretch is cut once.
+        let parts = match crate::hairline::split(&ring, rings.is_empty()) {
+            Some(split) => {
+                hairline_slits.extend(split.slits);
+                split.rings
+            }
+            None => vec![ring],
+        };
+        for mut ring in parts {
+            open_slits(&mut ring);
+            drop_short_edges(&mut ring, TOUCH_MM);
+            part_touches(&mut ring);
+            rings.push(ring);
+        }
     }
     if shortened > 0 {
         warnings.push(Warning::for_piece(
@@ -1115,6 +1126,7 @@ fn island_shape(
     let mut rings = rings.into_iter();
     let outline = rings.next().unwrap_or_default();
     let mut slits = bd.slits[ii].clone();
+    slits.extend(hairline_slits);
     let mut holes: Vec<Vec<DVec2>> = Vec::new();
     for ring in rings {
         match hole_as_slits(&ring) {
