@@ -25,8 +25,10 @@ pub struct Split {
     pub slits: Vec<Vec<DVec2>>,
 }
 
-/// Splits a closed ring where it runs back along itself within [`HAIRLINE_MM`] (antiparallel edges that
-/// overlap by more than that), adjacent edges (a zero-width spike) included.
+/// Splits a closed ring where it runs back along itself within [`HAIRLINE_MM`]: two edges that are not
+/// neighbours, antiparallel and overlapping by more than that. (Neighbours that turn straight back, a spike,
+/// are left to the outline's clean-up, which opens them: a spike can be the tip of a needle face, and cutting
+/// it off would cut paper off the face.)
 ///
 /// `outline` says whether the ring is a piece's outline (the split must leave exactly one loop turning its
 /// way, which stays the outline; loops turning the other way are holes) or a hole (every loop left must turn
@@ -59,6 +61,10 @@ pub fn split(ring: &[DVec2], outline: bool) -> Option<Split> {
     for r in done {
         let r = dedup(r);
         if r.len() < 3 {
+            // Out to a point and back (what is left of a spike between two cuts): cut once.
+            if let [a, b] = r[..] {
+                segments.push([a, b]);
+            }
             continue;
         }
         if let Some(cuts) = crate::shape::hole_as_slits(&r) {
@@ -162,7 +168,7 @@ fn find_pair(ring: &[DVec2]) -> Option<Pair> {
             .filter_map(|c| grid.get(&c))
             .flatten()
             .copied()
-            .filter(|&f| f > e)
+            .filter(|&f| f > e + 1 && !(e == 0 && f == n - 1))
             .collect();
         candidates.sort_unstable();
         candidates.dedup();
@@ -368,7 +374,7 @@ mod tests {
     }
 
     #[test]
-    fn a_zero_width_spike_becomes_a_slit() {
+    fn a_spike_is_left_to_the_clean_up() {
         let ring = v(&[
             [0.0, 0.0],
             [4.0, 0.0],
@@ -378,10 +384,6 @@ mod tests {
             [2.0, 2.0],
             [0.0, 2.0],
         ]);
-        let s = split(&ring, true).expect("a spike");
-        assert_eq!(s.rings.len(), 1);
-        assert_eq!(s.rings[0].len(), 5);
-        assert!(simple(&s.rings[0]));
-        assert_eq!(s.slits.len(), 1);
+        assert_eq!(split(&ring, true), None);
     }
 }
