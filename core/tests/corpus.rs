@@ -9,6 +9,9 @@
 //! are not valid yet there and are listed in `NOT_YET_VALID_AS_MODELLED` with the reason; their runs still have
 //! to succeed (compensation never refuses), and the test fails if one of them starts passing, so the list is
 //! kept honest.
+//!
+//! CGAL's 33 test meshes (`CGAL_MESHES`, unpacked by `.ci/run` from Debian's `libcgal-demo`) go through the
+//! same four runs at default settings.
 
 use foldmold_core::pattern::Pattern;
 use foldmold_core::plan::{Plan, PlanOptions};
@@ -34,6 +37,11 @@ fn examples() -> PathBuf {
 fn problems(path: &PathBuf, runs: &[(&str, &str)], base: &Settings) -> Vec<String> {
     let name = path.file_name().unwrap().to_string_lossy().to_string();
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    problems_of(&name, &bytes, runs, base)
+}
+
+/// The problems of a model's patterns, one per run (sheet and joint), as read back from the JSON written.
+fn problems_of(name: &str, bytes: &[u8], runs: &[(&str, &str)], base: &Settings) -> Vec<String> {
     let mut out = Vec::new();
     for &(sheet, joint) in runs {
         let settings = Settings {
@@ -41,7 +49,7 @@ fn problems(path: &PathBuf, runs: &[(&str, &str)], base: &Settings) -> Vec<Strin
             joint: joint.into(),
             ..base.clone()
         };
-        let generated = match generate(&name, &bytes, &settings) {
+        let generated = match generate(name, bytes, &settings) {
             Ok(g) => g,
             Err(e) => {
                 out.push(format!("{name} {sheet} {joint}: refused: {e}"));
@@ -78,19 +86,21 @@ fn problems(path: &PathBuf, runs: &[(&str, &str)], base: &Settings) -> Vec<Strin
     out
 }
 
+/// Both sheets with both joints.
+const RUNS: [(&str, &str); 4] = [
+    ("a4", "glue_tab"),
+    ("a4", "auto"),
+    ("cameo-12x12", "glue_tab"),
+    ("cameo-12x12", "auto"),
+];
+
 /// The default settings (fitted to 150 mm when `fit`) on both sheets with both joints: no problem at all.
 fn check(path: PathBuf, fit: bool) {
-    let runs = [
-        ("a4", "glue_tab"),
-        ("a4", "auto"),
-        ("cameo-12x12", "glue_tab"),
-        ("cameo-12x12", "auto"),
-    ];
     let base = Settings {
         fit_size: fit.then_some(150.0),
         ..Settings::default()
     };
-    let found = problems(&path, &runs, &base);
+    let found = problems(&path, &RUNS, &base);
     assert!(found.is_empty(), "{found:#?}");
     if path.parent() == Some(real().as_path()) {
         check_as_modelled(&path);
@@ -146,4 +156,120 @@ corpus! {
     cup_example_as_it_is: examples / "cup.obj", false;
     grip_example_as_it_is: examples / "grip.obj", false;
     planter_example_as_it_is: examples / "planter.obj", false;
+}
+
+/// CGAL's test meshes (Debian's `libcgal-demo`, `data/meshes`): scans, sculpts, CAD parts, an airliner with
+/// T-junctions, meshes with holes and several parts. Not in this repository (their licences vary): `.ci/run`
+/// installs the package and unpacks them into the directory `FOLDMOLD_CGAL_MESHES` names.
+const CGAL_MESHES: [&str; 33] = [
+    "ChineseDragon-10kv",
+    "anchor_dense",
+    "armadillo",
+    "bear",
+    "blade",
+    "boeing",
+    "bones",
+    "bull",
+    "bunny00",
+    "cactus",
+    "camel",
+    "couplingdown",
+    "cow",
+    "dino",
+    "diplodocus",
+    "elephant",
+    "elephant-with-holes",
+    "elk",
+    "fandisk_large",
+    "femur",
+    "hand",
+    "head",
+    "holes",
+    "knot1",
+    "lion-head",
+    "man",
+    "mannequin-devil",
+    "mech-holes-shark",
+    "mushroom",
+    "pig",
+    "rotor_small",
+    "triceratops",
+    "turbine",
+];
+
+/// An OFF file (CGAL's format) as OBJ text: the vertices, then each face's corners (1-based).
+fn off_to_obj(text: &str) -> String {
+    let mut lines = text
+        .lines()
+        .map(|l| l.split('#').next().unwrap_or("").trim())
+        .filter(|l| !l.is_empty());
+    let first = lines.next().expect("an OFF header");
+    let mut counts: Vec<usize> = first
+        .trim_start_matches(|c: char| c.is_ascii_alphabetic())
+        .split_whitespace()
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    if counts.len() < 2 {
+        counts = lines
+            .next()
+            .expect("OFF counts")
+            .split_whitespace()
+            .filter_map(|t| t.parse().ok())
+            .collect();
+    }
+    let (vertices, faces) = (counts[0], counts[1]);
+    let mut obj = String::new();
+    for _ in 0..vertices {
+        let xyz: Vec<&str> = lines
+            .next()
+            .expect("a vertex")
+            .split_whitespace()
+            .take(3)
+            .collect();
+        obj += &format!("v {}\n", xyz.join(" "));
+    }
+    for _ in 0..faces {
+        let f: Vec<usize> = lines
+            .next()
+            .expect("a face")
+            .split_whitespace()
+            .filter_map(|t| t.parse().ok())
+            .collect();
+        let corners: Vec<String> = f[1..=f[0]].iter().map(|i| (i + 1).to_string()).collect();
+        obj += &format!("f {}\n", corners.join(" "));
+    }
+    obj
+}
+
+#[test]
+fn cgal_test_meshes_at_default_settings() {
+    use rayon::prelude::*;
+    let Some(dir) = std::env::var_os("FOLDMOLD_CGAL_MESHES").map(PathBuf::from) else {
+        // CI always has them (`.ci/run`); on a workstation: install libcgal-demo and run as `.ci/run` does.
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "FOLDMOLD_CGAL_MESHES is not set: .ci/run unpacks CGAL's meshes and sets it"
+        );
+        eprintln!("skipped: FOLDMOLD_CGAL_MESHES is not set (see .ci/run)");
+        return;
+    };
+    let base = Settings {
+        fit_size: Some(150.0),
+        ..Settings::default()
+    };
+    let found: Vec<String> = CGAL_MESHES
+        .par_iter()
+        .flat_map_iter(|name| {
+            let path = dir.join(format!("{name}.off"));
+            let text = std::fs::read_to_string(&path)
+                .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            problems_of(
+                &format!("{name}.obj"),
+                off_to_obj(&text).as_bytes(),
+                &RUNS,
+                &base,
+            )
+        })
+        .collect();
+    assert!(found.is_empty(), "{found:#?}");
 }
