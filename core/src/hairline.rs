@@ -113,6 +113,7 @@ fn overlap(ring: &[DVec2], e: usize, f: usize) -> Option<Pair> {
     let (r, s) = (ring[f], ring[(f + 1) % n]);
     let len = p.distance(q);
     let d = s - r;
+    // Edges no longer than the distance between two sides (a loop's closing step across them) are no stretch.
     if len <= HAIRLINE_MM || d.length() <= HAIRLINE_MM {
         return None;
     }
@@ -125,8 +126,18 @@ fn overlap(ring: &[DVec2], e: usize, f: usize) -> Option<Pair> {
     if hi - lo <= HAIRLINE_MM {
         return None;
     }
-    let on_f = |t: f64| r + d * ((tr - t) / (tr - ts));
-    let (e1, e2) = (p + u * lo, p + u * hi);
+    // Where the stretch ends at a corner, the corner itself (not a copy a rounding error away).
+    let on_e = |t: f64| match t {
+        t if t == 0.0 => p,
+        t if t == len => q,
+        t => p + u * t,
+    };
+    let on_f = |t: f64| match t {
+        t if t == tr => r,
+        t if t == ts => s,
+        t => r + d * ((tr - t) / (tr - ts)),
+    };
+    let (e1, e2) = (on_e(lo), on_e(hi));
     let (f1, f2) = (on_f(hi), on_f(lo));
     (e1.distance(f2) <= HAIRLINE_MM && e2.distance(f1) <= HAIRLINE_MM).then_some(Pair {
         e,
@@ -180,20 +191,23 @@ fn find_pair(ring: &[DVec2]) -> Option<Pair> {
     best
 }
 
-/// Takes the shared stretch of a pair out of the ring: the two loops it held together and the slit (from the
-/// stretch's end by `e`'s start to the end by `e`'s end).
+/// Takes the shared stretch of a pair out of the ring: the two loops it held together and the slit along its
+/// middle (from the stretch's end by `e`'s start to the end by `e`'s end). The loops keep every point of the
+/// ring where it was (each face corner stays where the faces put it), with the stretch's ends added on each
+/// edge; each loop closes across the few micrometres between the two sides.
 fn cut(ring: &[DVec2], pair: &Pair) -> (Vec<DVec2>, Vec<DVec2>, [DVec2; 2]) {
     let n = ring.len();
     let (e, f) = (pair.e, pair.f);
-    let m1 = (pair.e1 + pair.f2) * 0.5;
-    let m2 = (pair.e2 + pair.f1) * 0.5;
-    // From the stretch's far end along the ring to edge f's start, then back across to where it began.
-    let mut a = vec![m2];
+    // From the stretch's far end on e along the ring to edge f, to the stretch's end on f.
+    let mut a = vec![pair.e2];
     a.extend_from_slice(&ring[e + 1..=f]);
-    // From edge f's end round to edge e's start.
-    let mut b = vec![m1];
+    a.push(pair.f1);
+    // From the stretch's start on f round to edge e, to the stretch's start on e.
+    let mut b = vec![pair.f2];
     b.extend((f + 1..n).chain(0..=e).map(|i| ring[i]));
-    (a, b, [m1, m2])
+    b.push(pair.e1);
+    let mid = |p: DVec2, q: DVec2| (p + q) * 0.5;
+    (a, b, [mid(pair.e1, pair.f2), mid(pair.e2, pair.f1)])
 }
 
 /// Drops every point within a hairline of the one kept before it (and the last if it is that near the first).
@@ -210,7 +224,7 @@ fn dedup(ring: Vec<DVec2>) -> Vec<DVec2> {
     out
 }
 
-/// Joins segments that meet end to end (within a hairline) into polylines.
+/// Joins segments that meet end to end (within [`HAIRLINE_MM`]) into polylines.
 fn chain(mut segments: Vec<[DVec2; 2]>) -> Vec<Vec<DVec2>> {
     let near = |a: DVec2, b: DVec2| a.distance(b) <= HAIRLINE_MM;
     let mut out = Vec::new();
@@ -314,9 +328,28 @@ mod tests {
     }
 
     #[test]
-    fn sides_a_tenth_of_a_micrometre_apart_are_one_line() {
-        let g = 1e-4;
-        let ring = v(&[
+    fn sides_a_fraction_of_a_micrometre_apart_either_way_are_one_cut() {
+        for g in [1e-4, 4e-4, -4e-4] {
+            let s = split(&keyhole(g), true).expect("a doubled stretch");
+            assert_eq!(s.rings.len(), 2, "{g}");
+            assert!(s.rings.iter().all(|r| simple(r)), "{g}: {:?}", s.rings);
+            // Every corner of the ring is still there, where it was (or one a hairline from it: one of two
+            // corners 0.1 µm apart), none moved to the slit's middle.
+            for q in keyhole(g) {
+                let kept = s
+                    .rings
+                    .iter()
+                    .flatten()
+                    .any(|p| p.distance(q) <= HAIRLINE_MM);
+                assert!(kept, "{g}: {q} moved");
+            }
+        }
+        assert_eq!(split(&keyhole(0.002), true), None, "2 µm apart: two cuts");
+    }
+
+    /// The square with a hole reached by a cut, the cut's two sides `g` mm apart.
+    fn keyhole(g: f64) -> Vec<DVec2> {
+        v(&[
             [0.0, 0.0],
             [5.0, 0.0],
             [5.0 + g, 3.0],
@@ -324,26 +357,23 @@ mod tests {
             [3.0, 7.0],
             [7.0, 7.0],
             [7.0, 3.0],
-            [5.0 - g, 3.0 + g],
-            [5.0, g],
+            [5.0 - g, 3.0],
+            [5.0 - g, 0.0],
             [10.0, 0.0],
             [10.0, 10.0],
             [0.0, 10.0],
-        ]);
-        let s = split(&ring, true).expect("a hairline stretch");
-        assert_eq!(s.rings.len(), 2);
-        assert!(s.rings.iter().all(|r| simple(r)));
+        ])
     }
 
     #[test]
     fn rings_with_paper_between_their_sides_are_left_alone() {
-        // A notch 0.01 mm wide: narrow, but open (the notch zipper's business, not this).
+        // A notch 0.03 mm wide: narrow, but open (the notch zipper's business, not this).
         let ring = v(&[
             [0.0, 0.0],
             [5.0, 0.0],
             [5.0, 3.0],
-            [5.01, 3.0],
-            [5.01, 0.0],
+            [5.03, 3.0],
+            [5.03, 0.0],
             [10.0, 0.0],
             [10.0, 10.0],
             [0.0, 10.0],
