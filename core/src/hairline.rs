@@ -127,15 +127,23 @@ fn overlap(ring: &[DVec2], e: usize, f: usize) -> Option<Pair> {
         return None;
     }
     // Where the stretch ends at a corner, the corner itself (not a copy a rounding error away).
-    let on_e = |t: f64| match t {
-        t if t == 0.0 => p,
-        t if t == len => q,
-        t => p + u * t,
+    let on_e = |t: f64| {
+        if t == 0.0 {
+            p
+        } else if t == len {
+            q
+        } else {
+            p + u * t
+        }
     };
-    let on_f = |t: f64| match t {
-        t if t == tr => r,
-        t if t == ts => s,
-        t => r + d * ((tr - t) / (tr - ts)),
+    let on_f = |t: f64| {
+        if t == tr {
+            r
+        } else if t == ts {
+            s
+        } else {
+            r + d * ((tr - t) / (tr - ts))
+        }
     };
     let (e1, e2) = (on_e(lo), on_e(hi));
     let (f1, f2) = (on_f(hi), on_f(lo));
