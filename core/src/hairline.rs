@@ -35,13 +35,12 @@ pub struct Split {
 /// its way). `None` when the ring has no such stretch, or when splitting it would not leave that: a piece that
 /// hung together only by a hairline is left as it is.
 pub fn split(ring: &[DVec2], outline: bool) -> Option<Split> {
-    if ring.len() < 3 || find_pair(ring).is_none() {
-        return None;
-    }
+    let first = find_pair(ring)?;
     let sign = signed_area2(ring).signum();
-    let mut work = vec![ring.to_vec()];
+    let (a, b, slit) = cut(ring, &first);
+    let mut work = vec![a, b];
     let mut done: Vec<Vec<DVec2>> = Vec::new();
-    let mut segments: Vec<[DVec2; 2]> = Vec::new();
+    let mut segments: Vec<[DVec2; 2]> = vec![slit];
     // Each cut takes more than a hairline of doubled length away, so this is never reached on a real ring.
     let mut budget = 4 * ring.len() + 16;
     while let Some(r) = work.pop() {
@@ -181,8 +180,7 @@ fn find_pair(ring: &[DVec2]) -> Option<Pair> {
             grid.entry(c).or_default().push(i);
         }
     }
-    let mut best: Option<Pair> = None;
-    for e in 0..n {
+    (0..n).find_map(|e| {
         let mut candidates: Vec<usize> = cells_of(e)
             .filter_map(|c| grid.get(&c))
             .flatten()
@@ -191,12 +189,8 @@ fn find_pair(ring: &[DVec2]) -> Option<Pair> {
             .collect();
         candidates.sort_unstable();
         candidates.dedup();
-        if let Some(p) = candidates.into_iter().find_map(|f| overlap(ring, e, f)) {
-            best = Some(p);
-            break;
-        }
-    }
-    best
+        candidates.into_iter().find_map(|f| overlap(ring, e, f))
+    })
 }
 
 /// Takes the shared stretch of a pair out of the ring: the two loops it held together and the slit along its
