@@ -124,10 +124,12 @@ async fn subdivision_and_huge_polygons_are_refused_before_any_work_naming_the_li
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_generation_past_its_memory_limit_fails_the_job_and_the_daemon_goes_on() {
-    // Faces are let through so that the memory limit is what stops the work.
-    let d = daemon("[limits]\nmax_faces = 100000000\ngeneration_memory_mib = 256\n").await;
+    // Faces are let through so that the memory limit is what stops the work. The limit is on address space,
+    // which a pattern maker of a few threads reserves 200–250 MiB of before it makes anything (at 256 MiB the
+    // small job after it failed now and then): 512 MiB leaves a small job room and the big one none.
+    let d = daemon("[limits]\nmax_faces = 100000000\ngeneration_memory_mib = 512\n").await;
     let ana = d.client(&d.token("ana", Role::Maker).await);
-    // 20,000 triangles subdivided 4 times: 5 million faces, far more than 256 MiB.
+    // 20,000 triangles subdivided 4 times: 5 million faces, far more than 512 MiB.
     let r = ana
         .submit_mesh("grid.obj", grid_obj(100), r#"{"subdivide": 4}"#)
         .await;
@@ -138,7 +140,7 @@ async fn a_generation_past_its_memory_limit_fails_the_job_and_the_daemon_goes_on
         .await;
     let error = job["error"].as_str().unwrap();
     assert!(
-        error.contains("more memory than the limit of 256 MiB")
+        error.contains("more memory than the limit of 512 MiB")
             && error.contains("generation_memory_mib"),
         "{error}"
     );
