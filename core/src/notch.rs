@@ -8,7 +8,8 @@
 //! half the notch's width, which no fold notices.
 //!
 //! A notch is zipped from its bottom (a corner where the boundary turns back by more than
-//! `180° − NOTCH_DEG`, or a bottom edge no longer than [`MIN_GAP_MM`] between two such turns) outward for as long
+//! `180° − NOTCH_DEG`, or a short bottom of a few edges, no longer than [`MIN_GAP_MM`] together, between two
+//! such turns) outward for as long
 //! as each side stays within [`MIN_GAP_MM`] of the other.
 
 use crate::geom::signed_area2;
@@ -25,6 +26,11 @@ const NOTCH_DEG: f64 = 25.0;
 /// notch that has closed up completely can lie on either side of each other by rounding error. Such a notch is
 /// zipped whichever way its bottom turns and whatever the sign of its (hair-thin) area.
 pub const HAIRLINE_MM: f64 = 1e-3;
+
+/// The most by which a notch's two sides may overlap on average (mm) and still be zipped: the unfolder lets
+/// faces that share a vertex touch, and where the angles round that vertex add up to a little more than a full
+/// turn the two sides of the seam between them lie a few micrometres over each other.
+const OVERLAP_MM: f64 = 5e-3;
 
 /// The zips of one boundary loop.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -58,11 +64,28 @@ pub fn zip(points: &[DVec2]) -> Zips {
     // The points the outline still visits, in order.
     let mut alive: Vec<usize> = (0..n).collect();
     for _pass in 0..MAX_PASSES {
-        let m = alive.len();
+        // A pass sees one point for every cluster within a hairline of each other (a notch's bottom can be a
+        // knot of micrometre edges pointing anywhere, as a notch zipped inside it leaves behind); the points
+        // it passes over stay in the outline unless a zip steps over them.
+        let mut kept: Vec<usize> = Vec::with_capacity(alive.len());
+        for &i in &alive {
+            if kept
+                .last()
+                .is_none_or(|&q| points[q].distance(points[i]) > HAIRLINE_MM)
+            {
+                kept.push(i);
+            }
+        }
+        while kept.len() > 1
+            && points[kept[0]].distance(points[kept[kept.len() - 1]]) <= HAIRLINE_MM
+        {
+            kept.pop();
+        }
+        let m = kept.len();
         if m < 4 {
             break;
         }
-        let ring: Vec<DVec2> = alive.iter().map(|&i| points[i]).collect();
+        let ring: Vec<DVec2> = kept.iter().map(|&i| points[i]).collect();
         let mut used = vec![false; m];
         // Points of this ring strictly inside a zipped run: the outline no longer visits them.
         let mut inside = vec![false; m];
@@ -89,32 +112,37 @@ pub fn zip(points: &[DVec2]) -> Zips {
         if !found {
             break;
         }
-        // Every original edge under a used edge of this ring is zipped.
-        let mut next_alive = Vec::with_capacity(m);
+        // Every original edge under a used edge of this ring is zipped, and the points strictly inside a zipped
+        // run (with those the ring passed over there) are no longer visited.
         for e in 0..m {
+            if inside[e] {
+                out.visited[kept[e]] = false;
+            }
             if used[e] {
-                let (from, to) = (alive[e], alive[(e + 1) % m]);
+                let (from, to) = (kept[e], kept[(e + 1) % m]);
                 let mut q = from;
                 while q != to {
                     out.zipped[q] = true;
+                    if q != from {
+                        out.visited[q] = false;
+                    }
                     q = (q + 1) % n;
                 }
             }
-            if inside[e] {
-                out.visited[alive[e]] = false;
-            } else {
-                next_alive.push(alive[e]);
-            }
         }
-        alive = next_alive;
+        alive.retain(|&q| out.visited[q]);
     }
     out
 }
 
+/// The most edges a notch's short bottom may have (see `notch_at`).
+const MAX_BOTTOM_EDGES: usize = 4;
+
 /// Passes of zipping (notches inside notches inside notches ...).
 const MAX_PASSES: usize = 8;
 
-/// Whether a notch has its bottom at point `k` of the ring: the bottom's edge count (0 or 1) and how many edges
+/// Whether a notch has its bottom at point `k` of the ring: the bottom's edge count (0 for a corner, at most
+/// [`MAX_BOTTOM_EDGES`]) and how many edges
 /// of its left and right sides can be zipped (never an edge already `used`).
 fn notch_at(ring: &[DVec2], k: usize, used: &[bool]) -> Option<(usize, usize, usize)> {
     let n = ring.len();
@@ -129,20 +157,27 @@ fn notch_at(ring: &[DVec2], k: usize, used: &[bool]) -> Option<(usize, usize, us
     // shorter arm's end lies within a hairline of the longer arm's line.
     let turns_in =
         |d1: DVec2, d2: DVec2| d1.perp_dot(d2) <= HAIRLINE_MM * d1.length().max(d2.length());
-    // A sharp corner at k that turns back to the right (into the piece), or a short bottom edge k between two
-    // right turns whose sides run back antiparallel.
+    // A sharp corner at k that turns back to the right (into the piece), or a short bottom between two right
+    // turns whose sides run back antiparallel: one edge, or a few (up to MAX_BOTTOM_EDGES, no longer than
+    // MIN_GAP_MM together) judged by the chord across them, since edges of micrometres point anywhere.
     let bottom = if antiparallel(p(k) - p(k - 1), p(k + 1) - p(k))
         && turns_in(p(k) - p(k - 1), p(k + 1) - p(k))
     {
         0
-    } else if p(k).distance(p(k + 1)) <= MIN_GAP_MM
-        && antiparallel(p(k) - p(k - 1), p(k + 2) - p(k + 1))
-        && turns_in(p(k) - p(k - 1), p(k + 1) - p(k))
-        && turns_in(p(k + 1) - p(k), p(k + 2) - p(k + 1))
-    {
-        1
     } else {
-        return None;
+        let mut length = 0.0;
+        (1..=MAX_BOTTOM_EDGES.min(n.saturating_sub(3)))
+            .take_while(|&b| {
+                let b = b as isize;
+                length += p(k + b - 1).distance(p(k + b));
+                length <= MIN_GAP_MM
+            })
+            .find(|&b| {
+                let b = b as isize;
+                let (before, chord, after) =
+                    (p(k) - p(k - 1), p(k + b) - p(k), p(k + b + 1) - p(k + b));
+                antiparallel(before, after) && turns_in(before, chord) && turns_in(chord, after)
+            })?
     };
     let (mut i, mut j) = widen(&p, k, bottom, n, &|e: isize| {
         used[e.rem_euclid(n as isize) as usize]
@@ -151,7 +186,7 @@ fn notch_at(ring: &[DVec2], k: usize, used: &[bool]) -> Option<(usize, usize, us
     // does (a side that curls round could put something in the way).
     loop {
         let (from, to) = (k - i as isize, k + (bottom + j) as isize);
-        if clear_jump(ring, from, to) {
+        if clear_jump(ring, from, to) && keeps_sides(ring, from, to) {
             return Some((bottom, i, j));
         }
         if i + j <= 1 {
@@ -201,6 +236,18 @@ fn clear_jump(ring: &[DVec2], from: isize, to: isize) -> bool {
     true
 }
 
+/// Whether the step from ring point `from` to ring point `to` keeps every point it skips on the piece's side
+/// (its left), or within [`HAIRLINE_MM`] of it: a side that bulges out past the mouth (a face's corner beside
+/// a notch that closes up to a wedge) would otherwise be cut off.
+fn keeps_sides(ring: &[DVec2], from: isize, to: isize) -> bool {
+    let n = ring.len() as isize;
+    let at = |q: isize| ring[q.rem_euclid(n) as usize];
+    let (a, b) = (at(from), at(to));
+    let length = a.distance(b);
+    length <= HAIRLINE_MM
+        || (from + 1..to).all(|e| crate::geom::orient(a, b, at(e)) >= -HAIRLINE_MM * length)
+}
+
 /// How far a notch with its bottom at `k` (of `bottom` edges) can be zipped: the number of edges on its left
 /// and right sides, or `None` when not even one step keeps both sides within [`MIN_GAP_MM`] of each other and
 /// the zipped pocket outside the piece.
@@ -222,18 +269,20 @@ fn widen(
             .map(|s| dist_to_segment(q, side(s), side(s + 1)))
             .fold(q.distance(side(0)), f64::min)
     };
-    // Whether the pocket zipped so far lies outside the piece: it winds clockwise, or it is no more than a
-    // hairline wide on average (sides that closed up and cross by rounding error).
+    // Whether the pocket zipped so far lies outside the piece: it winds clockwise, or its sides overlap by no
+    // more than OVERLAP_MM on average (sides that closed up and cross by rounding error, or faces round a
+    // vertex whose angles add up to a little more than a full turn). A needle of paper is not a pocket even
+    // when that thin: its tip lies beyond the mouth, which `keeps_sides` refuses.
     let pocket_outside = |i: usize, j: usize| {
         let mut pocket: Vec<DVec2> = (0..=i).rev().map(left).collect();
         pocket.extend((0..=j).map(right).skip(usize::from(bottom == 0)));
         let perimeter: f64 = (0..pocket.len())
             .map(|a| pocket[a].distance(pocket[(a + 1) % pocket.len()]))
             .sum();
-        // Twice the area against twice (half the perimeter times the hairline).
-        signed_area2(&pocket) <= HAIRLINE_MM * perimeter
+        // Twice the area against twice (half the perimeter times the overlap).
+        signed_area2(&pocket) <= OVERLAP_MM * perimeter
     };
-    if bottom == 1 && used(k) {
+    if (0..bottom).any(|e| used(k + e as isize)) {
         return None;
     }
     let (mut i, mut j) = (0usize, 0usize);
@@ -259,8 +308,8 @@ fn widen(
             }
         }
     }
-    // The mouth must be narrow too: step back the side that ran ahead.
-    while i + j > 0 && left(i).distance(right(j)) > MIN_GAP_MM {
+    // The mouth must be narrow too, and the pocket outside the piece: step back the side that ran ahead.
+    while i + j > 0 && (left(i).distance(right(j)) > MIN_GAP_MM || !pocket_outside(i, j)) {
         let base = (left(0) + right(0)) * 0.5;
         if i > 0 && (j == 0 || left(i).distance(base) >= right(j).distance(base)) {
             i -= 1
@@ -268,7 +317,7 @@ fn widen(
             j -= 1
         }
     }
-    (i + j > 0 && pocket_outside(i, j)).then_some((i, j))
+    (i + j > 0).then_some((i, j))
 }
 
 /// The slit along the middle of a zipped notch, from its mouth to its bottom.
@@ -415,5 +464,83 @@ mod tests {
         let s = &z.slits[0];
         assert!((s[0] - v(5.0, 0.0)).length() < 1e-9, "{s:?}");
         assert!((s[s.len() - 1] - v(5.0, 6.0)).length() < 1e-9, "{s:?}");
+    }
+
+    #[test]
+    fn a_zip_stops_short_of_a_corner_that_bulges_out_past_its_mouth() {
+        // A wedge 5 mm deep whose right side ends 3 µm below the bottom edge's line and then runs on to (5.2, 0),
+        // within the gap of the left side: stepping from (4.999, 0) straight to (5.2, 0) would cut that corner
+        // (a face's corner, on rocker-arm at every face) off the piece.
+        let ring = [
+            v(0.0, 0.0),
+            v(4.999, 0.0),
+            v(5.0, 5.0),
+            v(5.002, -0.003),
+            v(5.2, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        let z = zip(&ring);
+        assert_eq!(
+            z.zipped,
+            [false, true, true, false, false, false, false, false]
+        );
+        assert_eq!(z.visited, [true, true, false, true, true, true, true, true]);
+        assert_eq!(z.slits.len(), 1);
+    }
+
+    #[test]
+    fn a_notch_whose_bottom_is_a_knot_of_micrometre_edges_is_zipped() {
+        // A 5 mm slit whose bottom is three edges of under a micrometre pointing every way (what zipping a
+        // notch inside its bottom leaves behind; fandisk at every face): no single corner or short edge there
+        // turns straight back, but the cluster does.
+        let ring = [
+            v(0.0, 0.0),
+            v(4.999, 0.0),
+            v(5.0, 5.0),
+            v(5.0004, 4.9998),
+            v(4.9999, 4.9997),
+            v(5.0003, 4.9995),
+            v(5.001, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        let z = zip(&ring);
+        assert_eq!(
+            z.zipped,
+            [false, true, true, true, true, true, false, false, false, false]
+        );
+        assert_eq!(
+            z.visited,
+            [true, true, false, false, false, false, true, true, true, true]
+        );
+        assert_eq!(z.slits.len(), 1);
+    }
+
+    #[test]
+    fn a_notch_with_a_bottom_of_two_short_edges_is_zipped() {
+        // A seam notch 5 mm deep whose sides run 20 µm apart and meet in two edges of 3 and 12 µm (rocker-arm
+        // at every face): on a Cameo's 0.05 mm grid its sides would land on one line.
+        let ring = [
+            v(0.0, 0.0),
+            v(4.99, 0.0),
+            v(4.99, 5.0),
+            v(4.992, 5.002),
+            v(5.01, 5.0),
+            v(5.01, 0.0),
+            v(10.0, 0.0),
+            v(10.0, 10.0),
+            v(0.0, 10.0),
+        ];
+        let z = zip(&ring);
+        assert_eq!(
+            z.zipped,
+            [false, true, true, true, true, false, false, false, false]
+        );
+        assert_eq!(z.slits.len(), 1);
+        let s = &z.slits[0];
+        assert!((s[0] - v(5.0, 0.0)).length() < 1e-9, "{s:?}");
     }
 }

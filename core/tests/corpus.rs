@@ -5,10 +5,11 @@
 //! apart on the grids of a Cameo (0.05 mm) and of a GRBL laser (0.001 mm) as the drivers send them
 //! ([`Plan::snapped`]).
 //!
-//! The real models are also run at their full resolution (`detail: as_modelled`, A4, glue tabs). Three of them
-//! are not valid yet there and are listed in `NOT_YET_VALID_AS_MODELLED` with the reason; their runs still have
-//! to succeed (compensation never refuses), and the test fails if one of them starts passing, so the list is
-//! kept honest.
+//! The real models are also run at their full resolution (`detail: as_modelled`, A4, glue tabs). One of them
+//! (ogre) is not valid yet there and is listed in `NOT_YET_VALID_AS_MODELLED` with the reason; its run still has
+//! to succeed (compensation never refuses), and the test fails if it starts passing, so the list is kept
+//! honest. Two more (`NOT_YET_ON_THE_CAMEO_GRID_AS_MODELLED`) are valid as written and on the laser's grid but
+//! keep a few meetings on the Cameo's, kept honest the same way.
 //!
 //! CGAL's 33 test meshes (`CGAL_MESHES`, unpacked by `.ci/run` from Debian's `libcgal-demo`) go through the
 //! same four runs at default settings.
@@ -20,10 +21,13 @@ use foldmold_core::{generate, validate};
 use std::path::PathBuf;
 
 /// Models whose full-resolution patterns are not valid yet: needles of paper a few micrometres wide (ogre's
-/// sub-mm faces) whose sides cross once rounded, face corners that stand a few micrometres outside an outline
-/// cleaned of micrometre edges (ogre, rocker-arm), and outlines of the CAD part's long needle triangles that run
-/// along themselves (fandisk). The default face resolution removes them.
-const NOT_YET_VALID_AS_MODELLED: [&str; 3] = ["ogre.obj", "fandisk.obj", "rocker-arm.obj"];
+/// sub-mm faces) whose sides cross once rounded. The default face resolution removes them.
+const NOT_YET_VALID_AS_MODELLED: [&str; 1] = ["ogre.obj"];
+
+/// Models whose full-resolution patterns are valid as written and on a laser's grid but not yet on the Cameo's
+/// 0.05 mm grid: an island that almost closes round a region of other pieces, its two copies of a seam 20–60 µm
+/// apart on either side of a channel into that region (rocker-arm, 4 meetings), and one meeting on fandisk.
+const NOT_YET_ON_THE_CAMEO_GRID_AS_MODELLED: [&str; 2] = ["fandisk.obj", "rocker-arm.obj"];
 
 fn shared() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/meshes")
@@ -115,7 +119,15 @@ fn check_as_modelled(path: &PathBuf) {
         detail: Detail::AsModelled,
         ..Settings::default()
     };
-    let found = problems(path, &[("a4", "glue_tab")], &base);
+    let mut found = problems(path, &[("a4", "glue_tab")], &base);
+    if NOT_YET_ON_THE_CAMEO_GRID_AS_MODELLED.contains(&name.as_str()) {
+        let cameo = |p: &String| p.contains("on a 0.05 mm grid");
+        assert!(
+            found.iter().any(cameo),
+            "{name} is valid on the Cameo's grid as modelled now: take it off NOT_YET_ON_THE_CAMEO_GRID_AS_MODELLED"
+        );
+        found.retain(|p| !cameo(p));
+    }
     if NOT_YET_VALID_AS_MODELLED.contains(&name.as_str()) {
         assert!(found.iter().all(|p| !p.contains("refused")), "{found:#?}");
         assert!(
