@@ -481,14 +481,28 @@ fn default_resolution(
         return Ok(None);
     }
     let locked = locked_vertices(imported, settings);
-    let candidates = resolution::simplify_within(imported, budget, &locked);
-    let mut chosen = candidates
-        .into_iter()
-        .filter_map(|b| pieces(&b.mesh).map(|p| (p, b)))
-        .min_by_key(|((islands, seams), b)| (*islands, *seams, b.mesh.faces.len()))
-        .map(|(_, b)| b);
-    // Never finer than the material folds: at most the faces of `min_face` across, whatever the budget.
     let min_face = settings.material()?.min_face();
+    // Each candidate without the separate parts too small to fold (simplified eyeballs and teeth), judged by
+    // the pieces of what is left.
+    let candidates = resolution::simplify_within(imported, budget, &locked)
+        .into_iter()
+        .map(
+            |b| match resolution::without_small_parts(&b.mesh, min_face) {
+                Some((mesh, parts)) => (
+                    resolution::Budgeted {
+                        mesh,
+                        deviation: b.deviation,
+                    },
+                    Some(parts),
+                ),
+                None => (b, None),
+            },
+        );
+    let (mut chosen, mut left_out) = candidates
+        .filter_map(|(b, parts)| pieces(&b.mesh).map(|p| (p, b, parts)))
+        .min_by_key(|((islands, seams), b, _)| (*islands, *seams, b.mesh.faces.len()))
+        .map_or((None, None), |(_, b, parts)| (Some(b), parts));
+    // Never finer than the material folds: at most the faces of `min_face` across, whatever the budget.
     let most = resolution::faces_for_facet_size(imported, min_face);
     let faces = chosen
         .as_ref()
@@ -507,6 +521,7 @@ fn default_resolution(
                 ),
             ));
             chosen = Some(resolution::Budgeted { mesh, deviation });
+            left_out = None;
         } else {
             // Faces that large would lose the shape itself: the model is small for this material.
             warnings.push(Warning::new(
@@ -521,7 +536,18 @@ fn default_resolution(
         }
     }
     // Simplifying is worth it only when it takes away a quarter of the faces at least.
-    Ok(chosen.filter(|b| b.mesh.faces.len() * 4 <= imported.faces.len() * 3))
+    let chosen = chosen.filter(|b| b.mesh.faces.len() * 4 <= imported.faces.len() * 3);
+    if let (Some(_), Some(p)) = (&chosen, left_out) {
+        warnings.push(Warning::new(
+            "small-parts-left-out",
+            format!(
+                "{} separate part(s) of the model under {min_face} mm across (the largest {:.1} mm) were left out: \
+                 {} cannot fold a part that small (choose `detail: as_modelled` to keep them)",
+                p.count, p.largest, settings.material
+            ),
+        ));
+    }
+    Ok(chosen)
 }
 
 /// More pieces than this is a long day of gluing: the pattern says so.

@@ -153,6 +153,7 @@ fn the_scans_at_default_settings_meet_the_piece_targets_within_the_budget() {
         ("rocker-arm.obj", 20),
         ("cheburashka.obj", 15),
         ("homer.obj", 15),
+        ("ogre.obj", 60),
     ] {
         let (name, bytes) = real(model);
         let settings = Settings {
@@ -166,4 +167,39 @@ fn the_scans_at_default_settings_meet_the_piece_targets_within_the_budget() {
         assert!(deviation <= 1.5, "{model}: {deviation} mm");
         assert!(r.islands <= most, "{model}: {} islands", r.islands);
     }
+}
+
+#[test]
+fn separate_parts_too_small_to_fold_are_left_out_of_a_simplified_scan_and_said() {
+    // Ogre's eyeballs and teeth (44 parts in the file), at 150 mm: under chipboard's 3 mm smallest face.
+    let (name, bytes) = real("ogre.obj");
+    let settings = Settings {
+        fit_size: Some(150.0),
+        sheet: "a4".into(),
+        ribs: [0, 0, 0],
+        ..Settings::default()
+    };
+    let g = generate(&name, &bytes, &settings).unwrap();
+    let w = g
+        .pattern
+        .warnings
+        .iter()
+        .find(|w| w.code == "small-parts-left-out")
+        .expect("the warning");
+    assert!(
+        w.message.starts_with("11 separate part(s)"),
+        "{}",
+        w.message
+    );
+    // The pattern's faces are numbered afresh: every face of the resolved mesh once.
+    let mut sources: Vec<usize> = g
+        .pattern
+        .pieces
+        .iter()
+        .flat_map(|p| p.faces.iter().map(|f| f.source))
+        .collect();
+    sources.sort_unstable();
+    sources.dedup();
+    assert_eq!(sources.len(), g.pattern.mesh.faces);
+    assert_eq!(sources.last(), Some(&(g.pattern.mesh.faces - 1)));
 }

@@ -1,7 +1,8 @@
 //! Face resolution: simplification to a face budget with a measured deviation, and subdivision.
 
 use foldmold_core::mesh::resolution::{
-    closest_on_triangle, deviation, faces_for_facet_size, simplify, subdivide, TriangleGrid,
+    closest_on_triangle, deviation, faces_for_facet_size, simplify, subdivide, without_small_parts,
+    TriangleGrid,
 };
 use foldmold_core::mesh::{import, ImportOptions, Mesh};
 use foldmold_core::primitives::{self, Polyhedron};
@@ -272,4 +273,46 @@ fn bad_resolution_settings_name_the_field() {
     ] {
         assert_eq!(s.validate().unwrap_err().field, field);
     }
+}
+
+#[test]
+fn separate_parts_smaller_than_a_size_are_left_out_and_the_faces_numbered_afresh() {
+    // A 1 mm tetrahedron first in the file, then a 20 mm cube.
+    let mut obj = String::from(
+        "v 50 50 50\nv 51 50 50\nv 50 51 50\nv 50 50 51\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    );
+    for (x, y, z) in [
+        (0, 0, 0),
+        (20, 0, 0),
+        (20, 20, 0),
+        (0, 20, 0),
+        (0, 0, 20),
+        (20, 0, 20),
+        (20, 20, 20),
+        (0, 20, 20),
+    ] {
+        obj.push_str(&format!("v {x} {y} {z}\n"));
+    }
+    for f in [
+        "5 7 6", "5 8 7", "9 10 11", "9 11 12", "5 6 10", "5 10 9", "6 7 11", "6 11 10", "7 8 12",
+        "7 12 11", "8 5 9", "8 9 12",
+    ] {
+        obj.push_str(&format!("f {f}\n"));
+    }
+    let m = import("two.obj", obj.as_bytes(), &ImportOptions::default())
+        .unwrap()
+        .0;
+    assert_eq!(m.faces.len(), 16);
+    let (kept, parts) = without_small_parts(&m, 3.0).expect("the tetrahedron is left out");
+    assert_eq!(parts.count, 1);
+    assert!((parts.largest - 1.0).abs() < 1e-9, "{}", parts.largest);
+    assert_eq!(kept.faces.len(), 12);
+    assert_eq!(kept.positions.len(), 8);
+    assert!(kept.faces.iter().enumerate().all(|(i, f)| f.source == i));
+    assert!(kept.positions.iter().all(|p| p.max_element() <= 20.0));
+    // The cube's area is all that is left.
+    assert!((kept.area() - 2400.0).abs() < 1e-6, "{}", kept.area());
+    // Nothing that small, or everything that small: nothing is left out.
+    assert!(without_small_parts(&m, 0.5).is_none());
+    assert!(without_small_parts(&m, 100.0).is_none());
 }

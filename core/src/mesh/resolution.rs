@@ -276,6 +276,117 @@ fn simplify_mapped(
     (m, remap)
 }
 
+/// What [`without_small_parts`] left out.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmallParts {
+    /// How many separate parts.
+    pub count: usize,
+    /// The largest of them across (the longest side of its box), mm.
+    pub largest: f64,
+}
+
+/// The mesh without its separate parts (faces joined by shared vertices) that are smaller than `min_size` mm
+/// across (the longest side of their box): paper cannot fold a part smaller than its narrowest face, and a
+/// simplified eyeball or tooth is two triangles back to back, a piece of its own that casts nothing. `None`
+/// when no part is that small, or when every part is (then the model is small for the material, which the
+/// caller says otherwise). Faces are numbered afresh, as [`simplify`] numbers them.
+pub fn without_small_parts(mesh: &Mesh, min_size: f64) -> Option<(Mesh, SmallParts)> {
+    let mut parent: Vec<u32> = (0..mesh.positions.len() as u32).collect();
+    fn root(parent: &mut [u32], mut v: u32) -> u32 {
+        while parent[v as usize] != v {
+            let up = parent[parent[v as usize] as usize];
+            parent[v as usize] = up;
+            v = up;
+        }
+        v
+    }
+    for f in &mesh.faces {
+        for w in f.verts.windows(2) {
+            let (a, b) = (root(&mut parent, w[0]), root(&mut parent, w[1]));
+            if a != b {
+                parent[a.max(b) as usize] = a.min(b);
+            }
+        }
+    }
+    let mut boxes: HashMap<u32, (DVec3, DVec3)> = HashMap::new();
+    let part_of: Vec<u32> = mesh
+        .faces
+        .iter()
+        .map(|f| root(&mut parent, f.verts.first().copied().unwrap_or(0)))
+        .collect();
+    for (f, &r) in mesh.faces.iter().zip(&part_of) {
+        let b = boxes
+            .entry(r)
+            .or_insert((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)));
+        for &v in &f.verts {
+            let p = mesh.positions[v as usize];
+            b.0 = b.0.min(p);
+            b.1 = b.1.max(p);
+        }
+    }
+    let small: HashMap<u32, f64> = boxes
+        .iter()
+        .map(|(&r, (lo, hi))| (r, (*hi - *lo).max_element()))
+        .filter(|&(_, size)| size < min_size)
+        .collect();
+    if small.is_empty() || small.len() == boxes.len() {
+        return None;
+    }
+    let parts = SmallParts {
+        count: small.len(),
+        largest: small.values().copied().fold(0.0, f64::max),
+    };
+    let kept: Vec<&MeshFace> = mesh
+        .faces
+        .iter()
+        .zip(&part_of)
+        .filter(|(_, r)| !small.contains_key(r))
+        .map(|(f, _)| f)
+        .collect();
+    // Keep the used vertices, in their old order.
+    let mut remap = vec![u32::MAX; mesh.positions.len()];
+    for f in &kept {
+        for &v in &f.verts {
+            remap[v as usize] = 0;
+        }
+    }
+    let mut positions = Vec::new();
+    for (v, r) in remap.iter_mut().enumerate() {
+        if *r == 0 {
+            *r = positions.len() as u32;
+            positions.push(mesh.positions[v]);
+        }
+    }
+    let map = |v: u32| remap.get(v as usize).copied().unwrap_or(u32::MAX);
+    let faces = kept
+        .iter()
+        .enumerate()
+        .map(|(i, f)| MeshFace {
+            verts: f.verts.iter().map(|&v| map(v)).collect(),
+            source: i,
+            group: f.group,
+            material: f.material,
+        })
+        .collect();
+    let out = Mesh {
+        positions,
+        faces,
+        input_vertex: mesh.input_vertex.iter().map(|&v| map(v)).collect(),
+        conflict_edges: mesh
+            .conflict_edges
+            .iter()
+            .map(|e| [map(e[0]), map(e[1])])
+            .filter(|e| e[0] != u32::MAX && e[1] != u32::MAX)
+            .collect(),
+        file: mesh.file.clone(),
+        groups: mesh.groups.clone(),
+        materials: mesh.materials.clone(),
+        input_faces: mesh.input_faces,
+        scale: mesh.scale,
+    };
+    Some((out, parts))
+}
+
 /// Splits every face `rounds` times without moving the surface (see the module's documentation).
 pub fn subdivide(mesh: &Mesh, rounds: u32) -> Mesh {
     let mut m = mesh.clone();

@@ -106,6 +106,7 @@ fn warning_heading(code: &str) -> String {
         "many-pieces" => "Many pieces to glue",
         "detail-limited" => "Simplified further than asked, for the material",
         "detail-too-fine" => "Faces smaller than the material folds",
+        "small-parts-left-out" => "Parts too small to fold left out",
         "compensation-dropped" => "Made without cavity compensation",
         "unknown-group" => "Unknown material groups",
         _ => "",
