@@ -308,12 +308,19 @@ fn widen(
             }
         }
     }
-    // The mouth must be narrow too, and the pocket outside the piece: step back the side that ran ahead.
+    // The mouth must be narrow too, and the pocket outside the piece: step back the side that ran ahead,
+    // the one that is longer from the bottom (the two sides of a seam are copies of the same edges, so they
+    // stay level even where they curl round).
+    let arc = |side: &dyn Fn(usize) -> DVec2, upto: usize| -> f64 {
+        (0..upto).map(|s| side(s).distance(side(s + 1))).sum()
+    };
+    let (mut left_arc, mut right_arc) = (arc(&left, i), arc(&right, j));
     while i + j > 0 && (left(i).distance(right(j)) > MIN_GAP_MM || !pocket_outside(i, j)) {
-        let base = (left(0) + right(0)) * 0.5;
-        if i > 0 && (j == 0 || left(i).distance(base) >= right(j).distance(base)) {
+        if i > 0 && (j == 0 || left_arc >= right_arc) {
+            left_arc -= left(i - 1).distance(left(i));
             i -= 1
         } else {
+            right_arc -= right(j - 1).distance(right(j));
             j -= 1
         }
     }
@@ -542,5 +549,105 @@ mod tests {
         assert_eq!(z.slits.len(), 1);
         let s = &z.slits[0];
         assert!((s[0] - v(5.0, 0.0)).length() < 1e-9, "{s:?}");
+    }
+
+    #[test]
+    fn a_seam_whose_sides_curl_round_is_zipped_with_its_sides_level() {
+        // One boundary loop of an ogre island at every face (sub-millimetre faces, in the island's frame): a
+        // seam from (0.7800, -0.2871) to a corner at (0.8866, -0.5197) and back, whose two copies lie 0.1 µm
+        // apart and whose neighbours curl round. Stepping back from the widest zip by distance to the bottom
+        // left one side behind and kept a zip of the right side alone; level by length, both edges are zipped.
+        let ring = [
+            v(1.5088818, 0.5346109),
+            v(1.2200623, 0.1413885),
+            v(0.8650434, 0.4735041),
+            v(1.3502492, 0.5037450),
+            v(0.9693743, 0.8086629),
+            v(0.9994961, 0.9537809),
+            v(0.7426166, 0.9506289),
+            v(0.4784306, 1.2510711),
+            v(0.3940926, 1.0807895),
+            v(0.3870065, 0.8530199),
+            v(0.5925821, 0.6746980),
+            v(0.3299346, 0.7459463),
+            v(0.2792359, 0.9681148),
+            v(0.1278180, 0.9830156),
+            v(-0.0146289, 0.9830473),
+            v(-0.2352820, 0.9854885),
+            v(-0.2578636, 0.7595762),
+            v(-0.0752133, 0.7855734),
+            v(0.1164843, 0.8056803),
+            v(-0.0751371, 0.7848594),
+            v(-0.2577888, 0.7588725),
+            v(-0.2724733, 0.6717207),
+            v(-0.1290178, 0.6644011),
+            v(0.1109656, 0.6164631),
+            v(0.3829770, 0.5608769),
+            v(0.5570954, 0.5259637),
+            v(0.3796102, 0.5200349),
+            v(0.1059481, 0.4732473),
+            v(-0.1345446, 0.4279334),
+            v(-0.2750592, 0.3981221),
+            v(-0.3608927, 0.4191861),
+            v(-0.3442603, 0.0019503),
+            v(-0.1881021, -0.0365056),
+            v(0.0000000, -0.0000000),
+            v(0.1934546, -0.0000000),
+            v(0.3787974, 0.0654641),
+            v(0.5426299, 0.1457170),
+            v(0.6561311, 0.0333818),
+            v(0.5287406, -0.0084548),
+            v(0.6288548, -0.0538690),
+            v(0.8418601, -0.0723968),
+            v(0.7800394, -0.2870683),
+            v(0.8865934, -0.5197411),
+            v(0.7799126, -0.2871264),
+            v(0.7047311, -0.0767615),
+            v(0.6505970, -0.1142369),
+            v(0.6166848, -0.0578023),
+            v(0.4460364, -0.1866188),
+            v(0.6173647, -0.1797572),
+            v(0.7282847, -0.2869396),
+            v(0.7850218, -0.5694062),
+            v(0.9989385, -0.8131617),
+            v(1.2689465, -1.0543232),
+            v(1.2726729, -0.7053839),
+            v(1.2768708, -0.4977641),
+            v(1.2736573, -0.0857488),
+            v(1.3503079, -0.4905841),
+            v(1.3667334, -0.6975957),
+            v(1.4743464, -0.7326655),
+            v(1.6067104, -0.7874119),
+            v(1.7227736, -0.6828929),
+            v(1.8484767, -0.5778897),
+            v(1.9998485, -0.6330457),
+            v(2.1606790, -0.6886361),
+            v(2.2958407, -0.5840673),
+            v(2.4202751, -0.4854948),
+            v(2.5746091, -0.5498251),
+            v(2.7343521, -0.6109275),
+            v(2.8551617, -0.5307286),
+            v(2.9513449, -0.4785991),
+            v(2.8885044, -0.2891545),
+            v(2.7334601, -0.2091061),
+            v(2.6779789, -0.2010234),
+            v(2.5536290, -0.2079957),
+            v(2.3789175, -0.2597252),
+            v(2.2109836, -0.2411875),
+            v(2.0884368, -0.2592169),
+            v(1.8967382, -0.2812199),
+            v(1.7985678, -0.2947683),
+            v(1.7062946, -0.3165419),
+            v(1.5204478, -0.3669808),
+            v(1.4792691, -0.3836240),
+            v(1.4350324, -0.0962937),
+            v(1.5606577, -0.3520774),
+            v(1.6229210, 0.1048782),
+            v(1.6646122, 0.2997717),
+            v(1.6560163, 0.5167783),
+        ];
+        let z = zip(&ring);
+        assert!(z.zipped[41] && z.zipped[42], "{:?}", &z.zipped[36..48]);
+        assert!(!z.visited[42]);
     }
 }

@@ -5,11 +5,9 @@
 //! apart on the grids of a Cameo (0.05 mm) and of a GRBL laser (0.001 mm) as the drivers send them
 //! ([`Plan::snapped`]).
 //!
-//! The real models are also run at their full resolution (`detail: as_modelled`, A4, glue tabs). One of them
-//! (ogre) is not valid yet there and is listed in `NOT_YET_VALID_AS_MODELLED` with the reason; its run still has
-//! to succeed (compensation never refuses), and the test fails if it starts passing, so the list is kept
-//! honest. Two more (`NOT_YET_ON_THE_CAMEO_GRID_AS_MODELLED`) are valid as written and on the laser's grid but
-//! keep a few meetings on the Cameo's, kept honest the same way.
+//! The real models are also run at their full resolution (`detail: as_modelled`, A4, glue tabs): valid too. Three
+//! of them (`NOT_YET_ON_THE_CAMEO_GRID_AS_MODELLED`) keep a few meetings on the Cameo's grid there; the test
+//! fails if one of them loses them, so the list is kept honest.
 //!
 //! CGAL's 33 test meshes (`CGAL_MESHES`, unpacked by `.ci/run` from Debian's `libcgal-demo`) go through the
 //! same four runs at default settings.
@@ -20,14 +18,12 @@ use foldmold_core::settings::{Detail, Settings};
 use foldmold_core::{generate, validate};
 use std::path::PathBuf;
 
-/// Models whose full-resolution patterns are not valid yet: needles of paper a few micrometres wide (ogre's
-/// sub-mm faces) whose sides cross once rounded. The default face resolution removes them.
-const NOT_YET_VALID_AS_MODELLED: [&str; 1] = ["ogre.obj"];
-
 /// Models whose full-resolution patterns are valid as written and on a laser's grid but not yet on the Cameo's
-/// 0.05 mm grid: an island that almost closes round a region of other pieces, its two copies of a seam 20–60 µm
-/// apart on either side of a channel into that region (rocker-arm, 4 meetings), and one meeting on fandisk.
-const NOT_YET_ON_THE_CAMEO_GRID_AS_MODELLED: [&str; 2] = ["fandisk.obj", "rocker-arm.obj"];
+/// 0.05 mm grid, where `Plan::snapped` cannot part every meeting: an island that almost closes round a region of
+/// other pieces, its two copies of a seam 20–60 µm apart on either side of a channel into that region
+/// (rocker-arm), two edges 3 µm apart at a point (fandisk), and ogre's sub-millimetre faces.
+const NOT_YET_ON_THE_CAMEO_GRID_AS_MODELLED: [&str; 3] =
+    ["fandisk.obj", "ogre.obj", "rocker-arm.obj"];
 
 fn shared() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/meshes")
@@ -111,7 +107,7 @@ fn check(path: PathBuf, fit: bool) {
     }
 }
 
-/// Every face as modelled, on A4 with glue tabs: never refused, and valid but for the known exceptions.
+/// Every face as modelled, on A4 with glue tabs: valid, and on both grids but for the known exceptions.
 fn check_as_modelled(path: &PathBuf) {
     let name = path.file_name().unwrap().to_string_lossy().to_string();
     let base = Settings {
@@ -128,15 +124,7 @@ fn check_as_modelled(path: &PathBuf) {
         );
         found.retain(|p| !cameo(p));
     }
-    if NOT_YET_VALID_AS_MODELLED.contains(&name.as_str()) {
-        assert!(found.iter().all(|p| !p.contains("refused")), "{found:#?}");
-        assert!(
-            !found.is_empty(),
-            "{name} is valid as modelled now: take it off NOT_YET_VALID_AS_MODELLED"
-        );
-    } else {
-        assert!(found.is_empty(), "{name} as modelled: {found:#?}");
-    }
+    assert!(found.is_empty(), "{name} as modelled: {found:#?}");
 }
 
 macro_rules! corpus {
