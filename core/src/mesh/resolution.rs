@@ -231,33 +231,39 @@ fn simplify_mapped(
             }
         }
     }
-    // Keep the used vertices, in their old order.
+    with_faces(mesh, &tris)
+}
+
+/// A mesh of `faces` (corner vertices of `mesh`, group, material), numbered afresh, that keeps the vertices
+/// they use in their old order; with the map from `mesh`'s vertices to the new ones (`u32::MAX` for those
+/// left out).
+fn with_faces<V: AsRef<[u32]>>(mesh: &Mesh, faces: &[(V, u32, u32)]) -> (Mesh, Vec<u32>) {
     let mut remap = vec![u32::MAX; mesh.positions.len()];
-    for (t, _, _) in &tris {
-        for &v in t {
+    for (verts, _, _) in faces {
+        for &v in verts.as_ref() {
             remap[v as usize] = 0;
         }
     }
-    let mut new_positions = Vec::new();
+    let mut positions = Vec::new();
     for (v, r) in remap.iter_mut().enumerate() {
         if *r == 0 {
-            *r = new_positions.len() as u32;
-            new_positions.push(mesh.positions[v]);
+            *r = positions.len() as u32;
+            positions.push(mesh.positions[v]);
         }
     }
-    let faces = tris
-        .into_iter()
+    let map = |v: u32| remap.get(v as usize).copied().unwrap_or(u32::MAX);
+    let faces = faces
+        .iter()
         .enumerate()
-        .map(|(i, (t, group, material))| MeshFace {
-            verts: t.iter().map(|&v| remap[v as usize]).collect(),
+        .map(|(i, (verts, group, material))| MeshFace {
+            verts: verts.as_ref().iter().map(|&v| map(v)).collect(),
             source: i,
-            group,
-            material,
+            group: *group,
+            material: *material,
         })
         .collect();
-    let map = |v: u32| remap.get(v as usize).copied().unwrap_or(u32::MAX);
     let m = Mesh {
-        positions: new_positions,
+        positions,
         faces,
         input_vertex: mesh.input_vertex.iter().map(|&v| map(v)).collect(),
         conflict_edges: mesh
@@ -336,54 +342,14 @@ pub fn without_small_parts(mesh: &Mesh, min_size: f64) -> Option<(Mesh, SmallPar
         count: small.len(),
         largest: small.values().copied().fold(0.0, f64::max),
     };
-    let kept: Vec<&MeshFace> = mesh
+    let kept: Vec<(&[u32], u32, u32)> = mesh
         .faces
         .iter()
         .zip(&part_of)
         .filter(|(_, r)| !small.contains_key(r))
-        .map(|(f, _)| f)
+        .map(|(f, _)| (f.verts.as_slice(), f.group, f.material))
         .collect();
-    // Keep the used vertices, in their old order.
-    let mut remap = vec![u32::MAX; mesh.positions.len()];
-    for f in &kept {
-        for &v in &f.verts {
-            remap[v as usize] = 0;
-        }
-    }
-    let mut positions = Vec::new();
-    for (v, r) in remap.iter_mut().enumerate() {
-        if *r == 0 {
-            *r = positions.len() as u32;
-            positions.push(mesh.positions[v]);
-        }
-    }
-    let map = |v: u32| remap.get(v as usize).copied().unwrap_or(u32::MAX);
-    let faces = kept
-        .iter()
-        .enumerate()
-        .map(|(i, f)| MeshFace {
-            verts: f.verts.iter().map(|&v| map(v)).collect(),
-            source: i,
-            group: f.group,
-            material: f.material,
-        })
-        .collect();
-    let out = Mesh {
-        positions,
-        faces,
-        input_vertex: mesh.input_vertex.iter().map(|&v| map(v)).collect(),
-        conflict_edges: mesh
-            .conflict_edges
-            .iter()
-            .map(|e| [map(e[0]), map(e[1])])
-            .filter(|e| e[0] != u32::MAX && e[1] != u32::MAX)
-            .collect(),
-        file: mesh.file.clone(),
-        groups: mesh.groups.clone(),
-        materials: mesh.materials.clone(),
-        input_faces: mesh.input_faces,
-        scale: mesh.scale,
-    };
+    let (out, _) = with_faces(mesh, &kept);
     Some((out, parts))
 }
 
