@@ -482,12 +482,12 @@ fn default_resolution(
     }
     let locked = locked_vertices(imported, settings);
     let min_face = settings.material()?.min_face();
-    // Each candidate without the separate parts too small to fold (simplified eyeballs and teeth), judged by
-    // the pieces of what is left.
+    // Each candidate without what paper cannot make of it (fins folded flat where thin features collapsed,
+    // separate parts too small to fold), judged by the pieces of what is left.
     let candidates = resolution::simplify_within(imported, budget, &locked)
         .into_iter()
         .map(
-            |b| match resolution::without_small_parts(&b.mesh, min_face) {
+            |b| match resolution::without_unmakeable(&b.mesh, min_face) {
                 Some((mesh, parts)) => (
                     resolution::Budgeted {
                         mesh,
@@ -537,15 +537,28 @@ fn default_resolution(
     }
     // Simplifying is worth it only when it takes away a quarter of the faces at least.
     let chosen = chosen.filter(|b| b.mesh.faces.len() * 4 <= imported.faces.len() * 3);
-    if let (Some(_), Some(p)) = (&chosen, left_out) {
-        warnings.push(Warning::new(
-            "small-parts-left-out",
-            format!(
-                "{} separate part(s) of the model under {min_face} mm across (the largest {:.1} mm) were left out: \
-                 {} cannot fold a part that small (choose `detail: as_modelled` to keep them)",
-                p.count, p.largest, settings.material
-            ),
-        ));
+    if let (Some(_), Some(left)) = (&chosen, left_out) {
+        if left.flat_faces > 0 {
+            warnings.push(Warning::new(
+                "flat-fins-left-out",
+                format!(
+                    "{} face(s) that lay back to back on one another were left out: where simplifying collapsed a \
+                     thin feature to nothing (a ridge, a fin, an eyeball) they fold flat and enclose nothing to \
+                     cast (a finer `detail`, or `as_modelled`, keeps such features)",
+                    left.flat_faces
+                ),
+            ));
+        }
+        if left.small_parts > 0 {
+            warnings.push(Warning::new(
+                "small-parts-left-out",
+                format!(
+                    "{} separate part(s) of the model under {min_face} mm across (the largest {:.1} mm) were left \
+                     out: {} cannot fold a part that small (choose `detail: as_modelled` to keep them)",
+                    left.small_parts, left.largest, settings.material
+                ),
+            ));
+        }
     }
     Ok(chosen)
 }

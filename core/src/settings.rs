@@ -138,8 +138,8 @@ pub struct Settings {
     pub exact_offset: bool,
     /// Face resolution when neither `faces` nor `facet_size` nor `subdivide` is given: a fine mesh is
     /// simplified to the coarsest surface within this detail's deviation budget (never to faces smaller than
-    /// the material's `min_face` on average), without its separate parts smaller than `min_face` across; a
-    /// coarse one is left alone.
+    /// the material's `min_face` on average), without the faces it leaves back to back and its separate parts
+    /// smaller than `min_face` across; a coarse one is left alone.
     pub detail: Detail,
     /// The deviation budget of `detail`, in mm instead of a share of the model's size.
     pub max_deviation: Option<f64>,

@@ -170,8 +170,9 @@ fn the_scans_at_default_settings_meet_the_piece_targets_within_the_budget() {
 }
 
 #[test]
-fn separate_parts_too_small_to_fold_are_left_out_of_a_simplified_scan_and_said() {
-    // Ogre's eyeballs and teeth (44 parts in the file), at 150 mm: under chipboard's 3 mm smallest face.
+fn fins_and_parts_too_small_to_fold_are_left_out_of_a_simplified_scan_and_said() {
+    // Ogre at 150 mm: the simplifier leaves thin features (eyeballs, ridges) as triangles back to back, and
+    // two of its 44 parts are under chipboard's 3 mm smallest face.
     let (name, bytes) = real("ogre.obj");
     let settings = Settings {
         fit_size: Some(150.0),
@@ -180,17 +181,44 @@ fn separate_parts_too_small_to_fold_are_left_out_of_a_simplified_scan_and_said()
         ..Settings::default()
     };
     let g = generate(&name, &bytes, &settings).unwrap();
-    let w = g
-        .pattern
-        .warnings
-        .iter()
-        .find(|w| w.code == "small-parts-left-out")
-        .expect("the warning");
+    let said = |code: &str| {
+        g.pattern
+            .warnings
+            .iter()
+            .find(|w| w.code == code)
+            .map(|w| w.message.clone())
+            .unwrap_or_default()
+    };
     assert!(
-        w.message.starts_with("11 separate part(s)"),
+        said("small-parts-left-out").starts_with("2 separate part(s)"),
         "{}",
-        w.message
+        said("small-parts-left-out")
     );
+    assert!(
+        said("flat-fins-left-out").starts_with("42 face(s)"),
+        "{}",
+        said("flat-fins-left-out")
+    );
+    // No two faces of the pattern lie on the same corners.
+    let mut corners: Vec<Vec<[i64; 3]>> = g
+        .pattern
+        .pieces
+        .iter()
+        .flat_map(|p| p.faces.iter())
+        .map(|f| {
+            let mut c: Vec<[i64; 3]> = f
+                .xyz
+                .iter()
+                .map(|q| q.map(|x| (x * 1e4).round() as i64))
+                .collect();
+            c.sort_unstable();
+            c
+        })
+        .collect();
+    let faces = corners.len();
+    corners.sort_unstable();
+    corners.dedup();
+    assert_eq!(corners.len(), faces);
     // The pattern's faces are numbered afresh: every face of the resolved mesh once.
     let mut sources: Vec<usize> = g
         .pattern

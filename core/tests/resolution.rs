@@ -1,7 +1,7 @@
 //! Face resolution: simplification to a face budget with a measured deviation, and subdivision.
 
 use foldmold_core::mesh::resolution::{
-    closest_on_triangle, deviation, faces_for_facet_size, simplify, subdivide, without_small_parts,
+    closest_on_triangle, deviation, faces_for_facet_size, simplify, subdivide, without_unmakeable,
     TriangleGrid,
 };
 use foldmold_core::mesh::{import, ImportOptions, Mesh};
@@ -276,7 +276,8 @@ fn bad_resolution_settings_name_the_field() {
 }
 
 #[test]
-fn separate_parts_smaller_than_a_size_are_left_out_and_the_faces_numbered_afresh() {
+fn fins_folded_flat_and_separate_parts_smaller_than_a_size_are_left_out_and_the_faces_numbered_afresh(
+) {
     // A 1 mm tetrahedron first in the file, then a 20 mm cube.
     let mut obj = String::from(
         "v 50 50 50\nv 51 50 50\nv 50 51 50\nv 50 50 51\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
@@ -303,9 +304,10 @@ fn separate_parts_smaller_than_a_size_are_left_out_and_the_faces_numbered_afresh
         .unwrap()
         .0;
     assert_eq!(m.faces.len(), 16);
-    let (kept, parts) = without_small_parts(&m, 3.0).expect("the tetrahedron is left out");
-    assert_eq!(parts.count, 1);
-    assert!((parts.largest - 1.0).abs() < 1e-9, "{}", parts.largest);
+    let (kept, left) = without_unmakeable(&m, 3.0).expect("the tetrahedron is left out");
+    assert_eq!(left.small_parts, 1);
+    assert_eq!(left.flat_faces, 0);
+    assert!((left.largest - 1.0).abs() < 1e-9, "{}", left.largest);
     assert_eq!(kept.faces.len(), 12);
     assert_eq!(kept.positions.len(), 8);
     assert!(kept.faces.iter().enumerate().all(|(i, f)| f.source == i));
@@ -313,6 +315,33 @@ fn separate_parts_smaller_than_a_size_are_left_out_and_the_faces_numbered_afresh
     // The cube's area is all that is left.
     assert!((kept.area() - 2400.0).abs() < 1e-6, "{}", kept.area());
     // Nothing that small, or everything that small: nothing is left out.
-    assert!(without_small_parts(&m, 0.5).is_none());
-    assert!(without_small_parts(&m, 100.0).is_none());
+    assert!(without_unmakeable(&m, 0.5).is_none());
+    assert!(without_unmakeable(&m, 100.0).is_none());
+
+    // A fin on one of the cube's edges, as simplifying a thin ridge leaves it: two triangles back to back on
+    // the edge and a corner 5 mm out. It goes, and the cube stays whole.
+    let mut finned = kept.clone();
+    let (a, b) = (finned.faces[0].verts[0], finned.faces[0].verts[1]);
+    let tip = finned.positions.len() as u32;
+    let out =
+        (finned.positions[a as usize] + finned.positions[b as usize]) * 0.5 + glam::DVec3::Z * -5.0;
+    finned.positions.push(out);
+    for verts in [vec![a, b, tip], vec![b, a, tip]] {
+        let next = finned.faces.len();
+        finned.faces.push(foldmold_core::mesh::MeshFace {
+            verts,
+            source: next,
+            ..finned.faces[0].clone()
+        });
+    }
+    let (unfinned, left) = without_unmakeable(&finned, 3.0).expect("the fin is left out");
+    assert_eq!(left.flat_faces, 2);
+    assert_eq!(left.small_parts, 0);
+    assert_eq!(unfinned.faces.len(), 12);
+    assert_eq!(unfinned.positions.len(), 8);
+    assert!(
+        (unfinned.area() - 2400.0).abs() < 1e-6,
+        "{}",
+        unfinned.area()
+    );
 }

@@ -282,21 +282,39 @@ fn with_faces<V: AsRef<[u32]>>(mesh: &Mesh, faces: &[(V, u32, u32)]) -> (Mesh, V
     (m, remap)
 }
 
-/// What [`without_small_parts`] left out.
+/// What [`without_unmakeable`] left out.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SmallParts {
-    /// How many separate parts.
-    pub count: usize,
+pub struct LeftOut {
+    /// Separate parts smaller than the size asked for.
+    pub small_parts: usize,
     /// The largest of them across (the longest side of its box), mm.
     pub largest: f64,
+    /// Faces that lay back to back on the same corners as another face (fins and flattened parts).
+    pub flat_faces: usize,
 }
 
-/// The mesh without its separate parts (faces joined by shared vertices) that are smaller than `min_size` mm
-/// across (the longest side of their box): paper cannot fold a part smaller than its narrowest face, and a
-/// simplified eyeball or tooth is two triangles back to back, a piece of its own that casts nothing. `None`
-/// when no part is that small, or when every part is (then the model is small for the material, which the
-/// caller says otherwise). Faces are numbered afresh, as [`simplify`] numbers them.
-pub fn without_small_parts(mesh: &Mesh, min_size: f64) -> Option<(Mesh, SmallParts)> {
+/// The mesh without what paper cannot make of it, as simplifying a scan leaves it:
+/// - faces on the same corners as another face: the simplifier collapses a thin feature (a ridge, an ear, an
+///   eyeball) until its two sides meet, and leaves two triangles back to back, a fin folded flat that encloses
+///   nothing to cast and is a piece of its own;
+/// - separate parts (faces joined by shared vertices) smaller than `min_size` mm across (the longest side of
+///   their box): paper cannot fold a part smaller than its narrowest face.
+///
+/// `None` when there is nothing to leave out, or when that would be everything (then the model is small for
+/// the material, which the caller says otherwise). Faces are numbered afresh, as [`simplify`] numbers them.
+pub fn without_unmakeable(mesh: &Mesh, min_size: f64) -> Option<(Mesh, LeftOut)> {
+    // Faces on the same corners as another.
+    let mut by_corners: HashMap<Vec<u32>, u32> = HashMap::new();
+    let key = |f: &MeshFace| {
+        let mut k = f.verts.clone();
+        k.sort_unstable();
+        k
+    };
+    for f in &mesh.faces {
+        *by_corners.entry(key(f)).or_default() += 1;
+    }
+    let flat: Vec<bool> = mesh.faces.iter().map(|f| by_corners[&key(f)] > 1).collect();
+    // Separate parts of the rest.
     let mut parent: Vec<u32> = (0..mesh.positions.len() as u32).collect();
     fn root(parent: &mut [u32], mut v: u32) -> u32 {
         while parent[v as usize] != v {
@@ -306,7 +324,7 @@ pub fn without_small_parts(mesh: &Mesh, min_size: f64) -> Option<(Mesh, SmallPar
         }
         v
     }
-    for f in &mesh.faces {
+    for (f, _) in mesh.faces.iter().zip(&flat).filter(|(_, flat)| !**flat) {
         for w in f.verts.windows(2) {
             let (a, b) = (root(&mut parent, w[0]), root(&mut parent, w[1]));
             if a != b {
@@ -314,13 +332,19 @@ pub fn without_small_parts(mesh: &Mesh, min_size: f64) -> Option<(Mesh, SmallPar
             }
         }
     }
-    let mut boxes: HashMap<u32, (DVec3, DVec3)> = HashMap::new();
     let part_of: Vec<u32> = mesh
         .faces
         .iter()
         .map(|f| root(&mut parent, f.verts.first().copied().unwrap_or(0)))
         .collect();
-    for (f, &r) in mesh.faces.iter().zip(&part_of) {
+    let mut boxes: HashMap<u32, (DVec3, DVec3)> = HashMap::new();
+    for ((f, &r), _) in mesh
+        .faces
+        .iter()
+        .zip(&part_of)
+        .zip(&flat)
+        .filter(|(_, flat)| !**flat)
+    {
         let b = boxes
             .entry(r)
             .or_insert((DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)));
@@ -335,22 +359,24 @@ pub fn without_small_parts(mesh: &Mesh, min_size: f64) -> Option<(Mesh, SmallPar
         .map(|(&r, (lo, hi))| (r, (*hi - *lo).max_element()))
         .filter(|&(_, size)| size < min_size)
         .collect();
-    if small.is_empty() || small.len() == boxes.len() {
+    let left = LeftOut {
+        small_parts: small.len(),
+        largest: small.values().copied().fold(0.0, f64::max),
+        flat_faces: flat.iter().filter(|f| **f).count(),
+    };
+    if (left.small_parts == 0 && left.flat_faces == 0) || small.len() == boxes.len() {
         return None;
     }
-    let parts = SmallParts {
-        count: small.len(),
-        largest: small.values().copied().fold(0.0, f64::max),
-    };
     let kept: Vec<(&[u32], u32, u32)> = mesh
         .faces
         .iter()
         .zip(&part_of)
-        .filter(|(_, r)| !small.contains_key(r))
-        .map(|(f, _)| (f.verts.as_slice(), f.group, f.material))
+        .zip(&flat)
+        .filter(|((_, r), flat)| !**flat && !small.contains_key(r))
+        .map(|((f, _), _)| (f.verts.as_slice(), f.group, f.material))
         .collect();
     let (out, _) = with_faces(mesh, &kept);
-    Some((out, parts))
+    Some((out, left))
 }
 
 /// Splits every face `rounds` times without moving the surface (see the module's documentation).

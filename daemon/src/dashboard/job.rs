@@ -107,6 +107,7 @@ fn warning_heading(code: &str) -> String {
         "detail-limited" => "Simplified further than asked, for the material",
         "detail-too-fine" => "Faces smaller than the material folds",
         "small-parts-left-out" => "Parts too small to fold left out",
+        "flat-fins-left-out" => "Flat fins left out",
         "compensation-dropped" => "Made without cavity compensation",
         "unknown-group" => "Unknown material groups",
         _ => "",
