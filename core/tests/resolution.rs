@@ -319,12 +319,12 @@ fn fins_folded_flat_and_separate_parts_smaller_than_a_size_are_left_out_and_the_
     assert!(without_unmakeable(&m, 100.0).is_none());
 
     // A fin on one of the cube's edges, as simplifying a thin ridge leaves it: two triangles back to back on
-    // the edge and a corner 5 mm out. It goes, and the cube stays whole.
+    // the edge and a corner 2 mm out. It goes, and the cube stays whole.
     let mut finned = kept.clone();
     let (a, b) = (finned.faces[0].verts[0], finned.faces[0].verts[1]);
     let tip = finned.positions.len() as u32;
     let out =
-        (finned.positions[a as usize] + finned.positions[b as usize]) * 0.5 + glam::DVec3::Z * -5.0;
+        (finned.positions[a as usize] + finned.positions[b as usize]) * 0.5 + glam::DVec3::Z * -2.0;
     finned.positions.push(out);
     for verts in [vec![a, b, tip], vec![b, a, tip]] {
         let next = finned.faces.len();
@@ -344,4 +344,7 @@ fn fins_folded_flat_and_separate_parts_smaller_than_a_size_are_left_out_and_the_
         "{}",
         unfinned.area()
     );
+    // Back to back over more than 5 % of the area, it is a thin plate brought together, not a sliver: it stays.
+    finned.positions[tip as usize] += glam::DVec3::Z * -98.0;
+    assert!(without_unmakeable(&finned, 3.0).is_none());
 }

@@ -282,6 +282,9 @@ fn with_faces<V: AsRef<[u32]>>(mesh: &Mesh, faces: &[(V, u32, u32)]) -> (Mesh, V
     (m, remap)
 }
 
+/// The most of a surface's area that [`without_unmakeable`] leaves out as faces back to back.
+const MAX_FLAT_SHARE: f64 = 0.05;
+
 /// What [`without_unmakeable`] left out.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LeftOut {
@@ -296,7 +299,8 @@ pub struct LeftOut {
 /// The mesh without what paper cannot make of it, as simplifying a scan leaves it:
 /// - faces on the same corners as another face: the simplifier collapses a thin feature (a ridge, an ear, an
 ///   eyeball) until its two sides meet, and leaves two triangles back to back, a fin folded flat that encloses
-///   nothing to cast and is a piece of its own;
+///   nothing to cast and is a piece of its own (unless such faces are more than 5 % of the area: then the
+///   simplifier has brought the two sides of a thin plate together, and they stay);
 /// - separate parts (faces joined by shared vertices) smaller than `min_size` mm across (the longest side of
 ///   their box): paper cannot fold a part smaller than its narrowest face.
 ///
@@ -313,7 +317,16 @@ pub fn without_unmakeable(mesh: &Mesh, min_size: f64) -> Option<(Mesh, LeftOut)>
     for f in &mesh.faces {
         *by_corners.entry(key(f)).or_default() += 1;
     }
-    let flat: Vec<bool> = mesh.faces.iter().map(|f| by_corners[&key(f)] > 1).collect();
+    let mut flat: Vec<bool> = mesh.faces.iter().map(|f| by_corners[&key(f)] > 1).collect();
+    // Fins are slivers of a surface. Where much of it lies back to back (a thin plate whose two sides the
+    // simplifier brought together), leaving them out would leave the model out: they stay.
+    let flat_area: f64 = (0..mesh.faces.len())
+        .filter(|&f| flat[f])
+        .map(|f| mesh.face_area(f))
+        .sum();
+    if flat_area > MAX_FLAT_SHARE * mesh.area() {
+        flat.iter_mut().for_each(|f| *f = false);
+    }
     // Separate parts of the rest.
     let mut parent: Vec<u32> = (0..mesh.positions.len() as u32).collect();
     fn root(parent: &mut [u32], mut v: u32) -> u32 {
