@@ -367,18 +367,19 @@ mod tests {
         DVec2::new(x, y)
     }
 
+    /// The 10 × 10 mm square (counter-clockwise, the piece inside) with `notch` between the ends of its bottom
+    /// edge.
+    fn notched(notch: &[DVec2]) -> Vec<DVec2> {
+        let mut ring = vec![v(0.0, 0.0)];
+        ring.extend_from_slice(notch);
+        ring.extend([v(10.0, 0.0), v(10.0, 10.0), v(0.0, 10.0)]);
+        ring
+    }
+
     #[test]
     fn a_hairline_notch_is_zipped_into_a_slit_from_its_mouth_to_its_bottom() {
         // A 10 × 10 square (counter-clockwise) with a notch 5 mm deep and 2 µm wide into its bottom edge.
-        let ring = [
-            v(0.0, 0.0),
-            v(4.999, 0.0),
-            v(5.0, 5.0),
-            v(5.001, 0.0),
-            v(10.0, 0.0),
-            v(10.0, 10.0),
-            v(0.0, 10.0),
-        ];
+        let ring = notched(&[v(4.999, 0.0), v(5.0, 5.0), v(5.001, 0.0)]);
         let z = zip(&ring);
         assert_eq!(z.zipped, [false, true, true, false, false, false, false]);
         assert_eq!(z.visited, [true, true, false, true, true, true, true]);
@@ -392,17 +393,13 @@ mod tests {
     fn a_notch_whose_sides_cross_by_rounding_error_is_zipped_too() {
         // The notch has closed up near its bottom: there its sides cross by a micrometre, so the bottom turns
         // (barely) left and the deep part of the pocket winds the wrong way.
-        let ring = [
-            v(0.0, 0.0),
+        let ring = notched(&[
             v(4.99, 0.0),
             v(5.000_000_5, 4.0),
             v(5.0, 5.0),
             v(4.999_999_5, 4.0),
             v(5.01, 0.0),
-            v(10.0, 0.0),
-            v(10.0, 10.0),
-            v(0.0, 10.0),
-        ];
+        ]);
         let z = zip(&ring);
         assert_eq!(
             z.zipped,
@@ -410,30 +407,14 @@ mod tests {
         );
         assert_eq!(z.slits.len(), 1);
         // A needle of paper a whole 0.2 mm wide is paper, not a closed-up notch: left alone.
-        let needle = [
-            v(0.0, 0.0),
-            v(4.9, 0.0),
-            v(5.0, -5.0),
-            v(5.1, 0.0),
-            v(10.0, 0.0),
-            v(10.0, 10.0),
-            v(0.0, 10.0),
-        ];
+        let needle = notched(&[v(4.9, 0.0), v(5.0, -5.0), v(5.1, 0.0)]);
         assert!(!zip(&needle).any());
     }
 
     #[test]
     fn a_notch_wider_than_the_gap_and_a_needle_of_the_piece_are_left_alone() {
         // The notch opens 2 mm at the mouth.
-        let wide = [
-            v(0.0, 0.0),
-            v(4.0, 0.0),
-            v(5.0, 5.0),
-            v(6.0, 0.0),
-            v(10.0, 0.0),
-            v(10.0, 10.0),
-            v(0.0, 10.0),
-        ];
+        let wide = notched(&[v(4.0, 0.0), v(5.0, 5.0), v(6.0, 0.0)]);
         assert!(!zip(&wide).any());
         // A thin spike of the piece itself (it turns back to the left): not a notch.
         let needle = [
@@ -451,18 +432,14 @@ mod tests {
     #[test]
     fn a_notch_with_a_short_flat_bottom_and_uneven_sides_is_zipped_to_its_mouth() {
         // Left side in one edge, right side in three; the bottom is a 0.1 mm edge.
-        let ring = [
-            v(0.0, 0.0),
+        let ring = notched(&[
             v(4.95, 0.0),
             v(4.95, 6.0),
             v(5.05, 6.0),
             v(5.06, 4.0),
             v(5.04, 2.0),
             v(5.05, 0.0),
-            v(10.0, 0.0),
-            v(10.0, 10.0),
-            v(0.0, 10.0),
-        ];
+        ]);
         let z = zip(&ring);
         assert_eq!(
             z.zipped,
@@ -478,16 +455,7 @@ mod tests {
         // A wedge 5 mm deep whose right side ends 3 µm below the bottom edge's line and then runs on to (5.2, 0),
         // within the gap of the left side: stepping from (4.999, 0) straight to (5.2, 0) would cut that corner
         // (a face's corner, on rocker-arm at every face) off the piece.
-        let ring = [
-            v(0.0, 0.0),
-            v(4.999, 0.0),
-            v(5.0, 5.0),
-            v(5.002, -0.003),
-            v(5.2, 0.0),
-            v(10.0, 0.0),
-            v(10.0, 10.0),
-            v(0.0, 10.0),
-        ];
+        let ring = notched(&[v(4.999, 0.0), v(5.0, 5.0), v(5.002, -0.003), v(5.2, 0.0)]);
         let z = zip(&ring);
         assert_eq!(
             z.zipped,
@@ -502,18 +470,14 @@ mod tests {
         // A 5 mm slit whose bottom is three edges of under a micrometre pointing every way (what zipping a
         // notch inside its bottom leaves behind; fandisk at every face): no single corner or short edge there
         // turns straight back, but the cluster does.
-        let ring = [
-            v(0.0, 0.0),
+        let ring = notched(&[
             v(4.999, 0.0),
             v(5.0, 5.0),
             v(5.0004, 4.9998),
             v(4.9999, 4.9997),
             v(5.0003, 4.9995),
             v(5.001, 0.0),
-            v(10.0, 0.0),
-            v(10.0, 10.0),
-            v(0.0, 10.0),
-        ];
+        ]);
         let z = zip(&ring);
         assert_eq!(
             z.zipped,
@@ -530,17 +494,13 @@ mod tests {
     fn a_notch_with_a_bottom_of_two_short_edges_is_zipped() {
         // A seam notch 5 mm deep whose sides run 20 µm apart and meet in two edges of 3 and 12 µm (rocker-arm
         // at every face): on a Cameo's 0.05 mm grid its sides would land on one line.
-        let ring = [
-            v(0.0, 0.0),
+        let ring = notched(&[
             v(4.99, 0.0),
             v(4.99, 5.0),
             v(4.992, 5.002),
             v(5.01, 5.0),
             v(5.01, 0.0),
-            v(10.0, 0.0),
-            v(10.0, 10.0),
-            v(0.0, 10.0),
-        ];
+        ]);
         let z = zip(&ring);
         assert_eq!(
             z.zipped,
