@@ -308,16 +308,20 @@ pub struct LeftOut {
 /// the material, which the caller says otherwise). Faces are numbered afresh, as [`simplify`] numbers them.
 pub fn without_unmakeable(mesh: &Mesh, min_size: f64) -> Option<(Mesh, LeftOut)> {
     // Faces on the same corners as another.
-    let mut by_corners: HashMap<Vec<u32>, u32> = HashMap::new();
-    let key = |f: &MeshFace| {
-        let mut k = f.verts.clone();
-        k.sort_unstable();
-        k
-    };
-    for f in &mesh.faces {
-        *by_corners.entry(key(f)).or_default() += 1;
+    let corners: Vec<Vec<u32>> = mesh
+        .faces
+        .iter()
+        .map(|f| {
+            let mut k = f.verts.clone();
+            k.sort_unstable();
+            k
+        })
+        .collect();
+    let mut faces_on: HashMap<&[u32], u32> = HashMap::new();
+    for k in &corners {
+        *faces_on.entry(k).or_default() += 1;
     }
-    let mut flat: Vec<bool> = mesh.faces.iter().map(|f| by_corners[&key(f)] > 1).collect();
+    let mut flat: Vec<bool> = corners.iter().map(|k| faces_on[k.as_slice()] > 1).collect();
     // Fins are slivers of a surface. Where much of it lies back to back (a thin plate whose two sides the
     // simplifier brought together), leaving them out would leave the model out: they stay.
     let flat_area: f64 = (0..mesh.faces.len())
