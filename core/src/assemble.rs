@@ -9,7 +9,7 @@ use crate::pattern::{
 };
 use crate::settings::{Grouping, Settings, SettingsError};
 use crate::shape::{self, Shape, ShapeOptions};
-use crate::unfold::{unfold, EdgeClass, UnfoldError, UnfoldOptions};
+use crate::unfold::{unfold, EdgeClass, UnfoldError, UnfoldOptions, Unfolding};
 use glam::DVec2;
 use std::time::Instant;
 
@@ -175,11 +175,16 @@ fn generate_once(
     let usable = DVec2::new(sheet.width, sheet.height) - DVec2::splat(2.0 * settings.margin);
     let reserve = 2.0 * settings.tab_height + settings.spacing;
     let max_size = (usable - DVec2::splat(reserve)).max(usable * 0.5);
-    let prepared = prepare_mesh(imported, settings, max_size, &mut warnings)?;
-    let mesh = &prepared.mesh;
-    let options = unfold_options(mesh, settings, &prepared.face_material, max_size)?;
+    let mut prepared = prepare_mesh(imported, settings, max_size, &mut warnings)?;
     let t1 = Instant::now();
-    let (unfolding, w) = unfold(mesh, &options)?;
+    let (unfolding, w) = match prepared.unfolded.take() {
+        Some(u) => u,
+        None => unfold(
+            &prepared.mesh,
+            &unfold_options(&prepared.mesh, settings, &prepared.face_material, max_size)?,
+        )?,
+    };
+    let mesh = &prepared.mesh;
     warnings.extend(w);
     if unfolding.islands.len() > MANY_PIECES {
         warnings.push(Warning::new(
@@ -452,18 +457,25 @@ struct Prepared<'a> {
     deviation: Option<f64>,
     resolution_s: f64,
     compensation_s: f64,
+    /// `mesh` unfolded already, when the face resolution was chosen by unfolding it.
+    unfolded: Option<Unfolded>,
 }
+
+/// An unfolding and the unfolder's warnings.
+type Unfolded = (Unfolding, Vec<Warning>);
 
 /// The face resolution chosen when none is given (see [`Settings::detail`]): of a few simplifications within
 /// the deviation budget, the one that unfolds into the fewest pieces (then the fewest seams), its faces on
 /// average no smaller than the material's `min_face`. `None` keeps the mesh as it is: every face is wanted, or
-/// the mesh is coarse already (or would lose less than a quarter of its faces). `pieces` unfolds a candidate and counts its islands and seams.
+/// the mesh is coarse already (or would lose less than a quarter of its faces). `unfolded` unfolds a candidate
+/// as the pattern would be made of it (`None` when it cannot be): the chosen one's unfolding comes back with it
+/// unless the material's limit put another mesh in its place.
 fn default_resolution(
     imported: &Mesh,
     settings: &Settings,
     warnings: &mut Vec<Warning>,
-    pieces: &dyn Fn(&Mesh) -> Option<(usize, usize)>,
-) -> Result<Option<resolution::Budgeted>, Error> {
+    unfolded: &dyn Fn(&Mesh) -> Option<Unfolded>,
+) -> Result<Option<(resolution::Budgeted, Option<Unfolded>)>, Error> {
     let (lo, hi) = imported.bounds();
     let size = (hi - lo).max_element();
     let budget = match (settings.max_deviation, settings.detail.share()) {
@@ -498,15 +510,23 @@ fn default_resolution(
                 None => (b, None),
             },
         );
+    let pieces = |(u, _): &Unfolded| {
+        let seams = u
+            .edges
+            .iter()
+            .filter(|e| e.class == EdgeClass::Seam)
+            .count();
+        (u.islands.len(), seams)
+    };
     let (mut chosen, mut left_out) = candidates
-        .filter_map(|(b, parts)| pieces(&b.mesh).map(|p| (p, b, parts)))
-        .min_by_key(|((islands, seams), b, _)| (*islands, *seams, b.mesh.faces.len()))
-        .map_or((None, None), |(_, b, parts)| (Some(b), parts));
+        .filter_map(|(b, parts)| unfolded(&b.mesh).map(|u| (pieces(&u), b, u, parts)))
+        .min_by_key(|(pieces, b, _, _)| (*pieces, b.mesh.faces.len()))
+        .map_or((None, None), |(_, b, u, parts)| (Some((b, Some(u))), parts));
     // Never finer than the material folds: at most the faces of `min_face` across, whatever the budget.
     let most = resolution::faces_for_facet_size(imported, min_face);
     let faces = chosen
         .as_ref()
-        .map_or(imported.faces.len(), |b| b.mesh.faces.len());
+        .map_or(imported.faces.len(), |(b, _)| b.mesh.faces.len());
     if faces > most {
         let mesh = resolution::simplify(imported, most, &locked);
         let deviation = resolution::deviation(&mesh, imported);
@@ -520,7 +540,7 @@ fn default_resolution(
                     mesh.faces.len()
                 ),
             ));
-            chosen = Some(resolution::Budgeted { mesh, deviation });
+            chosen = Some((resolution::Budgeted { mesh, deviation }, None));
             left_out = None;
         } else {
             // Faces that large would lose the shape itself: the model is small for this material.
@@ -536,7 +556,7 @@ fn default_resolution(
         }
     }
     // Simplifying is worth it only when it takes away a quarter of the faces at least.
-    let chosen = chosen.filter(|b| b.mesh.faces.len() * 4 <= imported.faces.len() * 3);
+    let chosen = chosen.filter(|(b, _)| b.mesh.faces.len() * 4 <= imported.faces.len() * 3);
     if let (Some(_), Some(left)) = (&chosen, left_out) {
         if left.flat_faces > 0 {
             warnings.push(Warning::new(
@@ -656,6 +676,7 @@ fn prepare_mesh<'a>(
     };
     let mut simplified_from = None;
     let mut deviation = None;
+    let mut unfolded = None;
     let mesh = match target {
         Some(n) if n < imported.faces.len() => {
             let m = resolution::simplify(imported, n, &locked_vertices(imported, settings));
@@ -698,17 +719,12 @@ fn prepare_mesh<'a>(
                 &compensated
             };
             let options = unfold_options(m, settings, &face_material, max_size).ok()?;
-            let (u, _) = unfold(m, &options).ok()?;
-            let seams = u
-                .edges
-                .iter()
-                .filter(|e| e.class == EdgeClass::Seam)
-                .count();
-            Some((u.islands.len(), seams))
+            unfold(m, &options).ok()
         })? {
-            Some(b) => {
+            Some((b, u)) => {
                 simplified_from = Some(imported.faces.len());
                 deviation = Some(b.deviation);
+                unfolded = u;
                 Cow::Owned(b.mesh)
             }
             None => Cow::Borrowed(imported),
@@ -803,6 +819,7 @@ fn prepare_mesh<'a>(
         deviation,
         resolution_s,
         compensation_s,
+        unfolded,
     })
 }
 

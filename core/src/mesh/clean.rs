@@ -192,18 +192,21 @@ pub(super) fn clean(
 
 /// Welds vertices closer than `tol`; returns the welded positions and the map from input to welded index.
 ///
-/// Grid cells count from the used points' lowest corner, so a small model far from the origin still gets cell
-/// numbers of at most about `extent / tol` (the caller keeps that near 10⁶) and no cell arithmetic overflows.
+/// A point is welded to the first point before it (in the input's order) that it is within `tol` of, when
+/// that one was kept. The grid's cells are [`WELD_CELL`] tolerances wide, so a point looks at the cells beside
+/// its own only on the sides where it lies within `tol` of a cell wall: most points look at one cell. Cells
+/// count from the used points' lowest corner, so a small model far from the origin still gets cell numbers of
+/// at most about `extent / tol` (the caller keeps that near 10⁶) and no cell arithmetic overflows.
 fn weld(points: &[DVec3], used: &[bool], tol: f64) -> (Vec<DVec3>, Vec<u32>) {
     let lo = points
         .iter()
         .zip(used)
         .filter(|(_, &u)| u)
         .fold(DVec3::splat(f64::INFINITY), |lo, (p, _)| lo.min(*p));
-    let cell = |p: DVec3| {
-        let c = ((p - lo) / tol).floor();
-        (c.x as i64, c.y as i64, c.z as i64)
-    };
+    let size = tol * WELD_CELL;
+    // How near a cell wall, as a share of the cell, a point must be to look past it (a little more than the
+    // tolerance, for the rounding of the division).
+    let near = 1.01 / WELD_CELL;
     // Per cell its first and last welded point; `next` chains a cell's points in the order they came.
     let mut grid: crate::fast_hash::FastMap<(i64, i64, i64), (u32, u32)> = Default::default();
     let mut next: Vec<u32> = Vec::new();
@@ -213,11 +216,16 @@ fn weld(points: &[DVec3], used: &[bool], tol: f64) -> (Vec<DVec3>, Vec<u32>) {
         if !used[i] {
             continue;
         }
-        let c = cell(*p);
+        let rel = (*p - lo) / size;
+        let floor = rel.floor();
+        let frac = rel - floor;
+        let c = (floor.x as i64, floor.y as i64, floor.z as i64);
+        let span = |f: f64| (-i64::from(f < near), i64::from(f > 1.0 - near));
+        let (sx, sy, sz) = (span(frac.x), span(frac.y), span(frac.z));
         let mut found = None;
-        'search: for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
+        'search: for dx in sx.0..=sx.1 {
+            for dy in sy.0..=sy.1 {
+                for dz in sz.0..=sz.1 {
                     if let Some(&(first, _)) = grid.get(&(c.0 + dx, c.1 + dy, c.2 + dz)) {
                         let mut j = first;
                         while j != u32::MAX {
@@ -253,6 +261,10 @@ fn weld(points: &[DVec3], used: &[bool], tol: f64) -> (Vec<DVec3>, Vec<u32>) {
     }
     (out, map)
 }
+
+/// The weld grid's cell, in tolerances: wide enough that few points lie near a wall, narrow enough that a cell
+/// of a dense scan holds a point or two.
+const WELD_CELL: f64 = 32.0;
 
 /// A frame of the polygon's plane: origin, two unit axes, normal.
 fn plane_frame(pts: &[DVec3]) -> (DVec3, DVec3, DVec3, DVec3) {
@@ -370,15 +382,38 @@ pub(crate) struct EdgeUses(Vec<EdgeUse>);
 
 impl EdgeUses {
     pub(crate) fn of(mesh: &Mesh) -> EdgeUses {
-        let mut uses = Vec::with_capacity(mesh.faces.len() * 3);
-        for (fi, f) in mesh.faces.iter().enumerate() {
-            let n = f.verts.len();
-            for i in 0..n {
-                let (a, b) = (f.verts[i], f.verts[(i + 1) % n]);
-                uses.push((edge_key(a, b), fi as u32, a < b));
-            }
+        // Counted out by the key's lower vertex, then each vertex's few uses sorted: the order a sort of the
+        // whole list gives, in time linear in the mesh (a sort of every use was a third of an import).
+        let face_edges = || {
+            mesh.faces.iter().enumerate().flat_map(|(fi, f)| {
+                let n = f.verts.len();
+                (0..n).map(move |i| {
+                    let (a, b) = (f.verts[i], f.verts[(i + 1) % n]);
+                    (edge_key(a, b), fi as u32, a < b)
+                })
+            })
+        };
+        let vertices = face_edges()
+            .map(|(k, _, _)| k.0 as usize + 1)
+            .max()
+            .unwrap_or(0);
+        let mut start = vec![0usize; vertices + 1];
+        for (k, _, _) in face_edges() {
+            start[k.0 as usize + 1] += 1;
         }
-        uses.sort_unstable();
+        for v in 0..vertices {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut uses = vec![((0, 0), 0, false); start[vertices]];
+        for u in face_edges() {
+            let slot = &mut fill[u.0 .0 as usize];
+            uses[*slot] = u;
+            *slot += 1;
+        }
+        for v in 0..vertices {
+            uses[start[v]..start[v + 1]].sort_unstable();
+        }
         EdgeUses(uses)
     }
 
@@ -584,4 +619,103 @@ fn open_top(mesh: &mut Mesh, warnings: &mut Vec<Warning>, plane_tol: f64) -> Res
         ),
     ));
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A mesh of `faces` on enough vertices (the positions do not matter to the edge list).
+    fn mesh_of(faces: &[&[u32]]) -> Mesh {
+        let vertices = faces
+            .iter()
+            .flat_map(|f| f.iter())
+            .max()
+            .map_or(0, |&v| v + 1);
+        Mesh {
+            file: "test".into(),
+            positions: vec![DVec3::ZERO; vertices as usize],
+            faces: faces
+                .iter()
+                .enumerate()
+                .map(|(source, f)| MeshFace {
+                    verts: f.to_vec(),
+                    source,
+                    group: 0,
+                    material: 0,
+                })
+                .collect(),
+            groups: vec![String::new()],
+            materials: vec![String::new()],
+            input_vertex: (0..vertices).collect(),
+            input_faces: faces.len(),
+            scale: 1.0,
+            conflict_edges: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn edge_uses_come_in_the_order_of_a_sort_of_all_of_them() {
+        // An octahedron's faces in a jumbled order and winding, a quad, and a fin on one edge (three uses).
+        let faces: &[&[u32]] = &[
+            &[5, 2, 1],
+            &[0, 1, 2],
+            &[3, 0, 4],
+            &[4, 1, 5],
+            &[2, 5, 3],
+            &[0, 2, 3],
+            &[1, 0, 4],
+            &[3, 5, 4],
+            &[6, 7, 9, 8],
+            &[1, 2, 6],
+        ];
+        let mesh = mesh_of(faces);
+        let mut all = Vec::new();
+        for (fi, f) in faces.iter().enumerate() {
+            for i in 0..f.len() {
+                let (a, b) = (f[i], f[(i + 1) % f.len()]);
+                all.push((edge_key(a, b), fi as u32, a < b));
+            }
+        }
+        all.sort_unstable();
+        let uses = EdgeUses::of(&mesh);
+        assert_eq!(uses.0, all);
+        let fin: Vec<u32> = uses
+            .edges()
+            .find(|(k, _)| *k == (1, 2))
+            .map(|(_, u)| u.iter().map(|x| x.1).collect())
+            .unwrap_or_default();
+        assert_eq!(fin, vec![0, 1, 9]);
+        assert_eq!(uses.edges().count(), 12 + 4 + 2);
+    }
+
+    #[test]
+    fn points_within_the_tolerance_weld_across_cell_walls_and_others_do_not() {
+        let tol = 1e-3;
+        // The grid's walls lie every 32 tolerances from the lowest point (the origin here): 3.2 and 6.4 mm are
+        // on walls.
+        let points = [
+            DVec3::new(0.0, 0.0, 0.0),
+            // Within the tolerance, in one cell.
+            DVec3::new(0.99e-3, 0.0, 0.0),
+            // Within it across a wall along each axis at once: the later point in the cell below, then above.
+            DVec3::splat(3.2 - 0.25e-3),
+            DVec3::splat(3.2 + 0.25e-3),
+            DVec3::splat(6.4 + 0.25e-3),
+            DVec3::splat(6.4 - 0.25e-3),
+            // Just outside it.
+            DVec3::new(20.0, 20.0, 20.0),
+            DVec3::new(20.0 + 1.01e-3, 20.0, 20.0),
+            // Not used: never welded, never counted.
+            DVec3::new(0.0, 0.0, 0.0),
+        ];
+        let used = [true, true, true, true, true, true, true, true, false];
+        let (out, map) = weld(&points, &used, tol);
+        assert_eq!(out.len(), 5);
+        assert_eq!(&map[..8], &[0, 0, 1, 1, 2, 2, 3, 4]);
+        // Every used point lies within the tolerance of the point it was welded to.
+        for (i, p) in points.iter().enumerate().take(8) {
+            assert!(out[map[i] as usize].distance(*p) <= tol);
+        }
+    }
 }

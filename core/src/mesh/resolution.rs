@@ -492,13 +492,37 @@ pub fn deviation(a: &Mesh, b: &Mesh) -> f64 {
 /// nearest triangle of the sample before is tried first (samples come face by face, side by side).
 pub(crate) fn deviation_from(a: &Mesh, b: &Mesh, grid_b: &TriangleGrid) -> f64 {
     use rayon::prelude::*;
+    // `b`'s corners against `a` first: the largest of those distances is a floor for the whole, so every
+    // sample on `a` after it is measured only until it is found nearer than that (the corners are the cheaper
+    // half: `a` is the simplified mesh, its grid small).
+    let grid_a = TriangleGrid::new(a);
+    let mut used = vec![false; b.positions.len()];
+    for f in &b.faces {
+        for &v in &f.verts {
+            used[v as usize] = true;
+        }
+    }
+    let from_b = b
+        .positions
+        .par_iter()
+        .zip(&used)
+        .filter(|(_, u)| **u)
+        .fold(
+            || (0.0f64, u32::MAX),
+            |(worst2, hint), (p, _)| {
+                let (d2, tri) = grid_a.search(*p, worst2, hint);
+                (worst2.max(d2), tri)
+            },
+        )
+        .map(|(w, _)| w)
+        .reduce(|| 0.0, f64::max);
     let (lo, hi) = a.bounds();
     let step = ((hi - lo).length() / 200.0).max(1e-6);
     // The largest of many distances: the same whatever the order, so the faces are measured side by side.
     let from_a = (0..a.faces.len())
         .into_par_iter()
         .fold(
-            || (0.0f64, u32::MAX),
+            || (from_b, u32::MAX),
             |(mut worst2, mut hint), f| {
                 let verts = &a.faces[f].verts;
                 let p0 = a.positions[verts[0] as usize];
@@ -520,27 +544,6 @@ pub(crate) fn deviation_from(a: &Mesh, b: &Mesh, grid_b: &TriangleGrid) -> f64 {
                     }
                 }
                 (worst2, hint)
-            },
-        )
-        .map(|(w, _)| w)
-        .reduce(|| 0.0, f64::max);
-    let grid_a = TriangleGrid::new(a);
-    let mut used = vec![false; b.positions.len()];
-    for f in &b.faces {
-        for &v in &f.verts {
-            used[v as usize] = true;
-        }
-    }
-    let from_b = b
-        .positions
-        .par_iter()
-        .zip(&used)
-        .filter(|(_, u)| **u)
-        .fold(
-            || (0.0f64, u32::MAX),
-            |(worst2, hint), (p, _)| {
-                let (d2, tri) = grid_a.search(*p, worst2, hint);
-                (worst2.max(d2), tri)
             },
         )
         .map(|(w, _)| w)
