@@ -433,17 +433,11 @@ fn reach(rib: &Rib) -> f64 {
         + 10.0
 }
 
-/// Number of pieces a region falls into on each side of a split.
-fn pieces_on(r: &Region, side: &Region) -> usize {
-    region::intersection(r, side)
-        .iter()
+/// The pieces of a region worth counting: those over 1 mm².
+fn pieces(r: &Region) -> usize {
+    r.iter()
         .filter(|s| region::signed_area2(&s[0]).abs() > 2.0)
         .count()
-}
-
-/// Number of pieces a region falls into on the two sides of a split.
-fn pieces_by_side(r: &Region, sides: &(Region, Region)) -> (usize, usize) {
-    (pieces_on(r, &sides.0), pieces_on(r, &sides.1))
 }
 
 /// Which sides of a rib's split a cut (a convex polygon) may reach: (side `a`, side `b`). Only a straight split
@@ -464,28 +458,48 @@ fn sides_reached(split: &Split, cut: &Region) -> (bool, bool) {
     (hi > -1e-6, lo < 1e-6)
 }
 
-/// The pieces on each side of `cut_from` less `cut` (that difference is `after`), from the count before the
-/// cut (`before`): a side the cut does not reach keeps its count.
-fn pieces_after_cut(
-    after: &Region,
-    split: &Split,
-    cut: &Region,
-    sides: &(Region, Region),
-    before: (usize, usize),
-) -> (usize, usize) {
-    let (ra, rb) = sides_reached(split, cut);
-    (
-        if ra {
-            pieces_on(after, &sides.0)
-        } else {
-            before.0
-        },
-        if rb {
-            pieces_on(after, &sides.1)
-        } else {
-            before.1
-        },
-    )
+/// A rib's material on each side of its split, with the pieces it falls into there: what a slot may not add to.
+#[derive(Clone)]
+struct BySide {
+    a: (Region, usize),
+    b: (Region, usize),
+}
+
+impl BySide {
+    fn of(full: &Region, sides: &(Region, Region)) -> BySide {
+        let side = |s: &Region| {
+            let r = region::intersection(full, s);
+            let n = pieces(&r);
+            (r, n)
+        };
+        BySide {
+            a: side(&sides.0),
+            b: side(&sides.1),
+        }
+    }
+
+    fn total(&self) -> usize {
+        self.a.1 + self.b.1
+    }
+
+    /// The material on each side once `cut` is cut from the rib: a side the cut does not reach stays as it is.
+    /// (The rib less the cut, on a side, is the side's material less the cut: half the outline to cut from.)
+    fn after(&self, split: &Split, cut: &Region) -> BySide {
+        let (ra, rb) = sides_reached(split, cut);
+        let side = |(r, n): &(Region, usize), reached: bool| {
+            if reached {
+                let r = region::difference(r, cut);
+                let n = pieces(&r);
+                (r, n)
+            } else {
+                (r.clone(), *n)
+            }
+        };
+        BySide {
+            a: side(&self.a, ra),
+            b: side(&self.b, rb),
+        }
+    }
 }
 
 /// Cuts the slots of every crossing, one crossing after the other. The two slots of a crossing meet at the
@@ -493,17 +507,11 @@ fn pieces_after_cut(
 /// nearest the middle that keeps both whole.
 fn cut_slots(ribs: &mut [Rib], width: f64) {
     let ext = width / 2.0 + 1.0;
-    let sides: Vec<(Region, Region)> = ribs
+    // Each rib's material on either side of its split; a slot may not add pieces to it.
+    let mut by_side: Vec<BySide> = ribs
         .par_iter()
-        .map(|r| split::sides(&r.split, &holes_of(r), reach(r)))
+        .map(|r| BySide::of(&r.full, &split::sides(&r.split, &holes_of(r), reach(r))))
         .collect();
-    // Pieces on each side of each rib's split; a slot may not add any.
-    let mut count: Vec<(usize, usize)> = ribs
-        .par_iter()
-        .zip(&sides)
-        .map(|(r, s)| pieces_by_side(&r.full, s))
-        .collect();
-    let total = |c: (usize, usize)| c.0 + c.1;
     for i in 0..ribs.len() {
         for j in i + 1..ribs.len() {
             if ribs[i].axis == ribs[j].axis {
@@ -529,30 +537,29 @@ fn cut_slots(ribs: &mut [Rib], width: f64) {
                     let mut chosen = None;
                     for m in candidates {
                         let cut_a = slot_rect(oi, di, m, p1 + ext, width);
-                        let a = region::difference(&ribs[i].full, &cut_a);
-                        let ca = pieces_after_cut(&a, &ribs[i].split, &cut_a, &sides[i], count[i]);
+                        let a = by_side[i].after(&ribs[i].split, &cut_a);
                         // A place that cuts rib `i` apart is not taken unless it is the first tried (kept if
                         // no place keeps both whole): rib `j`'s cut need not be tried there.
-                        if chosen.is_some() && total(ca) > total(count[i]) {
+                        if chosen.is_some() && a.total() > by_side[i].total() {
                             continue;
                         }
                         let cut_b = slot_rect(oj, dj, q0 - ext, m, width);
-                        let b = region::difference(&ribs[j].full, &cut_b);
-                        let cb = pieces_after_cut(&b, &ribs[j].split, &cut_b, &sides[j], count[j]);
-                        let whole = total(ca) <= total(count[i]) && total(cb) <= total(count[j]);
+                        let b = by_side[j].after(&ribs[j].split, &cut_b);
+                        let whole =
+                            a.total() <= by_side[i].total() && b.total() <= by_side[j].total();
                         if chosen.is_none() || whole {
-                            chosen = Some((m, a, b, ca, cb));
+                            chosen = Some((m, cut_a, cut_b, a, b));
                         }
                         if whole {
                             break;
                         }
                     }
-                    let Some((m, a, b, ca, cb)) = chosen else {
+                    let Some((m, cut_a, cut_b, a, b)) = chosen else {
                         continue;
                     };
-                    ribs[i].full = a;
-                    ribs[j].full = b;
-                    (count[i], count[j]) = (ca, cb);
+                    ribs[i].full = region::difference(&ribs[i].full, &cut_a);
+                    ribs[j].full = region::difference(&ribs[j].full, &cut_b);
+                    (by_side[i], by_side[j]) = (a, b);
                     let (ni, nj) = (ribs[i].name.clone(), ribs[j].name.clone());
                     let (ai, aj) = (ribs[i].offset, ribs[j].offset);
                     ribs[i].slots.push(Slot {
