@@ -474,8 +474,9 @@ fn default_resolution(
     imported: &Mesh,
     settings: &Settings,
     warnings: &mut Vec<Warning>,
-    unfolded: &dyn Fn(&Mesh) -> Option<Unfolded>,
+    unfolded: &(dyn Fn(&Mesh) -> Option<Unfolded> + Sync),
 ) -> Result<Option<(resolution::Budgeted, Option<Unfolded>)>, Error> {
+    use rayon::prelude::*;
     let (lo, hi) = imported.bounds();
     let size = (hi - lo).max_element();
     let budget = match (settings.max_deviation, settings.detail.share()) {
@@ -494,22 +495,6 @@ fn default_resolution(
     }
     let locked = locked_vertices(imported, settings);
     let min_face = settings.material()?.min_face();
-    // Each candidate without what paper cannot make of it (fins folded flat where thin features collapsed,
-    // separate parts too small to fold), judged by the pieces of what is left.
-    let candidates = resolution::simplify_within(imported, budget, &locked)
-        .into_iter()
-        .map(
-            |b| match resolution::without_unmakeable(&b.mesh, min_face) {
-                Some((mesh, parts)) => (
-                    resolution::Budgeted {
-                        mesh,
-                        deviation: b.deviation,
-                    },
-                    Some(parts),
-                ),
-                None => (b, None),
-            },
-        );
     let pieces = |(u, _): &Unfolded| {
         let seams = u
             .edges
@@ -518,8 +503,27 @@ fn default_resolution(
             .count();
         (u.islands.len(), seams)
     };
-    let (mut chosen, mut left_out) = candidates
-        .filter_map(|(b, parts)| unfolded(&b.mesh).map(|u| (pieces(&u), b, u, parts)))
+    // Each candidate without what paper cannot make of it (fins folded flat where thin features collapsed,
+    // separate parts too small to fold), judged by the pieces of what is left; side by side, then taken in
+    // the candidates' order, so the choice is the same whatever the threads.
+    let judged: Vec<_> = resolution::simplify_within(imported, budget, &locked)
+        .into_par_iter()
+        .filter_map(|b| {
+            let (b, parts) = match resolution::without_unmakeable(&b.mesh, min_face) {
+                Some((mesh, parts)) => (
+                    resolution::Budgeted {
+                        mesh,
+                        deviation: b.deviation,
+                    },
+                    Some(parts),
+                ),
+                None => (b, None),
+            };
+            unfolded(&b.mesh).map(|u| (pieces(&u), b, u, parts))
+        })
+        .collect();
+    let (mut chosen, mut left_out) = judged
+        .into_iter()
         .min_by_key(|(pieces, b, _, _)| (*pieces, b.mesh.faces.len()))
         .map_or((None, None), |(_, b, u, parts)| (Some((b, Some(u))), parts));
     // Never finer than the material folds: at most the faces of `min_face` across, whatever the budget.
