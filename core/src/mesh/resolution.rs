@@ -582,7 +582,9 @@ impl TriangleGrid {
         }
         let (lo, hi) = mesh.bounds();
         let size = (hi - lo).max(DVec3::splat(1e-9));
-        let target_cells = (tris.len() as f64).clamp(1.0, 500_000.0);
+        // About eight cells a triangle: cells about a triangle's size across, so a search that must look
+        // beyond its own cell goes through a few triangles a cell.
+        let target_cells = (8.0 * tris.len() as f64).clamp(1.0, 4_000_000.0);
         let cell = ((size.x * size.y * size.z) / target_cells)
             .cbrt()
             .max(size.max_element() / 128.0)
