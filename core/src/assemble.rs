@@ -872,6 +872,10 @@ fn unfold_options(
 
 /// Edges between faces of different materials: always cut, so no island mixes materials.
 fn material_seams(mesh: &Mesh, face_material: &[usize]) -> Vec<[u32; 2]> {
+    // One material (nearly every mold): no boundary to look for among the edges.
+    if face_material.windows(2).all(|w| w[0] == w[1]) {
+        return Vec::new();
+    }
     let mut first: std::collections::BTreeMap<[u32; 2], usize> = std::collections::BTreeMap::new();
     let mut out = std::collections::BTreeSet::new();
     for (fi, f) in mesh.faces.iter().enumerate() {
