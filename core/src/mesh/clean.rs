@@ -192,8 +192,8 @@ pub(super) fn clean(
 
 /// Welds vertices closer than `tol`; returns the welded positions and the map from input to welded index.
 ///
-/// A point is welded to the first point before it (in the input's order) that it is within `tol` of, when
-/// that one was kept. The grid's cells are [`WELD_CELL`] tolerances wide, so a point looks at the cells beside
+/// A point is welded to a point kept before it that it lies within `tol` of (the first the search finds), or is
+/// kept itself. The grid's cells are [`WELD_CELL`] tolerances wide, so a point looks at the cells beside
 /// its own only on the sides where it lies within `tol` of a cell wall: most points look at one cell. Cells
 /// count from the used points' lowest corner, so a small model far from the origin still gets cell numbers of
 /// at most about `extent / tol` (the caller keeps that near 10⁶) and no cell arithmetic overflows.
@@ -383,7 +383,7 @@ pub(crate) struct EdgeUses(Vec<EdgeUse>);
 impl EdgeUses {
     pub(crate) fn of(mesh: &Mesh) -> EdgeUses {
         // Counted out by the key's lower vertex, then each vertex's few uses sorted: the order a sort of the
-        // whole list gives, in time linear in the mesh (a sort of every use was a third of an import).
+        // whole list gives, in time linear in the mesh (sorting every use took a fifth of a large scan's import).
         let face_edges = || {
             mesh.faces.iter().enumerate().flat_map(|(fi, f)| {
                 let n = f.verts.len();
